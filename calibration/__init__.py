@@ -1,0 +1,1 @@
+"""Camera models, calibration, triangulation and bundle adjustment (``jvtrack.calibration``)."""

@@ -1,0 +1,1 @@
+"""Pure array -> array kernels shared by the trackers (installed as ``jvtrack.kernels``)."""

@@ -1,0 +1,1 @@
+"""Flax models and weight loading (installed as ``jvtrack.networks``)."""
