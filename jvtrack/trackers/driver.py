@@ -10,6 +10,10 @@ A tracker is a :class:`Tracker`: two pure functions and its defaults::
 ``cfg`` is a frozen, hashable dataclass (static: shapes and code paths); ``params`` a pytree of
 float arrays (sweepable with ``vmap``). ``out`` is a NamedTuple with at least ``box`` (4,),
 ``score`` () (the performance measure Lambda) and ``lost`` () bool.
+
+Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
+:func:`track_batch` (``vmap`` over a padded batch) and :func:`init_state` + :func:`track_chunk`
+(a stream of frames in fixed-size chunks, so decoding overlaps tracking and nothing recompiles).
 """
 from __future__ import annotations
 
@@ -30,9 +34,36 @@ class Tracker(NamedTuple):
     default_params: Callable[[], Any]  # builds the default params pytree
 
 
+class Carry(NamedTuple):
+    """The scan carry: the tracker state and the last real frame's output."""
+
+    state: Any  # the tracker's state pytree
+    last: Any   # the tracker's output NamedTuple of the last real frame
+
+
 def _freeze(valid, new, old):
     """Keep ``old`` where ``valid`` is False (padding frames leave the carry untouched)."""
     return jax.tree.map(lambda n, o: jnp.where(valid, n, o), new, old)
+
+
+def _initial_carry(tracker, frame, box, image_hw, params, cfg) -> Carry:
+    box = jnp.asarray(box, jnp.float32)
+    state = tracker.init(frame, box, image_hw, cfg, params)
+    _, out_shape = jax.eval_shape(lambda s: tracker.step(s, frame, image_hw, cfg, params), state)
+    last = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), out_shape)
+    return Carry(state, last._replace(box=box))
+
+
+def _scan(tracker, carry: Carry, frames, valid, image_hw, params, cfg):
+    """Scan ``step`` over ``frames`` (N, H, W, 3); ``valid`` (N,) bool marks real frames."""
+
+    def body(carry, inputs):
+        frame, ok = inputs
+        new_state, out = tracker.step(carry.state, frame, image_hw, cfg, params)
+        out = _freeze(ok, out, carry.last)
+        return Carry(_freeze(ok, new_state, carry.state), out), out
+
+    return jax.lax.scan(body, carry, (frames, valid))
 
 
 @functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
@@ -49,23 +80,9 @@ def track_sequence(tracker: Tracker, frames, box, params, length, image_hw, *, c
       the tracker's output NamedTuple stacked over frames 1..T-1 (leading axis T-1). On padding
       frames the state is frozen and the output repeats the last real frame's.
     """
-    box = jnp.asarray(box, jnp.float32)
-    state = tracker.init(frames[0], box, image_hw, cfg, params)
-
-    def body(carry, inputs):
-        state, last = carry
-        frame, t = inputs
-        new_state, out = tracker.step(state, frame, image_hw, cfg, params)
-        valid = t < length
-        state = _freeze(valid, new_state, state)
-        out = _freeze(valid, out, last)
-        return (state, out), out
-
-    _, first_out = jax.eval_shape(lambda s: tracker.step(s, frames[1], image_hw, cfg, params), state)
-    last0 = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), first_out)
-    last0 = last0._replace(box=box)
-    ts = jnp.arange(1, frames.shape[0], dtype=jnp.int32)
-    _, outs = jax.lax.scan(body, (state, last0), (frames[1:], ts))
+    carry = _initial_carry(tracker, frames[0], box, image_hw, params, cfg)
+    valid = jnp.arange(1, frames.shape[0]) < length
+    _, outs = _scan(tracker, carry, frames[1:], valid, image_hw, params, cfg)
     return outs
 
 
@@ -81,3 +98,17 @@ def track_batch(tracker: Tracker, frames, boxes, params, lengths, image_hws, *, 
     """
     run = lambda f, b, n, hw: track_sequence(tracker, f, b, params, n, hw, cfg=cfg)
     return jax.vmap(run)(frames, boxes, lengths, image_hws)
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
+def init_state(tracker: Tracker, frame, box, params, image_hw, *, cfg) -> Carry:
+    """The carry for :func:`track_chunk` after the first frame (H, W, 3) with box (4,)."""
+    return _initial_carry(tracker, frame, box, image_hw, params, cfg)
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
+def track_chunk(tracker: Tracker, carry: Carry, frames, num_valid, params, image_hw, *, cfg):
+    """Advance ``carry`` over a chunk of frames (N, H, W, 3) of which the first ``num_valid``
+    are real. Returns ``(carry, outs)`` with outputs stacked over the N frames."""
+    valid = jnp.arange(frames.shape[0]) < num_valid
+    return _scan(tracker, carry, frames, valid, image_hw, params, cfg)

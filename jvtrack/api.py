@@ -1,0 +1,143 @@
+"""The high-level Python API: :func:`track` one sequence, :func:`track_many` a padded batch."""
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+import jax.numpy as jnp
+import numpy as np
+
+from jvtrack.trackers import driver, get_tracker
+
+CHUNK = 64  # frames per compiled chunk when tracking a stream of frames
+
+
+def check_box(box, image_hw, *, what: str = "box") -> np.ndarray:
+    """Validate a first-frame box ``[x, y, w, h]`` against an image of ``(height, width)``.
+
+    Returns the box as a (4,) float32 array; raises ValueError naming ``what`` when the box has
+    the wrong length, non-finite values, zero or negative size, or does not overlap the image.
+    """
+    b = np.asarray(box, dtype=np.float64).reshape(-1)
+    if b.shape != (4,):
+        raise ValueError(f"{what} must have 4 values [x, y, w, h], got {b.size}")
+    if not np.all(np.isfinite(b)):
+        raise ValueError(f"{what} {b.tolist()} has non-finite values")
+    x, y, w, h = b
+    if w <= 0 or h <= 0:
+        raise ValueError(f"{what} {b.tolist()} has zero or negative size")
+    height, width = image_hw
+    if x + w <= 0 or y + h <= 0 or x >= width or y >= height:
+        raise ValueError(f"{what} {b.tolist()} lies outside the {width}x{height} first frame")
+    return b.astype(np.float32)
+
+
+def _check_frames(frames: np.ndarray, *, what: str = "frames") -> np.ndarray:
+    if frames.ndim != 4 or frames.shape[-1] != 3:
+        raise ValueError(f"{what} must be (T, H, W, 3) RGB, got shape {frames.shape}")
+    if frames.dtype != np.uint8:
+        raise ValueError(f"{what} must be uint8 RGB, got dtype {frames.dtype}")
+    if frames.shape[0] < 1:
+        raise ValueError(f"{what} holds no frames")
+    return frames
+
+
+def _setup(method, config, params):
+    tracker = get_tracker(method)
+    cfg = tracker.default_cfg if config is None else config
+    return tracker, cfg, tracker.default_params() if params is None else params
+
+
+def track(frames, box, method: str = "color", config=None, params=None) -> np.ndarray:
+    """Track a target through a sequence.
+
+    Args:
+      frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames (tracked
+        as a stream in chunks of :data:`CHUNK` frames, so decoding can overlap tracking).
+      box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
+      method: a name from :data:`jvtrack.trackers.METHODS`.
+      config: the tracker's static configuration (default: its default preset).
+      params: the tracker's numeric parameters pytree (default: its defaults).
+    Returns:
+      (T, 4) float32 numpy boxes; the first row is ``box``. A second call with the same shapes
+      reuses the compiled function.
+    """
+    tracker, cfg, params = _setup(method, config, params)
+    if not isinstance(frames, np.ndarray):
+        return _track_stream(iter(frames), box, tracker, cfg, params)
+    frames = _check_frames(frames)
+    box = check_box(box, frames.shape[1:3])
+    if frames.shape[0] == 1:
+        return box[None]
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    outs = driver.track_sequence(tracker, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=cfg)
+    return np.concatenate([box[None], np.asarray(outs.box)])
+
+
+def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUNK) -> np.ndarray:
+    first = next(frames, None)
+    if first is None:
+        raise ValueError("frames holds no frames")
+    first = _check_frames(np.asarray(first)[None], what="frame 0")[0]
+    box = check_box(box, first.shape[:2])
+    hw = jnp.asarray(first.shape[:2], jnp.int32)
+    carry = driver.init_state(tracker, first, box, params, hw, cfg=cfg)
+    boxes = [box[None]]
+    buffer = np.zeros((chunk, *first.shape), np.uint8)
+    done = False
+    while not done:
+        n = 0
+        for frame in frames:
+            if frame.shape != first.shape or frame.dtype != np.uint8:
+                raise ValueError(f"frame {len(boxes) + n} is {frame.dtype} {frame.shape}; "
+                                 f"expected uint8 {first.shape} like frame 0")
+            buffer[n] = frame
+            n += 1
+            if n == chunk:
+                break
+        done = n < chunk
+        if n:
+            carry, outs = driver.track_chunk(tracker, carry, buffer, jnp.int32(n), params, hw, cfg=cfg)
+            boxes.append(np.asarray(outs.box)[:n])
+    return np.concatenate(boxes).astype(np.float32)
+
+
+def pad_batch(frames_list: Sequence[np.ndarray]):
+    """Zero-pad sequences of different lengths and sizes to one (B, T, H, W, 3) uint8 array.
+
+    Returns ``(frames, lengths (B,) int32, image_hws (B, 2) int32)``.
+    """
+    for i, f in enumerate(frames_list):
+        _check_frames(f, what=f"sequence {i} frames")
+    t = max(f.shape[0] for f in frames_list)
+    h = max(f.shape[1] for f in frames_list)
+    w = max(f.shape[2] for f in frames_list)
+    batch = np.zeros((len(frames_list), t, h, w, 3), np.uint8)
+    for i, f in enumerate(frames_list):
+        batch[i, : f.shape[0], : f.shape[1], : f.shape[2]] = f
+    lengths = np.array([f.shape[0] for f in frames_list], np.int32)
+    hws = np.array([f.shape[1:3] for f in frames_list], np.int32)
+    return batch, lengths, hws
+
+
+def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", config=None,
+               params=None) -> list[np.ndarray]:
+    """Track several sequences in one vmapped call (padded to a common shape).
+
+    Args:
+      frames_list: B arrays (T_i, H_i, W_i, 3) uint8 RGB.
+      boxes: (B, 4) first-frame boxes ``[x, y, w, h]``.
+    Returns:
+      B numpy arrays (T_i, 4) float32, each starting with its given box.
+    """
+    if len(frames_list) == 0:
+        raise ValueError("track_many needs at least one sequence")
+    if len(boxes) != len(frames_list):
+        raise ValueError(f"{len(frames_list)} sequences but {len(boxes)} boxes")
+    tracker, cfg, params = _setup(method, config, params)
+    first = np.stack([check_box(b, f.shape[1:3], what=f"box of sequence {i}")
+                      for i, (b, f) in enumerate(zip(boxes, frames_list))])
+    batch, lengths, hws = pad_batch(frames_list)
+    if batch.shape[1] == 1:
+        return [b[None] for b in first]
+    outs = driver.track_batch(tracker, batch, first, params, lengths, hws, cfg=cfg)
+    out_boxes = np.asarray(outs.box)
+    return [np.concatenate([first[i, None], out_boxes[i, : n - 1]]) for i, n in enumerate(lengths)]

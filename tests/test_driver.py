@@ -1,0 +1,100 @@
+"""The scan/vmap/chunk driver and the public ``track`` API, on a tiny centroid tracker."""
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jvtrack import api
+from jvtrack.trackers import driver
+
+
+class Out(NamedTuple):
+    box: jax.Array
+    score: jax.Array
+    lost: jax.Array
+
+
+def _init(frame, box, image_hw, cfg, params):
+    return box
+
+
+def _step(box, frame, image_hw, cfg, params):
+    """Re-centre the box on the brightness centroid of the real (unpadded) image."""
+    h, w = frame.shape[:2]
+    inside = (jnp.arange(h)[:, None] < image_hw[0]) & (jnp.arange(w)[None, :] < image_hw[1])
+    mass = frame[..., 0].astype(jnp.float32) * inside
+    total = mass.sum() + 1e-6
+    cy = (mass.sum(1) * jnp.arange(h)).sum() / total
+    cx = (mass.sum(0) * jnp.arange(w)).sum() / total
+    new = jnp.stack([cx - box[2] / 2 + params, cy - box[3] / 2, box[2], box[3]])
+    return new, Out(new, total, total < 1.0)
+
+
+TOY = driver.Tracker("toy", _init, _step, None, lambda: jnp.float32(0.0))
+
+
+def _blob_sequence(t, h, w, seed):
+    rng = np.random.default_rng(seed)
+    frames = np.zeros((t, h, w, 3), np.uint8)
+    centers = np.cumsum(rng.uniform(-2, 2, size=(t, 2)), 0) + [w / 2, h / 2]
+    for i, (cx, cy) in enumerate(centers):
+        frames[i, int(cy) - 2:int(cy) + 3, int(cx) - 2:int(cx) + 3] = 200
+    return frames, np.array([centers[0, 0] - 4, centers[0, 1] - 4, 8, 8], np.float32)
+
+
+@pytest.fixture(autouse=True)
+def toy_registered(monkeypatch):
+    monkeypatch.setattr(api, "get_tracker", lambda method: TOY)
+
+
+def test_track_follows_blob():
+    frames, box = _blob_sequence(12, 30, 40, 0)
+    boxes = api.track(frames, box, method="toy")
+    assert boxes.shape == (12, 4) and boxes.dtype == np.float32
+    np.testing.assert_array_equal(boxes[0], box)
+    ys, xs = np.nonzero(frames[-1, ..., 0])
+    np.testing.assert_allclose(boxes[-1, :2] + 4, [xs.mean(), ys.mean()], atol=1e-3)
+
+
+def test_stream_equals_array_across_chunks():
+    frames, box = _blob_sequence(api.CHUNK + 7, 30, 40, 1)
+    np.testing.assert_allclose(api.track(iter(frames), box, method="toy"),
+                               api.track(frames, box, method="toy"), atol=1e-5)
+
+
+def test_batch_equals_loop_with_padding():
+    seqs = [_blob_sequence(9, 30, 40, 2), _blob_sequence(5, 24, 50, 3)]
+    batch = api.track_many([f for f, _ in seqs], [b for _, b in seqs], method="toy")
+    for (frames, box), got in zip(seqs, batch):
+        np.testing.assert_allclose(got, api.track(frames, box, method="toy"), atol=1e-4)
+
+
+def test_same_shapes_do_not_retrace():
+    frames, box = _blob_sequence(6, 30, 40, 4)
+    api.track(frames, box, method="toy")
+    before = driver.track_sequence._cache_size()
+    api.track(frames[::-1].copy(), box + 1, method="toy")
+    assert driver.track_sequence._cache_size() == before
+
+
+@pytest.mark.parametrize("box, message", [
+    ([1, 2, 3], "4 values"),
+    ([1, 2, 0, 5], "zero or negative size"),
+    ([100, 2, 5, 5], "outside"),
+    ([1, np.nan, 5, 5], "non-finite"),
+])
+def test_bad_boxes(box, message):
+    frames, _ = _blob_sequence(3, 30, 40, 5)
+    with pytest.raises(ValueError, match=message):
+        api.track(frames, box, method="toy")
+
+
+def test_bad_frames():
+    with pytest.raises(ValueError, match="uint8"):
+        api.track(np.zeros((3, 10, 10, 3), np.float32), [1, 1, 3, 3], method="toy")
+    with pytest.raises(ValueError, match=r"\(T, H, W, 3\)"):
+        api.track(np.zeros((3, 10, 10), np.uint8), [1, 1, 3, 3], method="toy")
+    with pytest.raises(ValueError, match="no frames"):
+        api.track(iter([]), [1, 1, 3, 3], method="toy")
