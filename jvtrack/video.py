@@ -1,0 +1,98 @@
+"""Annotated videos: frames with the tracked box (and the ground truth) drawn on them.
+
+MP4 is written with ``cv2.VideoWriter`` (fourcc ``mp4v``), frame by frame; GIF with OpenCV's
+animation encoder (``cv2.imwriteanimation``, OpenCV >= 4.11; checked with 5.1 here), which holds
+the frames in memory until written, so keep GIFs short. No other dependency.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+import cv2
+import numpy as np
+
+PRED_BGR = (0, 0, 255)  # tracked box: red
+GT_BGR = (0, 255, 0)  # ground truth: green
+
+
+def _draw(frame_rgb: np.ndarray, box, gt_box, thickness: int) -> np.ndarray:
+    """(H, W, 3) uint8 BGR frame with the boxes drawn (NaN boxes are skipped)."""
+    bgr = cv2.cvtColor(np.ascontiguousarray(frame_rgb, np.uint8), cv2.COLOR_RGB2BGR)
+    for b, color in ((gt_box, GT_BGR), (box, PRED_BGR)):
+        if b is None or not np.all(np.isfinite(b)):
+            continue
+        x, y, w, h = (float(v) for v in b)
+        # Box [x, y, w, h] covers pixels x .. x + w - 1 (pixel centers at integers).
+        p0 = (int(round(x)), int(round(y)))
+        p1 = (int(round(x + w - 1)), int(round(y + h - 1)))
+        cv2.rectangle(bgr, p0, p1, color, thickness)
+    return bgr
+
+
+def write_annotated_video(path, frames: Iterable[np.ndarray], boxes, *, gt=None, fps: float = 25,
+                          thickness: int = 2) -> int:
+    """Write frames with boxes drawn as MP4 (``mp4v``) or, if ``path`` ends with ``.gif``, GIF.
+
+    Args:
+      path: output file, ``.mp4`` (any other suffix is written with ``mp4v`` too) or ``.gif``;
+        parent folders are created.
+      frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames.
+      boxes: (T, 4) float tracked ``[x, y, w, h]``, 0-based px, drawn in red; NaN rows skipped.
+      gt: optional (T, 4) ground truth drawn in green (NaN rows skipped).
+      fps: frames per second of the output.
+      thickness: line width in px.
+    Returns:
+      the number of frames written (``min(T, len(frames))``).
+    Raises:
+      ValueError: bad box shapes, no frames, frames of changing size or not (H, W, 3).
+      OSError: the writer cannot be opened or fails to write.
+    """
+    boxes = np.asarray(boxes, np.float64)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise ValueError(f"boxes must be (T, 4); got {boxes.shape}")
+    if gt is not None:
+        gt = np.asarray(gt, np.float64)
+        if gt.shape != boxes.shape:
+            raise ValueError(f"gt must have the shape of boxes {boxes.shape}; got {gt.shape}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    gif = path.suffix.lower() == ".gif"
+    writer, gif_frames, size, count = None, [], None, 0
+    try:
+        for t, frame in enumerate(frames):
+            if t >= len(boxes):
+                break
+            frame = np.asarray(frame)
+            if frame.ndim != 3 or frame.shape[2] != 3:
+                raise ValueError(f"frame {t}: expected (H, W, 3) RGB, got shape {frame.shape}")
+            if size is None:
+                size = frame.shape[:2]
+                if not gif:
+                    fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+                    writer = cv2.VideoWriter(str(path), fourcc, float(fps), (size[1], size[0]))
+                    if not writer.isOpened():
+                        raise OSError(f"{path}: cannot open an mp4v video writer")
+            elif frame.shape[:2] != size:
+                raise ValueError(f"frame {t}: size {frame.shape[:2]} differs from the first frame's {size}")
+            bgr = _draw(frame, boxes[t], None if gt is None else gt[t], thickness)
+            if gif:
+                gif_frames.append(bgr)
+            else:
+                writer.write(bgr)
+            count += 1
+    finally:
+        if writer is not None:
+            writer.release()
+    if count == 0:
+        raise ValueError(f"{path}: no frames to write")
+    if gif:
+        animation = cv2.Animation()
+        animation.frames = gif_frames
+        animation.durations = [int(round(1000 / fps))] * len(gif_frames)
+        if not cv2.imwriteanimation(str(path), animation):
+            raise OSError(f"{path}: OpenCV could not write the GIF")
+    return count
+
+
+__all__ = ["write_annotated_video"]
