@@ -1,32 +1,24 @@
 """The high-level Python API: :func:`track` one sequence, :func:`track_many` a padded batch."""
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Sequence
+from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from jvtrack import sequences
 from jvtrack.trackers import driver, get_tracker
 
 CHUNK = 64  # frames per compiled chunk when tracking a stream of frames
 
 
 def check_box(box, image_hw, *, what: str = "box") -> np.ndarray:
-    """Validate a first-frame box ``[x, y, w, h]`` against an image of ``(height, width)``.
-
-    Returns the box as a (4,) float32 array; raises ValueError naming ``what`` when the box has
-    the wrong length, non-finite values, zero or negative size, or does not overlap the image.
-    """
-    b = np.asarray(box, dtype=np.float64).reshape(-1)
-    if b.shape != (4,):
-        raise ValueError(f"{what} must have 4 values [x, y, w, h], got {b.size}")
-    if not np.all(np.isfinite(b)):
-        raise ValueError(f"{what} {b.tolist()} has non-finite values")
-    x, y, w, h = b
-    if w <= 0 or h <= 0:
-        raise ValueError(f"{what} {b.tolist()} has zero or negative size")
-    height, width = image_hw
-    if x + w <= 0 or y + h <= 0 or x >= width or y >= height:
-        raise ValueError(f"{what} {b.tolist()} lies outside the {width}x{height} first frame")
+    """A first-frame box as (4,) float32 ``[x, y, w, h]``; :class:`~jvtrack.sequences.SequenceError`
+    (a ValueError) naming ``what`` unless it is 4 finite numbers of positive size overlapping an
+    image of ``image_hw = (height, width)``."""
+    b = sequences.parse_box(box, name=what)
+    sequences.check_first_box(b, image_hw, what)
     return b.astype(np.float32)
 
 
@@ -141,3 +133,28 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", 
     outs = driver.track_batch(tracker, batch, first, params, lengths, hws, cfg=cfg)
     out_boxes = np.asarray(outs.box)
     return [np.concatenate([first[i, None], out_boxes[i, : n - 1]]) for i, n in enumerate(lengths)]
+
+
+class Timed(NamedTuple):
+    """Boxes from :func:`track_timed` with the compile and tracking-only wall times."""
+
+    boxes: np.ndarray     # (T, 4) float32 [x, y, w, h]
+    compile_s: float      # first call minus second call, seconds
+    track_s: float        # second call (frames already in memory, compiled), seconds
+
+    @property
+    def fps(self) -> float:
+        """Tracking-only frames per second (frames after the first)."""
+        return (len(self.boxes) - 1) / max(self.track_s, 1e-9)
+
+
+def track_timed(frames: np.ndarray, box, method: str = "color", config=None, params=None) -> Timed:
+    """:func:`track` twice on in-memory frames: the first call compiles (when the shape is new),
+    the second is timed as tracking only. Both calls give the same boxes."""
+    start = time.perf_counter()
+    track(frames, box, method, config, params)
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    boxes = track(frames, box, method, config, params)
+    second = time.perf_counter() - start
+    return Timed(boxes, max(first - second, 0.0), second)

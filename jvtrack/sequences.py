@@ -216,7 +216,9 @@ def _read_image(path) -> np.ndarray:
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def _check_first_box(box: np.ndarray, hw: tuple[int, int], source) -> None:
+def check_first_box(box: np.ndarray, hw: tuple[int, int], source) -> None:
+    """Raise :class:`SequenceError` naming ``source`` unless the (4,) box is finite, has positive
+    size and overlaps an image of ``hw = (height, width)``."""
     if not (np.all(np.isfinite(box)) and box[2] > 0 and box[3] > 0):
         raise SequenceError(f"{source}: first box {box.tolist()} must be finite with positive width and height")
     x, y, w, h = box
@@ -245,7 +247,7 @@ def _load_video(path: Path, box) -> Sequence:
             count += 1
     finally:
         cap.release()
-    _check_first_box(first_box, first.shape[:2], path)
+    check_first_box(first_box, first.shape[:2], path)
     return Sequence(path.stem, (), str(path), _user_boxes(first_box, count))
 
 
@@ -277,7 +279,7 @@ def _load_folder(folder: Path, box) -> Sequence:
         raise SequenceError(f"{image_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
     if gt_file is None:
         first_box = parse_box(box)
-        _check_first_box(first_box, _read_image(images[0]).shape[:2], images[0])
+        check_first_box(first_box, _read_image(images[0]).shape[:2], images[0])
         return Sequence(folder.name, tuple(map(str, images)), None, _user_boxes(first_box, len(images)))
     boxes = read_groundtruth(gt_file, one_based=one_based)
     frame_range = _frame_range(folder)
@@ -290,7 +292,7 @@ def _load_folder(folder: Path, box) -> Sequence:
             )
     elif len(images) != len(boxes):
         raise SequenceError(f"{gt_file}: {len(boxes)} ground-truth rows but {len(images)} images in {image_dir}")
-    _check_first_box(boxes[0], _read_image(images[0]).shape[:2], gt_file)
+    check_first_box(boxes[0], _read_image(images[0]).shape[:2], gt_file)
     return Sequence(folder.name, tuple(map(str, images)), None, boxes)
 
 
@@ -474,6 +476,7 @@ __all__ = [
     "IMAGE_SUFFIXES",
     "Sequence",
     "SequenceError",
+    "check_first_box",
     "find_sequences",
     "is_sequence_folder",
     "iter_frames",

@@ -80,10 +80,10 @@ def test_same_shapes_do_not_retrace():
 
 
 @pytest.mark.parametrize("box, message", [
-    ([1, 2, 3], "4 values"),
-    ([1, 2, 0, 5], "zero or negative size"),
-    ([100, 2, 5, 5], "outside"),
-    ([1, np.nan, 5, 5], "non-finite"),
+    ([1, 2, 3], "4 finite numbers"),
+    ([1, 2, 0, 5], "positive width and height"),
+    ([100, 2, 5, 5], "does not overlap"),
+    ([1, np.nan, 5, 5], "4 finite numbers"),
 ])
 def test_bad_boxes(box, message):
     frames, _ = _blob_sequence(3, 30, 40, 5)
