@@ -1,0 +1,182 @@
+"""Stereo calibration: joint LM over both cameras' intrinsics, the relative pose and the boards.
+
+Unknowns (one ``lm.solve``): left and right intrinsics (9 + 9, ``camera`` layout), the relative
+pose ``(rvec, tvec)`` (a Rodrigues vector: minimal, 3 parameters) and each view's board pose in
+the left camera. The right camera sees view i at ``R @ (R_i X + t_i) + T``: ``R, T`` map
+left-camera coordinates to right-camera coordinates, as ``cv2.stereoCalibrate`` returns them.
+The cost is the pixel reprojection error in both images, the same as cv2.stereoCalibrate with
+``CALIB_USE_INTRINSIC_GUESS`` (all five distortion coefficients free).
+
+Initial values: a mono calibration of each camera (``mono.calibrate``), the relative pose from
+the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R_l,i^T``;
+translation: the per-axis median of ``t_r,i - R t_l,i``).
+
+Like ``mono.calibrate``, ``calibrate`` is jitted, expects float64 inputs under
+``jax.enable_x64(True)`` (``calibrate_views`` sets it), works under vmap and is differentiable
+w.r.t. the corners (reverse mode).
+"""
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jvtrack.calibration import camera, lm, mono, rotation
+
+_N_CAMERA = 2 * camera.INTRINSICS_SIZE + camera.POSE_SIZE  # 24 parameters before the views
+
+
+class StereoCalibration(NamedTuple):
+    """Result of ``calibrate``. V views, N corners per view."""
+
+    intrinsics_left: jax.Array  # (9,) left camera [fx, fy, cx, cy, k1, k2, p1, p2, k3]
+    intrinsics_right: jax.Array  # (9,) right camera
+    rvec: jax.Array  # (3,) Rodrigues vector of R, rad
+    R: jax.Array  # (3, 3) left-camera -> right-camera rotation
+    T: jax.Array  # (3,) left-camera -> right-camera translation, board units
+    rvecs: jax.Array  # (V, 3) board -> left camera rotations
+    tvecs: jax.Array  # (V, 3) board -> left camera translations
+    rms: jax.Array  # () RMS per point over both cameras, px (as cv2.stereoCalibrate)
+    rms_left: jax.Array  # () RMS per point, left images, px
+    rms_right: jax.Array  # () RMS per point, right images, px
+    per_view_rms: jax.Array  # (V, 2) RMS per point of each view [left, right], px
+    covariance: jax.Array  # (24, 24) covariance of [intr_left, intr_right, rvec, T]
+    converged: jax.Array  # () bool
+    iterations: jax.Array  # () int
+    degenerate: jax.Array  # () bool, boards nearly parallel in either camera
+
+
+def pack(intrinsics_left, intrinsics_right, rvec, tvec, rvecs, tvecs):
+    """Parameter vector (24 + 6V,)."""
+    views = jnp.concatenate([rvecs, tvecs], axis=-1).ravel()
+    return jnp.concatenate([intrinsics_left, intrinsics_right, rvec, tvec, views])
+
+
+def unpack(x):
+    """Inverse of ``pack``."""
+    n = camera.INTRINSICS_SIZE
+    poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
+    return x[:n], x[n : 2 * n], x[2 * n : 2 * n + 3], x[2 * n + 3 : _N_CAMERA], poses[:, :3], poses[:, 3:]
+
+
+def _project_right(intrinsics, rvec, tvec, rvecs, tvecs, object_points):
+    r = rotation.rodrigues_to_matrix(rvec)
+    r_views = rotation.rodrigues_to_matrix(rvecs)  # (V, 3, 3)
+    cam = jnp.einsum("ij,vjk,nk->vni", r, r_views, object_points)
+    cam = cam + (tvecs @ r.T + tvec)[:, None, :]
+    return camera.project_camera_points(cam, intrinsics)
+
+
+def residuals(x, object_points, corners_left, corners_right):
+    """Reprojection residuals (2 * V * N * 2,) px: left views, then right views."""
+    il, ir, rvec, tvec, rvecs, tvecs = unpack(x)
+    left = mono.project_views(il, rvecs, tvecs, object_points) - corners_left
+    right = _project_right(ir, rvec, tvec, rvecs, tvecs, object_points) - corners_right
+    return jnp.concatenate([left.ravel(), right.ravel()])
+
+
+def initial_relative_pose(rvecs_left, tvecs_left, rvecs_right, tvecs_right):
+    """Relative pose (rvec (3,), tvec (3,)) from per-view board poses of both cameras."""
+    rl = rotation.rodrigues_to_matrix(rvecs_left)
+    rr = rotation.rodrigues_to_matrix(rvecs_right)
+    r = rotation.nearest_rotation(jnp.mean(rr @ jnp.swapaxes(rl, -1, -2), axis=0))
+    t = jnp.median(tvecs_right - tvecs_left @ r.T, axis=0)
+    return rotation.matrix_to_rodrigues(r), t
+
+
+def _initial_parameters(left, right):
+    rvec0, tvec0 = initial_relative_pose(left.rvecs, left.tvecs, right.rvecs, right.tvecs)
+    return pack(left.intrinsics, right.intrinsics, rvec0, tvec0, left.rvecs, left.tvecs)
+
+
+@functools.partial(jax.jit, static_argnames=("maxiter",))
+def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxiter=100):
+    """Joint LM from initial parameters ``x0`` (24 + 6V,) (see ``pack``).
+
+    object_points: (N, 3); corners_left, corners_right: (V, N, 2) px; degenerate: () bool
+    carried into the result. Returns StereoCalibration.
+    """
+    result = lm.solve(
+        residuals, x0, object_points, corners_left, corners_right,
+        maxiter=maxiter, stop_criterion="madsen-nielsen",
+    )
+    il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
+    sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
+    cov = lm.covariance(residuals, result.params, object_points, corners_left, corners_right)
+    return StereoCalibration(
+        intrinsics_left=il,
+        intrinsics_right=ir,
+        rvec=rvec,
+        R=rotation.rodrigues_to_matrix(rvec),
+        T=tvec,
+        rvecs=rvecs,
+        tvecs=tvecs,
+        rms=jnp.sqrt(jnp.mean(sq)),
+        rms_left=jnp.sqrt(jnp.mean(sq[0])),
+        rms_right=jnp.sqrt(jnp.mean(sq[1])),
+        per_view_rms=jnp.sqrt(jnp.mean(sq, axis=-1)).T,
+        covariance=cov[:_N_CAMERA, :_N_CAMERA],
+        converged=result.converged,
+        iterations=result.iterations,
+        degenerate=degenerate,
+    )
+
+
+def _check_shapes(corners_left, corners_right):
+    if corners_left.shape != corners_right.shape:
+        raise ValueError(
+            f"left and right views do not match: corners {corners_left.shape} vs "
+            f"{corners_right.shape}"
+        )
+
+
+@functools.partial(jax.jit, static_argnames=("maxiter",))
+def calibrate(object_points, corners_left, corners_right, image_size, *, maxiter=100):
+    """Calibrate a stereo pair from V views of a board seen by both cameras (one jitted
+    function: mono calibrations, initial relative pose, joint LM).
+
+    object_points: (N, 3) float64 board corners (z = 0), board units; corners_left,
+    corners_right: (V, N, 2) float64 pixels, view i of both taken at the same time;
+    image_size: (2,) [width, height] px (both cameras). Returns StereoCalibration.
+    """
+    _check_shapes(corners_left, corners_right)
+    left = mono.calibrate(object_points, corners_left, image_size, maxiter=maxiter)
+    right = mono.calibrate(object_points, corners_right, image_size, maxiter=maxiter)
+    x0 = _initial_parameters(left, right)
+    degenerate = left.degenerate | right.degenerate
+    return refine(x0, object_points, corners_left, corners_right, degenerate, maxiter=maxiter)
+
+
+def calibrate_views(object_points, corners_left, corners_right, image_size, *, maxiter=100):
+    """Host-level entry point: float64 on, input checks, exceptions for bad input.
+
+    Arguments as ``calibrate`` (array-like). Returns StereoCalibration with numpy leaves.
+    Raises ValueError for mismatched left/right views, fewer than 3 views, degenerate boards
+    or a non-finite result.
+    """
+    corners_left = np.asarray(corners_left, dtype=np.float64)
+    corners_right = np.asarray(corners_right, dtype=np.float64)
+    _check_shapes(corners_left, corners_right)
+    if corners_left.ndim != 3 or corners_left.shape[0] < mono.MIN_VIEWS:
+        raise ValueError(
+            f"stereo calibration needs at least {mono.MIN_VIEWS} views with the board found in "
+            f"both images, got {corners_left.shape[0] if corners_left.ndim == 3 else 0}"
+        )
+    with jax.enable_x64(True):
+        # The same steps as ``calibrate``, as separately jitted pieces: the mono calibration
+        # compiles once for both cameras (compiling ``calibrate`` whole takes much longer).
+        obj = jnp.asarray(object_points, dtype=jnp.float64)
+        size = jnp.asarray(image_size, dtype=jnp.float64)
+        cl, cr = jnp.asarray(corners_left), jnp.asarray(corners_right)
+        left = mono.calibrate(obj, cl, size, maxiter=maxiter)
+        right = mono.calibrate(obj, cr, size, maxiter=maxiter)
+        x0 = jax.jit(_initial_parameters)(left, right)
+        result = refine(x0, obj, cl, cr, left.degenerate | right.degenerate, maxiter=maxiter)
+        result = jax.tree_util.tree_map(np.asarray, result)
+    if bool(result.degenerate):
+        raise ValueError("degenerate views: all boards are nearly parallel in one camera")
+    if not np.isfinite(result.rms):
+        raise ValueError("stereo calibration failed: non-finite reprojection error")
+    return result

@@ -1,0 +1,117 @@
+"""``jvtrack calibrate mono|stereo``: contract fields, YAML read back by cv2.FileStorage,
+the per-view plot, and every bad-input case."""
+import argparse
+import glob
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from jvtrack.calibration import cli
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "calibration" / "opencv_stereo_9x6"
+
+
+def _run(argv):
+    parser = argparse.ArgumentParser(prog="jvtrack")
+    cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def _shared(side):
+    if not DATA.is_dir():
+        pytest.skip(f"shared calibration data not found at {DATA}")
+    return sorted(glob.glob(str(DATA / f"{side}*.jpg")))
+
+
+def _render_board(path, angle, shift):
+    """A 9x6-inner-corner board (30 px squares) turned in the image plane and shifted: all
+    such boards are parallel to the sensor."""
+    board = np.full((7 * 30 + 60, 10 * 30 + 60), 255, np.uint8)
+    for i in range(7):
+        for j in range(10):
+            if (i + j) % 2 == 0:
+                board[30 + i * 30:60 + i * 30, 30 + j * 30:60 + j * 30] = 0
+    m = cv2.getRotationMatrix2D((board.shape[1] / 2, board.shape[0] / 2), angle, 1.0)
+    m[:, 2] += shift
+    image = cv2.warpAffine(board, m, (640, 480), borderValue=255)
+    cv2.imwrite(str(path), image)
+    return str(path)
+
+
+def test_mono_on_shared_set_writes_contract(tmp_path):
+    images = _shared("left")
+    out = tmp_path / "mono.json"
+    assert _run(["calibrate", "mono", *images, "--board", "9x6", "--square", "1.0", "--out", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert {"rms", "K", "dist", "image_size", "views", "covariance"} <= set(d)
+    assert d["image_size"] == [640, 480] and len(d["views"]) == 13 and len(d["dist"]) == 5
+    assert 0.40 < d["rms"] < 0.42 and 530 < d["K"][0][0] < 542
+    assert np.array(d["covariance"]["matrix"]).shape == (9, 9)
+
+
+def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path):
+    left, right = _shared("left"), _shared("right")
+    out, plot, yml = tmp_path / "stereo.json", tmp_path / "views.png", tmp_path / "stereo.yml"
+    argv = ["calibrate", "stereo", "--left", *left, "--right", *right, "--board", "9x6",
+            "--square", "1.0", "--out", str(out), "--plot", str(plot), "--yaml", str(yml)]
+    assert _run(argv) == 0
+    d = json.loads(out.read_text())
+    assert {"rms", "left", "right", "R", "T"} <= set(d)
+    for side in ("left", "right"):
+        assert {"K", "dist", "rms"} <= set(d[side])
+    assert 0.43 < d["rms"] < 0.46 and -3.4 < d["T"][0] < -3.3
+    assert cv2.imread(str(plot)) is not None
+    fs = cv2.FileStorage(str(yml), cv2.FILE_STORAGE_READ)
+    np.testing.assert_allclose(fs.getNode("K1").mat(), d["left"]["K"], rtol=1e-12)
+    np.testing.assert_allclose(fs.getNode("T").mat().ravel(), d["T"], rtol=1e-12)
+    np.testing.assert_allclose(fs.getNode("R").mat(), d["R"], rtol=1e-12)
+    assert fs.getNode("D2").mat().shape == (1, 5) and fs.getNode("image_width").real() == 640
+    assert fs.getNode("P2").mat().shape == (3, 4)
+    fs.release()
+
+
+def test_no_images(tmp_path):
+    with pytest.raises(ValueError, match="no images"):
+        _run(["calibrate", "mono", "--out", str(tmp_path / "x.json")])
+    with pytest.raises(ValueError, match="--left and --right"):
+        _run(["calibrate", "stereo", "--left", "a.png", "--out", str(tmp_path / "x.json")])
+
+
+def test_unreadable_and_missing_files(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("not an image")
+    with pytest.raises(ValueError, match="notes.txt: cv2 cannot read"):
+        _run(["calibrate", "mono", str(text), "--out", str(tmp_path / "x.json")])
+    with pytest.raises(ValueError, match="missing.png: no such image file"):
+        _run(["calibrate", "mono", str(tmp_path / "missing.png"), "--out", str(tmp_path / "x.json")])
+    with pytest.raises(ValueError, match="--board"):
+        _run(["calibrate", "mono", str(text), "--board", "9by6", "--out", str(tmp_path / "x.json")])
+
+
+def test_fewer_than_three_detections_name_the_failed_images(tmp_path):
+    blank = []
+    for i in range(3):
+        path = tmp_path / f"blank{i}.png"
+        cv2.imwrite(str(path), np.full((480, 640), 128, np.uint8))
+        blank.append(str(path))
+    good = [_render_board(tmp_path / "board.png", 0.0, (100, 50))]
+    with pytest.raises(ValueError, match=r"found in 1 view.*blank0.png, .*blank1.png, .*blank2.png"):
+        _run(["calibrate", "mono", *good, *blank, "--out", str(tmp_path / "x.json")])
+
+
+def test_mismatched_left_right_lists(tmp_path):
+    with pytest.raises(ValueError, match="--left has 2 images but --right has 1"):
+        _run(["calibrate", "stereo", "--left", "a.png", "b.png", "--right", "c.png",
+              "--out", str(tmp_path / "x.json")])
+
+
+def test_degenerate_parallel_boards_are_reported(tmp_path):
+    rng = np.random.default_rng(0)
+    images = [_render_board(tmp_path / f"b{i:02d}.png", rng.uniform(-20, 20), rng.uniform([20, 20], [260, 180]))
+              for i in range(13)]
+    with pytest.raises(ValueError, match="degenerate views.*parallel"):
+        _run(["calibrate", "mono", *images, "--out", str(tmp_path / "x.json")])
