@@ -16,7 +16,8 @@ Call it inside ``jax.jit`` (the calibration entry points do): jaxopt builds a ne
 and so a new inner jit, for every eager call.
 """
 
-from typing import Callable, NamedTuple, Union
+import dataclasses
+from typing import Callable, NamedTuple, Optional, Union
 
 import jax
 import jax.numpy as jnp
@@ -43,6 +44,16 @@ _IMPLICIT_SOLVES = {
 }
 
 
+@dataclasses.dataclass(eq=False)
+class _LMWithDiag(jaxopt.LevenbergMarquardt):
+    """jaxopt's LM with a caller-supplied diag(J^T J) for the initial damping (see ``solve``)."""
+
+    jtj_diag: Optional[Callable] = None
+
+    def _jtj_diag_op(self, params, *args, **kwargs):
+        return self.jtj_diag(lambda v: self._jtj_op(params, v, *args, **kwargs))
+
+
 def solve(
     residual_fn: Callable[..., jax.Array],
     x0: jax.Array,
@@ -56,6 +67,7 @@ def solve(
     xtol: float = 1e-12,
     gtol: float = 1e-10,
     implicit_solve: Union[str, Callable] = "lu",
+    jtj_diag: Optional[Callable] = None,
 ) -> LMResult:
     """Minimize ``0.5 * ||residual_fn(x, *args)||^2`` over x by Levenberg-Marquardt.
 
@@ -77,6 +89,10 @@ def solve(
     implicit_solve: linear solver for implicit differentiation of the optimum: ``"lu"``
       (dense, small problems), ``"cholesky"``, ``"cg"``, ``"normal_cg"`` or a callable
       ``(matvec, b) -> x``.
+    jtj_diag: None, or a static callable ``jtj_diag(matvec) -> (n,)`` giving diag(J^T J) from
+      ``matvec(v) = J^T J v``, for the initial damping with ``materialize_jac=False``. Without
+      it jaxopt computes that diagonal as ``vmap(matvec)(eye(n))`` (n products, an (n, n)
+      identity), which large structured problems (bundle adjustment) cannot afford.
 
     Returns an ``LMResult``. ``converged`` is False when maxiter ran out first; the other
     fields then hold the last iterate. A non-finite cost or gradient also gives False.
@@ -87,7 +103,8 @@ def solve(
     # would be tracers leaked into the inner jit, and jax.grad(jax.jit(f)) then fails with
     # "No constant handler for type DynamicJaxprTracer".
     with jax.ensure_compile_time_eval():
-        lm = jaxopt.LevenbergMarquardt(
+        extra = {} if jtj_diag is None else {"jtj_diag": jtj_diag}
+        lm = (jaxopt.LevenbergMarquardt if jtj_diag is None else _LMWithDiag)(
             residual_fun=residual_fn,
             maxiter=maxiter,
             tol=tol,
@@ -101,6 +118,7 @@ def solve(
             implicit_diff=True,
             implicit_diff_solve=implicit,
             jit=True,
+            **extra,
         )
     params, state = lm.run(x0, *args)
     cost, residual, iterations, error = state.value, state.residual, state.iter_num, state.error

@@ -1,0 +1,58 @@
+"""``jvtrack ba PROBLEM.txt --out F.json``: bundle adjustment of a BAL problem file.
+
+Writes ``{"initial_cost", "final_cost", "iterations", "compile_seconds", "solve_seconds"}`` (a
+contract: these names are relied on). Costs are ``0.5 * sum(residuals ** 2)`` in pixels^2 (the
+robust cost with ``--loss``); seconds are wall-clock, the compile apart from the solve.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from jvtrack.calibration.bundle import LOSSES
+
+
+def register(subparsers) -> None:
+    """Add the ``ba`` command to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "ba", help="bundle adjustment of a BAL problem",
+        description="Bundle adjustment of a Bundle Adjustment in the Large (BAL) text file "
+                    "(camera = Rodrigues(3), t(3), f, k1, k2) by Levenberg-Marquardt; writes the "
+                    "initial and final cost, the iteration count and the compile and solve times.")
+    p.add_argument("problem", help="BAL problem file (uncompressed text)")
+    p.add_argument("--out", required=True, help="JSON file to write")
+    p.add_argument("--loss", choices=LOSSES, default="linear", help="robust loss (default: linear)")
+    p.add_argument("--f-scale", type=float, default=1.0,
+                   help="inlier scale of the robust loss in pixels (default: 1.0)")
+    p.add_argument("--maxiter", type=int, default=20, help="LM iteration cap (default: 20)")
+    p.set_defaults(func=run_ba)
+
+
+def run_ba(args) -> int:
+    """Run the ``ba`` command from parsed arguments; returns the exit status (0)."""
+    from jvtrack.calibration.bal import load_bal
+    from jvtrack.calibration.bundle import timed_bundle_adjust
+
+    if args.maxiter < 1:
+        raise ValueError(f"--maxiter must be at least 1, got {args.maxiter}")
+    problem = load_bal(args.problem)
+    print(f"{args.problem}: {len(problem.cameras)} cameras, {len(problem.points)} points, "
+          f"{len(problem.obs)} observations", flush=True)
+    result, compile_seconds, solve_seconds = timed_bundle_adjust(
+        *problem, loss=args.loss, f_scale=args.f_scale, maxiter=args.maxiter,
+        log=lambda message: print(message, flush=True))
+    summary = {
+        "initial_cost": float(result.initial_cost),
+        "final_cost": float(result.final_cost),
+        "iterations": int(result.iterations),
+        "compile_seconds": compile_seconds,
+        "solve_seconds": solve_seconds,
+    }
+    print(f"cost {summary['initial_cost']:.6g} -> {summary['final_cost']:.6g} after "
+          f"{summary['iterations']} iterations (compile {compile_seconds:.1f} s, "
+          f"solve {solve_seconds:.1f} s)")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,228 @@
+"""Bundle adjustment: a real tiny BAL problem against SciPy, a synthetic problem with a known
+solution, SciPy's robust losses, exactly fixed parameters, the Schur solve against a dense solve.
+
+Every bundle_adjust call here has the shapes of dubrovnik-3-7 (3 cameras, 7 points, 19
+observations) and the default static options, so the whole file compiles the solver once.
+"""
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from jvtrack.calibration import bundle
+from jvtrack.calibration.bal import bal_project, bal_residuals, load_bal
+from jvtrack.calibration.bundle import bundle_adjust, robust_residuals, robust_rho
+
+DUBROVNIK = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "bal" / "dubrovnik"
+             / "dubrovnik-3-7-pre.txt")
+
+
+@pytest.fixture(scope="module")
+def dubrovnik():
+    if not DUBROVNIK.is_file():
+        pytest.skip(f"BAL data {DUBROVNIK} absent (../shared/data/bal next to the repo)")
+    return load_bal(DUBROVNIK)
+
+
+def _numpy_cost(cameras, points, prob, *, loss="linear", f_scale=1.0):
+    """SciPy's least_squares cost at the given parameters (max_nfev=1 stops at x0)."""
+    c = len(cameras)
+    x0 = np.hstack([cameras.ravel(), points.ravel()])
+
+    def fun(x):
+        with jax.enable_x64(True):
+            return np.asarray(bal_residuals(x[:9 * c].reshape(c, 9), x[9 * c:].reshape(-1, 3),
+                                            prob.cam_idx, prob.pt_idx, prob.obs)).ravel()
+
+    return fun, x0, least_squares(fun, x0, method="trf", loss=loss, f_scale=f_scale,
+                                  max_nfev=1).cost
+
+
+def _synthetic():
+    """3 cameras around 7 points, 19 noise-free observations (each point seen 2 or 3 times)."""
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-1.0, 1.0, (7, 3))
+    cameras = np.zeros((3, 9))
+    cameras[:, :3] = [[0.0, 0.0, 0.0], [0.05, -0.2, 0.02], [-0.04, 0.25, -0.03]]
+    cameras[:, 3:6] = [[0.0, 0.0, -6.0], [1.2, 0.1, -6.5], [-1.1, -0.2, -5.8]]
+    cameras[:, 6:] = [[500.0, 1e-2, -1e-3], [520.0, -2e-2, 2e-3], [480.0, 5e-3, 1e-3]]
+    pairs = [(c, p) for p in range(7) for c in range(3)]
+    del pairs[4], pairs[10]  # point 1 unseen by camera 1, point 3 by camera 2
+    cam_idx = np.array([c for c, _ in pairs], np.int32)
+    pt_idx = np.array([p for _, p in pairs], np.int32)
+    with jax.enable_x64(True):
+        obs = np.asarray(_project_all(cameras, points, cam_idx, pt_idx))
+    return cameras, points, cam_idx, pt_idx, obs
+
+
+@jax.jit
+def _project_all(cameras, points, cam_idx, pt_idx):
+    return jax.vmap(bal_project)(cameras[cam_idx], points[pt_idx])
+
+
+def test_dubrovnik_cost_drops_and_is_what_it_says(dubrovnik):
+    fun, x0, start = _numpy_cost(dubrovnik.cameras, dubrovnik.points, dubrovnik)
+    result = bundle_adjust(*dubrovnik)
+    assert result.cameras.dtype == jnp.float64 and result.cameras.shape == (3, 9)
+    # initial cost by hand: 0.5 * SSE of the numpy-checked residuals (12.06 px RMS, 38 values)
+    assert float(result.initial_cost) == pytest.approx(start, rel=1e-12)
+    assert start == pytest.approx(0.5 * 38 * 12.06 ** 2, rel=1e-3)
+    # underdetermined (38 residuals, 48 parameters): SciPy's trf reaches ~1e-17 after 85
+    # evaluations; 20 LM iterations here bring 2764 below 0.2 (measured 0.199)
+    assert float(result.final_cost) < 2e-4 * start
+    _, _, rescored = _numpy_cost(np.asarray(result.cameras), np.asarray(result.points), dubrovnik)
+    assert rescored == pytest.approx(float(result.final_cost), rel=1e-9)
+
+
+def test_dubrovnik_points_match_scipy(dubrovnik):
+    """Cameras held: a well-posed problem (each point seen 2-3 times); same optimum as SciPy."""
+    result = bundle_adjust(*dubrovnik, fixed_cameras=np.ones(3, bool))
+    np.testing.assert_array_equal(result.cameras, dubrovnik.cameras)
+
+    def fun(x):
+        with jax.enable_x64(True):
+            return np.asarray(bal_residuals(dubrovnik.cameras, x.reshape(-1, 3), dubrovnik.cam_idx,
+                                            dubrovnik.pt_idx, dubrovnik.obs)).ravel()
+
+    scipy = least_squares(fun, dubrovnik.points.ravel(), method="trf", x_scale="jac",
+                          ftol=1e-15, xtol=1e-15, gtol=1e-15)
+    assert scipy.cost > 1.0  # a real residual remains
+    assert float(result.final_cost) == pytest.approx(scipy.cost, rel=1e-9)
+    np.testing.assert_allclose(result.points, scipy.x.reshape(-1, 3), rtol=1e-6, atol=1e-6)
+
+
+def test_synthetic_recovers_known_solution_with_fixed_parameters():
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    fixed_cameras = np.zeros((3, 9), bool)
+    fixed_cameras[:2] = True  # cameras 0 and 1 fix the gauge (pose and scale)
+    fixed_cameras[2, 7:] = True  # camera 2 keeps its distortion
+    fixed_points = np.zeros(7, bool)
+    fixed_points[5] = True
+    start_cams, start_pts = cameras.copy(), points.copy()
+    start_cams[2, :6] += [0.01, -0.02, 0.015, 0.1, -0.05, 0.08]
+    start_cams[2, 6] *= 1.02
+    start_pts[np.arange(7) != 5] += np.random.default_rng(4).normal(0.0, 0.05, (6, 3))
+    start_cams[:2, 6] += 7.0  # wrong but held: the fit may not move them
+
+    result = bundle_adjust(start_cams, start_pts, cam_idx, pt_idx, obs,
+                           fixed_cameras=fixed_cameras, fixed_points=fixed_points)
+    out_cams, out_pts = np.asarray(result.cameras), np.asarray(result.points)
+    np.testing.assert_array_equal(out_cams[fixed_cameras], start_cams[fixed_cameras])
+    np.testing.assert_array_equal(out_pts[5], start_pts[5])
+    assert float(result.final_cost) < float(result.initial_cost)
+
+    # with only the correct values held, the noise-free problem is solved exactly
+    start_cams[:2, 6] -= 7.0
+    result = bundle_adjust(start_cams, start_pts, cam_idx, pt_idx, obs,
+                           fixed_cameras=fixed_cameras, fixed_points=fixed_points)
+    assert float(result.initial_cost) > 100.0
+    assert float(result.final_cost) < 1e-9  # from 659: converged (gradient below tol)
+    # f against depth is the weakest direction (narrow field of view): 3e-6 relative measured
+    np.testing.assert_allclose(result.cameras, cameras, rtol=2e-5, atol=1e-6)
+    np.testing.assert_allclose(result.points, points, atol=1e-5)
+    assert bool(result.converged)
+
+
+@pytest.mark.parametrize("loss", ["huber", "cauchy"])
+def test_robust_cost_matches_scipy(dubrovnik, loss):
+    _, _, scipy_start = _numpy_cost(dubrovnik.cameras, dubrovnik.points, dubrovnik,
+                                    loss=loss, f_scale=3.0)
+    result = bundle_adjust(*dubrovnik, loss=loss, f_scale=3.0)
+    assert float(result.initial_cost) == pytest.approx(scipy_start, rel=1e-12)
+    _, _, scipy_end = _numpy_cost(np.asarray(result.cameras), np.asarray(result.points),
+                                  dubrovnik, loss=loss, f_scale=3.0)
+    assert float(result.final_cost) == pytest.approx(scipy_end, rel=1e-9)
+    assert float(result.final_cost) < 0.01 * scipy_start
+
+
+@jax.jit
+def _robust_values(z, f):
+    """rho(z), the rewritten-residual cost, the SciPy-form cost and its gradient, per loss."""
+    values = {}
+    for loss in bundle.LOSSES:
+        def cost(g):
+            return 0.5 * jnp.sum(robust_residuals(g, 2.0, loss=loss) ** 2)
+        values[loss] = (robust_rho(z, loss=loss), cost(f),
+                        0.5 * 4.0 * jnp.sum(robust_rho((f / 2.0) ** 2, loss=loss)),
+                        jax.grad(cost)(f))
+    return values
+
+
+def test_robust_rho_definitions_and_gradients():
+    z = np.array([0.0, 1e-12, 0.25, 1.0, 4.0, 100.0])
+    f = np.array([-7.0, -0.5, 0.0, 1e-9, 2.0, 30.0])
+    with jax.enable_x64(True):
+        values = _robust_values(z, f)
+    expected = {"linear": z, "huber": [0.0, 1e-12, 0.25, 1.0, 3.0, 19.0], "cauchy": np.log1p(z)}
+    for loss, (rho, cost, scipy_form, grad) in values.items():
+        np.testing.assert_allclose(rho, expected[loss], rtol=1e-12, atol=1e-20)
+        np.testing.assert_allclose(cost, scipy_form, rtol=1e-12)
+        assert np.all(np.isfinite(grad))
+    with pytest.raises(ValueError, match="loss must be one of"):
+        robust_rho(z, loss="soft_l1")
+
+
+@jax.jit
+def _structured_and_dense(jac, b, ridge, cam_idx, pt_idx):
+    jtj = jac.T @ jac
+    got = bundle._schur_solve(lambda v: jtj @ v, b, ridge, None, num_cameras=3, cg_maxiter=200,
+                              cg_tol=1e-12)
+    want = jnp.linalg.solve(jtj + ridge * jnp.eye(b.size), b)
+    diagonal = bundle._jtj_diagonal(lambda v: jtj @ v, b.size, num_cameras=3)
+    column_sq = bundle._column_norms_sq(lambda v: jac @ v, b.size, cam_idx, pt_idx, num_cameras=3)
+    return got, want, diagonal, column_sq, jnp.diag(jtj)
+
+
+def test_structured_solve_matches_dense_solve():
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    with jax.enable_x64(True):
+        x = np.hstack([cameras.ravel(), points.ravel()])
+        jac = np.asarray(jax.jit(jax.jacfwd(lambda x: bal_residuals(
+            x[:27].reshape(3, 9), x[27:].reshape(7, 3), cam_idx, pt_idx, obs + 1.0).ravel()))(x))
+        jac = jac / np.linalg.norm(jac, axis=0) * np.linspace(0.5, 2.0, x.size)
+        b = np.random.default_rng(5).normal(size=x.shape)
+        got, want, diagonal, column_sq, dense_diag = _structured_and_dense(
+            jac, b, 1e-3, cam_idx, pt_idx)
+    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(diagonal, dense_diag, rtol=1e-12)
+    np.testing.assert_allclose(column_sq, dense_diag, rtol=1e-12)
+
+
+def test_same_shapes_compile_once(dubrovnik):
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    bundle_adjust(cameras, points, cam_idx, pt_idx, obs)
+    before = bundle._bundle_adjust._cache_size()
+    bundle_adjust(*dubrovnik, loss="cauchy", f_scale=5.0, fixed_points=np.arange(7) < 2)
+    assert bundle._bundle_adjust._cache_size() == before
+
+
+def test_float32_default_is_left_alone():
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    result = bundle_adjust(cameras, points, cam_idx, pt_idx, obs)
+    assert result.points.dtype == jnp.float64
+    assert jnp.zeros(2).dtype == jnp.float32  # float32 trackers in the same process still work
+    assert (jnp.ones(3, jnp.float32) * 2.0).dtype == jnp.float32
+
+
+def test_bad_inputs_are_named():
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    cases = [
+        (dict(cameras=cameras[:, :8]), "cameras must be"),
+        (dict(points=points[:, :2]), "points must be"),
+        (dict(obs=obs[:-1]), "obs must be"),
+        (dict(cam_idx=cam_idx + 1), "cam_idx has values outside"),
+        (dict(pt_idx=pt_idx - 1), "pt_idx has values outside"),
+    ]
+    base = dict(cameras=cameras, points=points, cam_idx=cam_idx, pt_idx=pt_idx, obs=obs)
+    for change, message in cases:
+        with pytest.raises(ValueError, match=message):
+            bundle_adjust(**{**base, **change})
+    with pytest.raises(ValueError, match="loss must be one of"):
+        bundle_adjust(**base, loss="l1")
+    with pytest.raises(ValueError, match="f_scale must be positive"):
+        bundle_adjust(**base, loss="huber", f_scale=0.0)
+    with pytest.raises(ValueError, match="fixed_cameras must be"):
+        bundle_adjust(**base, fixed_cameras=np.zeros((3, 4), bool))
