@@ -1,26 +1,30 @@
 """Connected-component labelling of binary masks in fixed-shape JAX.
 
-Algorithm: every foreground pixel starts with its own flat index as label; each round takes the
-minimum label over the pixel's neighbourhood (foreground only) and then jumps pointers
-(``label <- label[label]``, twice), until nothing changes (``lax.while_loop``). On convergence each
-component carries the smallest flat index among its pixels, so labels are stable and independent
-of scan order. The partition equals ``cv2.connectedComponents``'s (its numbering differs).
+Algorithm: every foreground pixel starts with its own flat index as label. Each round takes the
+minimum label over the pixel's neighbourhood (foreground only; shifted slices, which XLA fuses)
+and jumps pointers twice (``label <- label[label]``); rounds repeat until nothing changes
+(``lax.while_loop``). The number of rounds grows with the components' geodesic length (blobs need
+a few, long thin corridors many), so label small grids (the color tracker labels a 30 x 30 block
+grid). On convergence each component carries the smallest flat index among its pixels, so labels
+are stable and independent of scan order. The partition equals ``cv2.connectedComponents``'s
+(its numbering differs).
 """
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 
 def _neighbour_min(lab, sentinel, connectivity):
-    if connectivity == 8:
-        return lax.reduce_window(lab, sentinel, lax.min, (3, 3), (1, 1), ((1, 1), (1, 1)))
+    h, w = lab.shape
     p = jnp.pad(lab, 1, constant_values=sentinel)
-    return jnp.minimum(
-        jnp.minimum(p[1:-1, 1:-1], jnp.minimum(p[:-2, 1:-1], p[2:, 1:-1])),
-        jnp.minimum(p[1:-1, :-2], p[1:-1, 2:]),
-    )
+    if connectivity == 8:
+        shifts = [(dy, dx) for dy in range(3) for dx in range(3)]
+    else:
+        shifts = [(1, 1), (0, 1), (2, 1), (1, 0), (1, 2)]
+    return functools.reduce(jnp.minimum, [p[dy:dy + h, dx:dx + w] for dy, dx in shifts])
 
 
 def connected_components(mask, *, connectivity=8):
@@ -40,21 +44,20 @@ def connected_components(mask, *, connectivity=8):
         raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
     h, w = mask.shape
     n = h * w
-    sentinel = np.int32(n)  # a concrete init value for reduce_window
-    flat_ids = jnp.arange(n, dtype=jnp.int32).reshape(h, w)
-    lab0 = jnp.where(mask, flat_ids, sentinel)
+    sentinel = n
+    lab0 = jnp.where(mask, jnp.arange(n, dtype=jnp.int32).reshape(h, w), sentinel)
 
     def jump(lab):
         ext = jnp.append(lab.reshape(-1), sentinel)  # ext[n] = sentinel for background
         return ext[lab]
 
-    def body(carry):
-        lab, _ = carry
-        new = jnp.where(mask, _neighbour_min(lab, sentinel, connectivity), sentinel)
+    def body(carry):  # the mask rides in the carry: no captured constants, so eager calls
+        lab, fg, _ = carry  # of the same shape reuse one compiled loop
+        new = jnp.where(fg, _neighbour_min(lab, sentinel, connectivity), sentinel)
         new = jump(jump(new))
-        return new, jnp.any(new != lab)
+        return new, fg, jnp.any(new != lab)
 
-    lab, _ = lax.while_loop(lambda c: c[1], body, (lab0, jnp.bool_(True)))
+    lab, _, _ = lax.while_loop(lambda c: c[2], body, (lab0, mask, jnp.bool_(True)))
     return jnp.where(mask, lab + 1, 0)
 
 

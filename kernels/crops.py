@@ -53,16 +53,14 @@ def crop_resize(image, box, *, out_hw, image_hw=None):
     y0 = y0.astype(jnp.int32)
     x1 = jnp.minimum(x0 + 1, hw[1] - 1)
     y1 = jnp.minimum(y0 + 1, hw[0] - 1)
-    rows0 = image[y0].astype(jnp.float32)  # (oh, W, C)
-    rows1 = image[y1].astype(jnp.float32)
+    y0, y1, x0, x1 = y0[:, None], y1[:, None], x0[None, :], x1[None, :]
+    fx, fy = fx[None, :], fy[:, None]
     if image.ndim == 3:
-        fx = fx[:, None]
-        fy_ = fy[:, None, None]
-    else:
-        fy_ = fy[:, None]
-    top = rows0[:, x0] * (1 - fx) + rows0[:, x1] * fx
-    bot = rows1[:, x0] * (1 - fx) + rows1[:, x1] * fx
-    return top * (1 - fy_) + bot * fy_, inside
+        fx, fy = fx[..., None], fy[..., None]
+    px = lambda yy, xx: image[yy, xx].astype(jnp.float32)  # (oh, ow[, C]) gather
+    top = px(y0, x0) * (1 - fx) + px(y0, x1) * fx
+    bot = px(y1, x0) * (1 - fx) + px(y1, x1) * fx
+    return top * (1 - fy) + bot * fy, inside
 
 
 def window_to_image(points, box, *, out_hw):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 
 def integral_image(x):
@@ -15,7 +16,8 @@ def integral_image(x):
     x = jnp.asarray(x, jnp.float32)
     if x.ndim != 2:
         raise ValueError(f"integral_image expects a (H, W) array, got shape {x.shape}")
-    ii = jnp.cumsum(jnp.cumsum(x, axis=0), axis=1)
+    # associative scans: log-depth on XLA:CPU, where cumsum lowers to an O(n^2) reduce_window
+    ii = lax.associative_scan(jnp.add, lax.associative_scan(jnp.add, x, axis=0), axis=1)
     return jnp.pad(ii, ((1, 0), (1, 0)))
 
 

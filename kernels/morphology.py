@@ -6,31 +6,35 @@ Pixels outside the array are neutral: they never erode a pixel and never dilate 
 """
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
-from jax import lax
 
 
-def _window_reduce(mask, size, *, init, op):
+def _window_reduce(mask, size, *, fill, op):
+    """Separable square-window reduction: a row pass then a column pass of shifted slices
+    (elementwise ops that XLA fuses; faster on CPU than ``lax.reduce_window``)."""
+    mask = jnp.asarray(mask, jnp.bool_)
     if mask.ndim != 2:
         raise ValueError(f"morphology expects a (H, W) mask, got shape {mask.shape}")
     if size < 1:
         raise ValueError(f"structuring element size must be >= 1, got {size}")
     lo, hi = size // 2, size - 1 - size // 2
-    x = jnp.asarray(mask, jnp.bool_).astype(jnp.uint8)
-    out = lax.reduce_window(
-        x, jnp.uint8(init), op, (size, size), (1, 1), ((lo, hi), (lo, hi))
-    )
-    return out.astype(jnp.bool_)
+    h, w = mask.shape
+    p = jnp.pad(mask, ((0, 0), (lo, hi)), constant_values=fill)
+    x = functools.reduce(op, [p[:, k:k + w] for k in range(size)])
+    p = jnp.pad(x, ((lo, hi), (0, 0)), constant_values=fill)
+    return functools.reduce(op, [p[k:k + h] for k in range(size)])
 
 
 def erode(mask, *, size):
     """Erosion: (H, W) bool -> (H, W) bool, True where the whole size x size square is True."""
-    return _window_reduce(mask, size, init=1, op=lax.min)
+    return _window_reduce(mask, size, fill=True, op=jnp.logical_and)
 
 
 def dilate(mask, *, size):
     """Dilation: (H, W) bool -> (H, W) bool, True where any pixel of the square is True."""
-    return _window_reduce(mask, size, init=0, op=lax.max)
+    return _window_reduce(mask, size, fill=False, op=jnp.logical_or)
 
 
 def opening(mask, *, size):

@@ -1,0 +1,507 @@
+"""The chapter-4 color tracker: distinctive target colors and silhouette.
+
+Each frame works on one search window resampled to ``cfg.window`` x ``cfg.window`` pixels (120 in
+the dissertation), so the per-frame cost does not depend on the image or the target size:
+
+1. **Color likelihood voting (4.1).** Pixels are binned in HSV (12 x 12 x 5). For a bin b with
+   ``T(b)`` target and ``S(b)`` surround votes, ``V(b) = (T - S) / (T + S + prior)`` in [-1, 1]
+   (the mean of the +1 / -1 votes of eq. 4.1). Reading chosen (and measured): each region's
+   votes are normalized to sum 1 (a vote weighs 1 / region size), so a color spread evenly over
+   target and surround scores 0 whatever the surround size; with raw counts the 2x / 3x
+   surrounds outvote every target color (mean AUC on the six shared sequences 0.19 with raw
+   counts). ``prior`` (a pseudo-count, in region fractions) pulls rarely seen bins towards 0.
+2. **Two models (4.2).** The short-time model votes the target against a large surround ``B``
+   (``cfg.surround[0]`` times the box, also the search window); the long-time model against a
+   small surround ``B_s`` (``cfg.surround[1]`` times the box). Each model stores its vote
+   counts ``(T, S)`` per bin; the long-time histogram of eq. 4.2 is
+   ``H_l(b) = T_l(b) max(V_l(b), 0) / Z`` (a distribution over bins).
+3. **Confidence maps (4.5, 4.6).** Each window pixel gets ``v_s = max(V_s, 0)`` (negative votes
+   carry no evidence of the target) and ``v_l = max(V_l, 0)``; the corrected long-time map is
+   ``a v_l + (1 - a) v_s`` with ``a = 0.5``.
+4. **Candidates.** Boxes of the previous size at every ``cfg.stride``-th window pixel are scored
+   by their mean short-time confidence (integral image) times a spatial Gaussian motion penalty
+   ``exp(-d^2 / 2 (sigma box)^2)`` around the previous centre. The best one is *the best
+   candidate*.
+5. **Silhouette.** The corrected map is thresholded, filtered morphologically (opening then
+   closing with a ``cfg.morph_size`` square), split into connected regions, and the regions
+   lying mostly inside the best candidate form the silhouette (cut to the candidate grown by
+   twice the allowed size change). Its circum-rectangle (``trim``-quantiles of the silhouette's
+   marginals), scaled per axis by the box / circum-rectangle ratio of frame 1 (a silhouette is
+   smaller than its annotated box: holes, background inside the box), with size and aspect
+   changes bounded relative to the previous box, is the new box. When it is smaller than
+   ``params.fallback_fraction`` of the best candidate's area, the segmentation is taken as wrong
+   and the best candidate is the new box (4.2.3).
+6. **Lambda (4.7) and update (4.8).** New counts are voted with the silhouette as target in the
+   surrounds of the new box; Lambda is the histogram intersection of the new and the stored
+   long-time histograms (in [0, 1]; the dissertation's "delta" similarity of bins read as the
+   overlap of two normalized histograms). Each model is blended with learning factor
+   ``learn_k * Lambda`` (eq. 4.8 with ``learn_k = 1`` in :data:`PAPER`).
+7. **States (4.2.5).** ``Lambda >= track_threshold``: tracked (box and models updated);
+   ``lost_threshold <= Lambda < track_threshold``: partially detected (models kept; the box keeps
+   its size and moves by ``partial_follow`` towards the best candidate: 0 is the dissertation's
+   "the rectangle does not change"); below: lost (box kept). After ``cfg.redetect_after``
+   consecutive lost frames the search window of the next frames is the whole image (at the same
+   ``window`` x ``window`` resolution, with the wide ``redetect_sigma`` motion penalty around
+   the last position), until a detection reaches ``track_threshold``.
+
+Re-detection under ``vmap``: it is not a second branch but a different crop box for the same
+search path (``jnp.where`` on the window), so a batch pays nothing extra for it.
+
+Init (4.2.2): the models are voted with the given box as target, the track-ability score (eq. 4.3)
+is computed, the silhouette is segmented from the corrected long-time map inside the box, and both
+models are voted again with the silhouette as target. The given box itself is kept (it is the
+ground truth of frame 1); the silhouette refines the models, not the box.
+
+Surround presets: the dissertation gives two, :data:`SURROUND_4_2_1` (4.2.1: ``B`` = 2x,
+``B_s`` = 1.5x the box) and :data:`SURROUND_4_3_1` (4.3.1: 3x for the distinctive colors, 1x for
+the long-time model, read as: the long-time model votes the silhouette against the rest of the
+box). :data:`DEFAULT` uses SURROUND_4_2_1: measured on the six shared sequences (OTB one-pass
+AUC, default params) mean AUC 0.414 with 4.2.1 against 0.179 with 4.3.1 (the 3x window dilutes
+the short-time model and the 1x long-time model votes the silhouette against very little).
+:data:`PAPER` with :func:`paper_params` is the 4.3.1 setup with the literal learning factor.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jvtrack.kernels import color, components, crops, histogram, integral, morphology
+from jvtrack.trackers.driver import Tracker
+
+SURROUND_4_2_1 = (2.0, 1.5)  # (short-time surround = search window, long-time surround) x box
+SURROUND_4_3_1 = (3.0, 1.0)
+
+TRACKED, PARTIAL, LOST = 0, 1, 2  # ColorOutput.status codes
+TRACKABLE, MAYBE_TRACKABLE, NOT_TRACKABLE = 0, 1, 2  # Trackability.verdict codes
+
+
+@dataclasses.dataclass(frozen=True)
+class ColorConfig:
+    """Static configuration (shapes and code paths) of the color tracker."""
+
+    window: int = 120  # search window side after normalization, px
+    bins: tuple[int, int, int] = (12, 12, 5)  # H, S, V histogram levels
+    surround: tuple[float, float] = SURROUND_4_2_1  # (B, B_s) as multiples of the box w, h
+    stride: int = 2  # candidate grid step, window px
+    morph_size: int = 3  # side of the square structuring element, window px
+    segment_block: int = 4  # block side (window px) on which silhouette connectivity is decided
+    redetect_after: int = 5  # consecutive lost frames before whole-image re-detection
+    return_mask: bool = False  # add the silhouette (window px) and its window to the output
+
+    def __post_init__(self):
+        if self.window < 8 or self.stride < 1 or self.morph_size < 1:
+            raise ValueError(f"ColorConfig: window >= 8, stride >= 1, morph_size >= 1: {self}")
+        if self.segment_block < 1 or self.window % self.segment_block:
+            raise ValueError(f"ColorConfig.segment_block must divide window: {self}")
+        if not self.surround[0] > 1.0 or not self.surround[1] >= 1.0:
+            raise ValueError(f"ColorConfig.surround must be (> 1, >= 1) box multiples: {self.surround}")
+
+
+class ColorParams(NamedTuple):
+    """Sweepable parameters, () float32 each (vmap / grad over them is allowed)."""
+
+    a: jax.Array  # weight of the long-time map in the corrected map (eq. 4.6)
+    count_prior: jax.Array  # pseudo-count of eq. 4.1 votes, in fractions of a region's votes
+    seg_threshold: jax.Array  # corrected-confidence threshold of the silhouette
+    motion_sigma: jax.Array  # Gaussian motion penalty sigma, in box sizes (per axis)
+    redetect_sigma: jax.Array  # the same during whole-image re-detection
+    track_threshold: jax.Array  # Lambda >= this: tracked
+    lost_threshold: jax.Array  # Lambda < this: lost (in between: partially detected)
+    learn_short: jax.Array  # short-time learning factor = learn_short * Lambda (eq. 4.8)
+    learn_long: jax.Array  # long-time learning factor = learn_long * Lambda
+    max_scale_change: jax.Array  # per frame, relative, per axis (0.02 = +-2%)
+    max_aspect_change: jax.Array  # per frame, relative change of w / h
+    trim: jax.Array  # quantile trimmed off each side of the silhouette for its circum-rectangle
+    fallback_fraction: jax.Array  # circum-rectangle area below this x candidate's: fallback
+    silhouette_centre: jax.Array  # new centre = candidate's + this x (silhouette's - candidate's)
+    size_rate: jax.Array  # new size = old + this x (circum-rectangle's - old), then bounded
+    partial_follow: jax.Array  # partially detected: fraction of the move to the candidate
+    inbox_background: jax.Array  # vote weight of non-silhouette pixels inside the box as surround
+
+
+def make_params(**overrides) -> ColorParams:
+    """:class:`ColorParams` of the defaults, with ``overrides`` (floats) replacing fields."""
+    values = dict(
+        a=0.5,
+        count_prior=0.005,
+        seg_threshold=0.3,
+        motion_sigma=0.5,
+        redetect_sigma=4.0,
+        track_threshold=0.3,
+        lost_threshold=0.1,
+        learn_short=0.3,
+        learn_long=0.05,
+        max_scale_change=0.02,
+        max_aspect_change=0.02,
+        trim=0.02,
+        fallback_fraction=0.5,
+        silhouette_centre=1.0,
+        size_rate=1.0,
+        partial_follow=1.0,
+        inbox_background=1.0,
+    )
+    unknown = set(overrides) - set(values)
+    if unknown:
+        raise ValueError(f"make_params: unknown ColorParams fields {sorted(unknown)}")
+    values.update(overrides)
+    return ColorParams(**{k: jnp.float32(v) for k, v in values.items()})
+
+
+def paper_params() -> ColorParams:
+    """The dissertation's literal choices: learning factor = Lambda, box frozen when partial."""
+    return make_params(learn_short=1.0, learn_long=1.0, partial_follow=0.0)
+
+
+PAPER = ColorConfig(surround=SURROUND_4_3_1)  # 4.3.1's experimental setup
+DEFAULT = ColorConfig(surround=SURROUND_4_2_1)  # chosen by measurement (module docstring)
+default_params = make_params
+
+
+class ColorState(NamedTuple):
+    """Tracker carry (fixed shapes)."""
+
+    box: jax.Array  # (4,) float32 [x, y, w, h] image px
+    short_counts: jax.Array  # (B, 2) float32 target / surround votes per bin, in box areas
+    long_counts: jax.Array  # (B, 2) float32 the same for the long-time model
+    rect_to_box: jax.Array  # (2,) float32 box size / silhouette circum-rectangle size (frame 1)
+    lost_count: jax.Array  # () int32 consecutive lost frames
+    trackability: jax.Array  # () float32 eq. 4.3 score of the first frame
+
+
+class ColorOutput(NamedTuple):
+    """Per-frame result."""
+
+    box: jax.Array  # (4,) float32 [x, y, w, h] image px
+    score: jax.Array  # () float32 Lambda (eq. 4.7) in [0, 1]
+    lost: jax.Array  # () bool
+    status: jax.Array  # () int32 TRACKED / PARTIAL / LOST
+    mask: jax.Array | None  # (window, window) bool silhouette, when cfg.return_mask
+    window: jax.Array | None  # (4,) float32 image box the mask covers, when cfg.return_mask
+
+
+class Trackability(NamedTuple):
+    """Track-ability of a first frame (eqs. 4.3, 4.4)."""
+
+    score: jax.Array  # () float32 (S_t - S_b) / S_x, at most 1
+    verdict: jax.Array  # () int32 TRACKABLE (> 0.5) / MAYBE_TRACKABLE (> 0.2) / NOT_TRACKABLE
+
+
+# ---------------------------------------------------------------------------------------------
+# pieces
+
+
+def _scaled_box(box, factor):
+    """(4,) box scaled by ``factor`` about its centre."""
+    c = box[:2] + box[2:] / 2
+    wh = box[2:] * factor
+    return jnp.concatenate([c - wh / 2, wh])
+
+
+def _window_rect(box, wbox, n):
+    """Box -> (4,) float window-px rectangle [x0, y0, x1, y1] (edges, continuous)."""
+    s = n / wbox[2:]
+    lo = (box[:2] - wbox[:2]) * s
+    return jnp.concatenate([lo, lo + box[2:] * s])
+
+
+def _scaled_rect_xy(rect, factors):
+    """[x0, y0, x1, y1] scaled by (2,) per-axis ``factors`` about its centre."""
+    c = (rect[:2] + rect[2:]) / 2
+    half = (rect[2:] - rect[:2]) * factors / 2
+    return jnp.concatenate([c - half, c + half])
+
+
+def _rect_mask(rect, n):
+    """(n, n) bool: window pixels whose centre lies in the continuous rect [x0, y0, x1, y1]."""
+    c = jnp.arange(n, dtype=jnp.float32) + 0.5
+    inx = (c >= rect[0]) & (c < rect[2])
+    iny = (c >= rect[1]) & (c < rect[3])
+    return iny[:, None] & inx[None, :]
+
+
+def _likelihood(counts, prior):
+    """(B, 2) target / surround votes -> (B,) V of eq. 4.1 in [-1, 1]."""
+    t, s = counts[:, 0], counts[:, 1]
+    return (t - s) / (t + s + prior)
+
+
+def _long_histogram(counts, prior):
+    """Eq. 4.2: (B,) distribution ``T max(V, 0) / Z`` (zeros when there is no target vote)."""
+    h = counts[:, 0] * jnp.maximum(_likelihood(counts, prior), 0.0)
+    z = jnp.sum(h)
+    return jnp.where(z > 0, h / jnp.where(z > 0, z, 1.0), 0.0)
+
+
+class _Window(NamedTuple):
+    box: jax.Array  # (4,) image box of the window
+    index: jax.Array  # (n, n) int32 HSV bin
+    inside: jax.Array  # (n, n) bool inside the real image
+
+
+def _window(frame, wbox, image_hw, cfg):
+    n = cfg.window
+    rgb, inside = crops.crop_resize(frame, wbox, out_hw=(n, n), image_hw=image_hw)
+    return _Window(wbox, color.hsv_bin_index(color.rgb_to_hsv(rgb), bins=cfg.bins), inside)
+
+
+def _votes(win, target, box, cfg, params):
+    """Short- and long-time (B, 2) vote counts for ``target`` (n, n) bool around ``box``."""
+    n = cfg.window
+    rect = _window_rect(box, win.box, n)
+    in_box = _rect_mask(rect, n)
+    in_short = _rect_mask(_window_rect(_scaled_box(box, cfg.surround[0]), win.box, n), n)
+    in_long = _rect_mask(_window_rect(_scaled_box(box, cfg.surround[1]), win.box, n), n)
+    background = jnp.where(in_box, params.inbox_background, 1.0) * (win.inside & ~target)
+    t = (target & win.inside).astype(jnp.float32)
+    weights = jnp.stack([t, background * in_short, background * in_long], axis=-1)
+    hist = histogram.weighted_histogram(win.index, weights, num_bins=_num_bins(cfg))
+    total = jnp.sum(hist, axis=0)
+    hist = hist / jnp.where(total > 0, total, 1.0)  # each region's votes sum to 1
+    return hist[:, :2], hist[:, ::2]
+
+
+def _num_bins(cfg):
+    return cfg.bins[0] * cfg.bins[1] * cfg.bins[2]
+
+
+def _corrected_map(win, short_counts, long_counts, params):
+    """Short-time map v_s and corrected long-time map (eq. 4.6), (n, n) float32 each."""
+    v_s = jnp.maximum(histogram.backproject(_likelihood(short_counts, params.count_prior), win.index), 0)
+    v_l = jnp.maximum(histogram.backproject(_likelihood(long_counts, params.count_prior), win.index), 0)
+    v_s = v_s * win.inside
+    v_l = v_l * win.inside
+    return v_s, params.a * v_l + (1 - params.a) * v_s
+
+
+def _segment(corrected, region, cfg, params, *, filtered=True):
+    """Silhouette: connected regions of the thresholded map lying mostly inside ``region``.
+
+    ``filtered`` (() bool, may be traced) applies the morphological filter first (opening then
+    closing); the coarse whole-image window of re-detection skips it (targets are a few px there).
+    Connectivity is decided on blocks of ``cfg.segment_block`` px (a block is foreground when a
+    quarter of it is): regions closer than a block merge, and labelling costs a few rounds on a
+    (window / block)^2 grid instead of many on the full window.
+    """
+    fg = corrected > params.seg_threshold
+    smooth = morphology.closing(morphology.opening(fg, size=cfg.morph_size), size=cfg.morph_size)
+    fg = jnp.where(filtered, smooth, fg)
+    k, m = cfg.segment_block, cfg.window // cfg.segment_block
+    share = fg.reshape(m, k, m, k).mean(axis=(1, 3))
+    labels = components.connected_components(share >= 0.25)
+    labels = jnp.repeat(jnp.repeat(labels, k, axis=0), k, axis=1) * fg  # fine px, 0 off the mask
+    w = jnp.stack([jnp.ones_like(corrected), region.astype(jnp.float32)], axis=-1)
+    stats = histogram.weighted_histogram(labels, w, num_bins=m * m + 1)
+    keep = (stats[:, 1] >= 0.5 * stats[:, 0]) & (stats[:, 0] > 0)
+    keep = keep.at[0].set(False)
+    return keep[labels]
+
+
+def _circum_rect(mask, trim):
+    """Circum-rectangle [x0, y0, x1, y1] (window-px edges) of a mask, and its pixel count.
+
+    The rectangle spans the ``trim`` to ``1 - trim`` quantiles of the mask's column and row
+    marginals (``trim = 0`` is the exact bounding rectangle; a small trim ignores stray pixels).
+    """
+    count = jnp.sum(mask)
+    total = jnp.maximum(count, 1).astype(jnp.float32)
+
+    def span(marginal):
+        c = jnp.cumsum(marginal.astype(jnp.float32)) / total
+        lo = jnp.sum(c <= trim)  # first index whose cumulative share exceeds trim
+        hi = jnp.sum(c < 1 - trim) + 1  # one past the index reaching 1 - trim
+        return lo.astype(jnp.float32), hi.astype(jnp.float32)
+
+    x0, x1 = span(jnp.sum(mask, axis=0))
+    y0, y1 = span(jnp.sum(mask, axis=1))
+    return jnp.stack([x0, y0, x1, y1]), count
+
+
+def _window_to_image_rect(rect, wbox, n):
+    s = wbox[2:] / n
+    lo = wbox[:2] + rect[:2] * s
+    return jnp.concatenate([lo, (rect[2:] - rect[:2]) * s])
+
+
+def _best_candidate(v_s, win, box, sigma, cfg):
+    """Best box of the previous size (window-px rect) under the motion penalty, and its score."""
+    n, st = cfg.window, cfg.stride
+    scale = n / win.box[2:]
+    bwh = jnp.maximum(jnp.round(box[2:] * scale), 1.0).astype(jnp.int32)  # (w, h) window px
+    prev = (box[:2] + box[2:] / 2 - win.box[:2]) * scale  # previous centre, window px
+    centres = jnp.arange(st // 2, n, st, dtype=jnp.int32)
+    x0 = centres[None, :] - bwh[0] // 2
+    y0 = centres[:, None] - bwh[1] // 2
+    ii = integral.integral_image(v_s)
+    sums = integral.box_sums(ii, x0, y0, x0 + bwh[0], y0 + bwh[1]) / (bwh[0] * bwh[1])
+    cf = centres.astype(jnp.float32)
+    dx = (cf[None, :] - prev[0]) / (sigma * bwh[0])
+    dy = (cf[:, None] - prev[1]) / (sigma * bwh[1])
+    score = sums * jnp.exp(-0.5 * (dx * dx + dy * dy))
+    k = jnp.argmax(score)
+    iy, ix = k // centres.shape[0], k % centres.shape[0]
+    bx0 = (x0[0, ix]).astype(jnp.float32)
+    by0 = (y0[iy, 0]).astype(jnp.float32)
+    rect = jnp.stack([bx0, by0, bx0 + bwh[0], by0 + bwh[1]])
+    return rect, sums[iy, ix]
+
+
+def _constrain(new_wh, old_wh, params):
+    """Bound per-axis size changes and the aspect change relative to the previous box."""
+    d = params.max_scale_change
+    wh = jnp.clip(new_wh, old_wh * (1 - d), old_wh * (1 + d))
+    old_aspect = old_wh[0] / old_wh[1]
+    aspect = jnp.clip(wh[0] / wh[1], old_aspect * (1 - params.max_aspect_change),
+                      old_aspect * (1 + params.max_aspect_change))
+    area = wh[0] * wh[1]
+    return jnp.stack([jnp.sqrt(area * aspect), jnp.sqrt(area / aspect)])
+
+
+# ---------------------------------------------------------------------------------------------
+# public
+
+
+def _first_votes(frame, box, image_hw, cfg, params):
+    wbox = _scaled_box(box, cfg.surround[0])
+    win = _window(frame, wbox, image_hw, cfg)
+    in_box = _rect_mask(_window_rect(box, wbox, cfg.window), cfg.window)
+    short, long_ = _votes(win, in_box, box, cfg, params)
+    return win, in_box, short, long_
+
+
+def _trackability(win, in_box, short, params):
+    is_target = histogram.backproject(_likelihood(short, params.count_prior), win.index) > 0
+    target = in_box & win.inside
+    s_x = jnp.maximum(jnp.sum(target), 1)
+    s_t = jnp.sum(is_target & target)
+    s_b = jnp.sum(is_target & ~in_box & win.inside)
+    score = (s_t - s_b) / s_x
+    verdict = jnp.where(score > 0.5, TRACKABLE, jnp.where(score > 0.2, MAYBE_TRACKABLE, NOT_TRACKABLE))
+    return Trackability(score.astype(jnp.float32), verdict.astype(jnp.int32))
+
+
+def trackability(frame, box, image_hw=None, cfg: ColorConfig = DEFAULT, params: ColorParams | None = None):
+    """Track-ability of ``box`` in the first ``frame`` (eqs. 4.3, 4.4).
+
+    ``S_t`` = box pixels whose color votes target (``V_s > 0``), ``S_b`` = surround pixels (in
+    the short-time surround ``B``) whose color votes target, ``S_x`` = box pixels:
+    score ``(S_t - S_b) / S_x``; verdict TRACKABLE above 0.5, MAYBE_TRACKABLE above 0.2, else
+    NOT_TRACKABLE.
+
+    Args:
+      frame: (H, W, 3) uint8 RGB; box: (4,) float [x, y, w, h] px; image_hw: (2,) int real
+        size (default the frame's); cfg, params: as for :func:`init`.
+    Returns:
+      :class:`Trackability` (score () float32, verdict () int32).
+    """
+    params = default_params() if params is None else params
+    frame = jnp.asarray(frame)
+    image_hw = jnp.asarray(frame.shape[:2] if image_hw is None else image_hw, jnp.int32)
+    win, in_box, short, _ = _first_votes(frame, jnp.asarray(box, jnp.float32), image_hw, cfg, params)
+    return _trackability(win, in_box, short, params)
+
+
+def init(frame, box, image_hw, cfg: ColorConfig, params: ColorParams) -> ColorState:
+    """Build the color models from the first frame (4.2.2).
+
+    Args:
+      frame: (H, W, 3) uint8 RGB (may be zero-padded beyond ``image_hw``).
+      box: (4,) float32 [x, y, w, h] 0-based image px.
+      image_hw: (2,) int32 real [height, width].
+      cfg: :class:`ColorConfig` (static); params: :class:`ColorParams`.
+    Returns:
+      :class:`ColorState`.
+    """
+    box = jnp.asarray(box, jnp.float32)
+    win, in_box, short, long_ = _first_votes(frame, box, image_hw, cfg, params)
+    score = _trackability(win, in_box, short, params).score
+    _, corrected = _corrected_map(win, short, long_, params)
+    sil = _segment(corrected, in_box, cfg, params) & in_box
+    # a silhouette of less than a tenth of the box is no segmentation: keep the box as target
+    sil = jnp.where(jnp.sum(sil) >= 0.1 * jnp.sum(in_box & win.inside), sil, in_box)
+    short, long_ = _votes(win, sil, box, cfg, params)
+    rect, _ = _circum_rect(sil, params.trim)
+    box_rect = _window_rect(box, win.box, cfg.window)
+    ratio = (box_rect[2:] - box_rect[:2]) / jnp.maximum(rect[2:] - rect[:2], 1.0)
+    return ColorState(box, short, long_, jnp.clip(ratio, 1.0, 3.0), jnp.int32(0), score)
+
+
+def step(state: ColorState, frame, image_hw, cfg: ColorConfig, params: ColorParams):
+    """Track one frame (4.2.3-4.2.5).
+
+    Args:
+      state: :class:`ColorState`; frame: (H, W, 3) uint8 RGB (may be zero-padded);
+      image_hw: (2,) int32 real [height, width]; cfg, params: as for :func:`init`.
+    Returns:
+      ``(state, ColorOutput)``.
+    """
+    n = cfg.window
+    box = state.box
+    hw = jnp.asarray(image_hw, jnp.float32)
+    redetect = state.lost_count >= cfg.redetect_after
+    whole = jnp.stack([0.0, 0.0, hw[1], hw[0]])
+    wbox = jnp.where(redetect, whole, _scaled_box(box, cfg.surround[0]))
+    win = _window(frame, wbox, image_hw, cfg)
+
+    v_s, corrected = _corrected_map(win, state.short_counts, state.long_counts, params)
+    sigma = jnp.where(redetect, params.redetect_sigma, params.motion_sigma)
+    cand_rect, cand_score = _best_candidate(v_s, win, box, sigma, cfg)
+    # no target color anywhere in the window: the previous box is the only candidate
+    cand_rect = jnp.where(cand_score > 0, cand_rect, _window_rect(box, wbox, n))
+    in_cand = _rect_mask(cand_rect, n)
+    sil = _segment(corrected, in_cand, cfg, params, filtered=~redetect)
+    sil = sil & _rect_mask(_scaled_rect_xy(cand_rect, 1 + 2 * params.max_scale_change), n)
+    sil_rect, sil_count = _circum_rect(sil, params.trim)
+    sil_rect = _scaled_rect_xy(sil_rect, state.rect_to_box)  # circum-rectangle -> box size
+    cand_area = (cand_rect[2] - cand_rect[0]) * (cand_rect[3] - cand_rect[1])
+    sil_area = (sil_rect[2] - sil_rect[0]) * (sil_rect[3] - sil_rect[1])
+    fallback = (sil_count == 0) | (sil_area < params.fallback_fraction * cand_area)
+    rect = jnp.where(fallback, cand_rect, sil_rect)
+    found = _window_to_image_rect(rect, wbox, n)
+    cand_box = _window_to_image_rect(cand_rect, wbox, n)
+    cand_centre = cand_box[:2] + cand_box[2:] / 2
+    centre = found[:2] + found[2:] / 2
+    centre = cand_centre + params.silhouette_centre * (centre - cand_centre)
+    wh = box[2:] + params.size_rate * (found[2:] - box[2:])
+    wh = _constrain(wh, box[2:], params)
+    centre = jnp.clip(centre, 0.0, hw[::-1] - 1)  # the target centre stays in the image
+    new_box = jnp.concatenate([centre - wh / 2, wh])
+
+    target = sil & _rect_mask(_window_rect(new_box, wbox, n), n)
+    short_new, long_new = _votes(win, target, new_box, cfg, params)
+    lam = jnp.sum(jnp.minimum(_long_histogram(long_new, params.count_prior),
+                              _long_histogram(state.long_counts, params.count_prior)))
+
+    tracked = lam >= params.track_threshold
+    lost = lam < params.lost_threshold
+    partial = ~tracked & ~lost & ~redetect
+    old_centre = box[:2] + box[2:] / 2
+    part_centre = old_centre + params.partial_follow * (cand_centre - old_centre)
+    part_box = jnp.concatenate([part_centre - box[2:] / 2, box[2:]])
+    out_box = jnp.where(tracked, new_box, jnp.where(partial, part_box, box))
+
+    rate_s = jnp.where(tracked, jnp.clip(params.learn_short * lam, 0, 1), 0.0)
+    rate_l = jnp.where(tracked, jnp.clip(params.learn_long * lam, 0, 1), 0.0)
+    new_state = ColorState(
+        box=out_box,
+        short_counts=(1 - rate_s) * state.short_counts + rate_s * short_new,
+        long_counts=(1 - rate_l) * state.long_counts + rate_l * long_new,
+        rect_to_box=state.rect_to_box,
+        lost_count=jnp.where(tracked, 0, jnp.where(lost | redetect, state.lost_count + 1, state.lost_count)),
+        trackability=state.trackability,
+    )
+    status = jnp.where(tracked, TRACKED, jnp.where(partial, PARTIAL, LOST)).astype(jnp.int32)
+    out = ColorOutput(
+        box=out_box,
+        score=lam.astype(jnp.float32),
+        lost=status == LOST,
+        status=status,
+        mask=sil if cfg.return_mask else None,
+        window=wbox if cfg.return_mask else None,
+    )
+    return new_state, out
+
+
+TRACKER = Tracker("color", init, step, DEFAULT, default_params)
