@@ -1,0 +1,254 @@
+"""Hyper-parameter sweeps: a grid of numeric tracker parameters over sequences, vmapped.
+
+A tracker's numeric parameters are a pytree of float arrays (``VoteParams``, ``ColorParams``).
+:func:`param_grid` stacks every combination of the given values into one pytree with a leading
+``(P,)`` axis; :func:`sweep` runs :func:`jvtrack.trackers.driver.track_batch` and the OPE
+metrics of :mod:`jvtrack.evaluation` under one ``jax.vmap`` over that axis, for a padded batch
+of sequences, in one compiled call. Sequences are grouped into padded batches of similar size
+(so a long small sequence does not pad a short large one into gigabytes); each group is one
+call. :func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
+"""
+from __future__ import annotations
+
+import functools
+import itertools
+import json
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jvtrack import evaluation, sequences as sequences_io
+from jvtrack.trackers import driver, get_tracker
+
+BATCH_BYTES = 1 << 30  # most padded frame bytes in one call
+PAD_WASTE = 1.5  # a group's padded frames may be at most this many times its real frames
+
+
+class SweepResult(NamedTuple):
+    """AUC and precision of every setting on every sequence."""
+
+    method: str
+    names: tuple[str, ...]  # (B,) sequence names
+    settings: tuple[dict, ...]  # (P,) {parameter name: value} of each setting
+    auc: np.ndarray  # (P, B) float64 OPE AUC
+    precision20: np.ndarray  # (P, B) float64 precision at 20 px
+
+    @property
+    def mean_auc(self) -> np.ndarray:
+        """(P,) mean AUC over the sequences."""
+        return self.auc.mean(axis=1)
+
+
+def param_grid(base, grid: dict[str, Sequence[float]]):
+    """Every combination of ``grid``'s values on top of ``base``, stacked.
+
+    Args:
+      base: a params NamedTuple of () float arrays (the tracker's defaults).
+      grid: {field name: values}; the last name varies fastest.
+    Returns:
+      ``(stacked, settings)``: the params pytree with a leading ``(P,)`` axis on every field,
+      ``P = prod(len(values))``, and the (P,) tuple of {name: value} dicts.
+    Raises:
+      ValueError: an unknown field name or an empty value list.
+    """
+    fields = getattr(base, "_fields", None)
+    if fields is None:
+        raise ValueError(f"params must be a NamedTuple of arrays, got {type(base).__name__}")
+    for name, values in grid.items():
+        if name not in fields:
+            raise ValueError(f"unknown parameter {name!r} of {type(base).__name__}; choose from {', '.join(fields)}")
+        if len(values) == 0:
+            raise ValueError(f"parameter {name!r}: no values given")
+    names = list(grid)
+    combos = list(itertools.product(*(list(map(float, grid[n])) for n in names))) or [()]
+    settings = tuple(dict(zip(names, c)) for c in combos)
+    stacked = {}
+    for field in fields:
+        default = jnp.asarray(getattr(base, field))
+        if field in grid:
+            column = [s[field] for s in settings]
+            stacked[field] = jnp.asarray(column, default.dtype).reshape((len(settings),) + default.shape)
+        else:
+            stacked[field] = jnp.broadcast_to(default, (len(settings),) + default.shape)
+    return type(base)(**stacked), settings
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
+def sweep_batch(tracker, frames, boxes, gts, lengths, image_hws, params, *, cfg):
+    """Track a padded batch under every setting and evaluate it, in one call.
+
+    Args:
+      tracker: a :class:`~jvtrack.trackers.driver.Tracker` (static).
+      frames: (B, T, H, W, 3) uint8, zero-padded.
+      boxes: (B, 4) float32 first-frame boxes.
+      gts: (B, T, 4) float32 ground truth, NaN rows on padding frames.
+      lengths: (B,) int32 real frame counts; image_hws: (B, 2) int32 real ``[h, w]``.
+      params: the tracker's params pytree with a leading (P,) axis.
+      cfg: the tracker's static configuration.
+    Returns:
+      :class:`jvtrack.evaluation.SequenceMetrics` with leading axes (P, B).
+    """
+    def one(p):
+        out = driver.track_batch(tracker, frames, boxes, p, lengths, image_hws, cfg=cfg)
+        pred = jnp.concatenate([boxes[:, None, :], out.box], axis=1)
+        return evaluation.batch_metrics(pred, gts)
+
+    return jax.vmap(one)(params)
+
+
+def _groups(shapes: list[tuple[int, int, int]], budget: int) -> list[list[int]]:
+    """Indices of sequences (T, H, W) grouped into padded batches (greedy, largest first)."""
+    order = sorted(range(len(shapes)), key=lambda i: -np.prod(shapes[i]))
+    groups: list[list[int]] = []
+    for i in order:
+        for g in groups:
+            members = g + [i]
+            pad = np.max([shapes[j] for j in members], axis=0)
+            padded = len(members) * int(np.prod(pad))
+            real = sum(int(np.prod(shapes[j])) for j in members)
+            if padded * 3 <= budget and padded <= PAD_WASTE * real:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _pad_batch(frame_list, box_list):
+    t = max(f.shape[0] for f in frame_list)
+    h = max(f.shape[1] for f in frame_list)
+    w = max(f.shape[2] for f in frame_list)
+    frames = np.zeros((len(frame_list), t, h, w, 3), np.uint8)
+    gts = np.full((len(frame_list), t, 4), np.nan, np.float32)
+    for i, (f, b) in enumerate(zip(frame_list, box_list)):
+        frames[i, :f.shape[0], :f.shape[1], :f.shape[2]] = f
+        gts[i, :b.shape[0]] = b
+    lengths = np.array([f.shape[0] for f in frame_list], np.int32)
+    hws = np.array([f.shape[1:3] for f in frame_list], np.int32)
+    return frames, gts, lengths, hws
+
+
+def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base_params=None,
+          batch_bytes: int = BATCH_BYTES) -> SweepResult:
+    """AUC of every combination of parameter values on every sequence.
+
+    Args:
+      seqs: :class:`jvtrack.sequences.Sequence` objects, or ``(name, frames, boxes)`` tuples
+        with frames (T, H, W, 3) uint8 RGB and boxes (T, 4) float ground truth (row 0 = the
+        first box; NaN rows are not evaluated).
+      method: tracker name (``"color"``, ``"vote"``).
+      grid: {params field: values} (see :func:`param_grid`); ``{}`` runs the defaults once.
+      cfg: static tracker configuration (default: the tracker's default).
+      base_params: params the grid starts from (default: the tracker's defaults).
+      batch_bytes: most padded frame bytes per compiled call.
+    Returns:
+      :class:`SweepResult`.
+    """
+    tracker = get_tracker(method)
+    cfg = tracker.default_cfg if cfg is None else cfg
+    base = tracker.default_params() if base_params is None else base_params
+    stacked, settings = param_grid(base, grid)
+    items = []
+    for s in seqs:
+        if isinstance(s, sequences_io.Sequence):
+            items.append((s.name, sequences_io.load_frames(s), np.asarray(s.boxes, np.float32)))
+        else:
+            name, frames, boxes = s
+            items.append((str(name), np.asarray(frames, np.uint8), np.asarray(boxes, np.float32)))
+    if not items:
+        raise ValueError("sweep: no sequences given")
+    for name, frames, boxes in items:
+        if frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0] or frames.shape[0] < 2:
+            raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes {boxes.shape} do not "
+                             "match (need (T, H, W, 3) and (T, 4), T >= 2)")
+    auc = np.zeros((len(settings), len(items)))
+    prec = np.zeros_like(auc)
+    for group in _groups([f.shape[:3] for _, f, _ in items], batch_bytes):
+        frames, gts, lengths, hws = _pad_batch([items[i][1] for i in group], [items[i][2] for i in group])
+        metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws, stacked, cfg=cfg)
+        auc[:, group] = np.asarray(metrics.auc)
+        prec[:, group] = np.asarray(metrics.precision20)
+    return SweepResult(method, tuple(n for n, _, _ in items), settings, auc, prec)
+
+
+def _setting_label(setting: dict) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in setting.items()) or "defaults"
+
+
+def markdown_table(result: SweepResult) -> str:
+    """AUC per setting (rows) and sequence (columns), with the mean; best mean in bold."""
+    head = ["setting", *result.names, "mean AUC"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    best = int(np.argmax(result.mean_auc))
+    for p, setting in enumerate(result.settings):
+        mean = f"{result.mean_auc[p]:.3f}"
+        cells = [_setting_label(setting), *(f"{a:.3f}" for a in result.auc[p]), f"**{mean}**" if p == best else mean]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
+    """Write ``sweep.md``, ``sweep.json`` and ``sweep.png`` (AUC per setting) into ``out_dir``.
+
+    Returns:
+      {"markdown", "json", "plot"}: the paths written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"markdown": out / "sweep.md", "json": out / "sweep.json", "plot": out / "sweep.png"}
+    paths["markdown"].write_text(f"# {result.method} sweep: OPE AUC\n\n{markdown_table(result)}\n")
+    paths["json"].write_text(json.dumps({
+        "method": result.method,
+        "sequences": list(result.names),
+        "settings": [dict(s) for s in result.settings],
+        "auc": result.auc.tolist(),
+        "precision20": result.precision20.tolist(),
+        "mean_auc": result.mean_auc.tolist(),
+    }, indent=1))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(result.settings) + 3), 4.5))
+    x = np.arange(len(result.settings))
+    for b, name in enumerate(result.names):
+        ax.plot(x, result.auc[:, b], "o-", alpha=0.45, lw=1, label=name)
+    ax.plot(x, result.mean_auc, "ks-", lw=2.5, label="mean")
+    ax.set_xticks(x, [_setting_label(s) for s in result.settings], rotation=60, ha="right", fontsize=7)
+    ax.set_ylabel("AUC (OPE success)")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"{result.method}: AUC per setting")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(paths["plot"], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def run_sweep_command(dirs, method: str, params: dict[str, list[float]], out_dir, *, cfg=None) -> SweepResult:
+    """The ``jvtrack sweep`` command: sequences under ``dirs``, grid ``params``, files in ``out_dir``.
+
+    Prints the Markdown table and the written paths.
+    """
+    seqs = sequences_io.find_sequences(dirs)
+    result = sweep(seqs, method, params, cfg=cfg)
+    paths = write_sweep(result, out_dir)
+    print(markdown_table(result))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return result
+
+
+__all__ = [
+    "SweepResult",
+    "markdown_table",
+    "param_grid",
+    "run_sweep_command",
+    "sweep",
+    "sweep_batch",
+    "write_sweep",
+]

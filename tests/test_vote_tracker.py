@@ -1,0 +1,117 @@
+"""The unique feature vote tracker (chapter 5): accuracy on the synthetic and a shared sequence,
+jit == eager, batch == loop, no retracing, the track-ability check."""
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jvtrack import evaluation, sequences, synthetic
+from jvtrack.trackers import driver, get_tracker, vote
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
+TRACKER = get_tracker("vote")
+CFG = vote.DEFAULT
+
+
+SYNTHETIC_AUC = 0.6  # measured 0.721 (first 50 frames of make_sequence(), default params)
+CROSSING_AUC = 0.6  # measured 0.717 (first 60 frames of Crossing, default params)
+
+
+JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, CFG, p))
+JIT_STEP = jax.jit(lambda s, f, hw, p: vote.step(s, f, hw, CFG, p))
+
+
+def _track(frames, box, params=None):
+    params = TRACKER.default_params() if params is None else params
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    out = driver.track_sequence(TRACKER, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=CFG)
+    return out, np.concatenate([np.asarray(box, np.float32)[None], np.asarray(out.box)])
+
+
+@pytest.fixture(scope="module")
+def small():
+    """Two short small synthetic sequences of one shape."""
+    return [synthetic.make_sequence(num_frames=12, height=96, width=128, seed=s) for s in (0, 1)]
+
+
+@pytest.fixture(scope="module")
+def synthetic_run():
+    seq = synthetic.make_sequence()  # 150 frames of 240 x 320; the first 50 are tracked
+    frames, boxes = seq.frames[:50], seq.boxes[:50]
+    out, pred = _track(frames, boxes[0])
+    return boxes, out, pred
+
+
+def test_synthetic_accuracy(synthetic_run):
+    boxes, out, pred = synthetic_run
+    auc = float(evaluation.sequence_metrics(pred, boxes).auc)
+    assert auc > SYNTHETIC_AUC, auc
+    assert np.all(np.isfinite(pred))
+    assert out.score.shape == (49,) and out.lost.dtype == bool
+    assert np.all((np.asarray(out.score) >= 0) & (np.asarray(out.score) <= 1))
+
+
+def test_shared_sequence_accuracy():
+    if not (DATA / "Crossing").is_dir():
+        pytest.skip(f"shared tracking data not found at {DATA}")
+    seq = sequences.load_sequence(DATA / "Crossing")
+    frames = sequences.load_frames(seq)[:60]
+    gt = seq.boxes[:60].astype(np.float32)
+    _, pred = _track(frames, gt[0])
+    auc = float(evaluation.sequence_metrics(pred, gt).auc)
+    assert auc > CROSSING_AUC, auc
+
+
+def test_scan_equals_jitted_steps(small):
+    """The scan driver gives what init and step give called one by one (each jitted; the kernels'
+    tests compare jit with eager, which is too slow to run op by op for the whole tracker)."""
+    seq = small[0]
+    hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
+    params = TRACKER.default_params()
+    out, _ = _track(seq.frames, seq.boxes[0])
+    state = JIT_INIT(seq.frames[0], seq.boxes[0], hw, params)
+    for t in range(1, 4):
+        state, step_out = JIT_STEP(state, seq.frames[t], hw, params)
+        np.testing.assert_allclose(np.asarray(step_out.box), np.asarray(out.box[t - 1]), rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(float(step_out.score), float(out.score[t - 1]), atol=1e-4)
+
+
+def test_batch_equals_loop_and_no_retracing(small):
+    frames = np.stack([s.frames for s in small])
+    boxes = np.stack([s.boxes[0] for s in small])
+    lengths = jnp.asarray([12, 9], jnp.int32)  # the second is padded after 9 frames
+    hws = jnp.asarray([[96, 128], [96, 128]], jnp.int32)
+    params = TRACKER.default_params()
+    batch = driver.track_batch(TRACKER, frames, boxes, params, lengths, hws, cfg=CFG)
+    for i, n in enumerate((12, 9)):  # same shapes as test_jit_equals_eager's run: one compile
+        one = driver.track_sequence(TRACKER, frames[i], boxes[i], params, jnp.int32(n), hws[i], cfg=CFG)
+        np.testing.assert_allclose(np.asarray(batch.box[i]), np.asarray(one.box), rtol=1e-4, atol=1e-3)
+    # padding frames repeat the last real output
+    np.testing.assert_allclose(np.asarray(batch.box[1, 8:]), np.repeat(np.asarray(batch.box[1, 7:8]), 3, 0))
+    before = driver.track_batch._cache_size()
+    driver.track_batch(TRACKER, frames[::-1], boxes[::-1], params, lengths, hws, cfg=CFG)
+    assert driver.track_batch._cache_size() == before
+
+
+def test_trackability_verdicts(small):
+    seq = small[0]
+    hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
+    check = vote.trackability(seq.frames[0], seq.boxes[0], hw)
+    assert 0.2 < float(check.score) <= 1.0  # an orange target on a clutter without orange
+    assert vote.VERDICTS[int(check.verdict)] in ("trackable", "may be tracked")
+    # a box on a uniform gray image: no unique colors
+    gray = np.full((96, 128, 3), 120, np.uint8)
+    flat = vote.trackability(gray, np.array([40, 30, 20, 20], np.float32), hw)
+    assert float(flat.score) <= 0.0 and int(flat.verdict) == vote.CANNOT_BE_TRACKED
+
+
+def test_params_and_config_are_checked():
+    with pytest.raises(ValueError, match="unknown VoteParams"):
+        vote.default_params(theta_x=1.0)
+    with pytest.raises(ValueError, match="VoteConfig"):
+        vote.VoteConfig(window=4)
+    assert TRACKER.name == "vote" and TRACKER.default_cfg is CFG
+    assert float(TRACKER.default_params().theta_u) == pytest.approx(0.05)
+    assert float(TRACKER.default_params().theta_v) == pytest.approx(0.2)
