@@ -16,13 +16,16 @@ def rgb_to_hsv(rgb):
     """
     rgb = jnp.asarray(rgb, jnp.float32) / 255.0
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    # The hue formula is picked by argmax, not by exact tests such as max(r, g, b) == r: compiled
+    # under vmap, XLA may round the two sides of such a test differently and take the wrong
+    # formula (hue off by up to 5/6). Ties go to r, then g, then b, as cv2.
+    first = jnp.argmax(rgb, axis=-1)
     v = jnp.max(rgb, axis=-1)
-    lo = jnp.min(rgb, axis=-1)
-    chroma = v - lo
+    chroma = v - jnp.min(rgb, axis=-1)
     s = jnp.where(v > 0, chroma / jnp.where(v > 0, v, 1.0), 0.0)
     safe = jnp.where(chroma > 0, chroma, 1.0)
     h = jnp.where(
-        v == r, (g - b) / safe, jnp.where(v == g, 2.0 + (b - r) / safe, 4.0 + (r - g) / safe)
+        first == 0, (g - b) / safe, jnp.where(first == 1, 2.0 + (b - r) / safe, 4.0 + (r - g) / safe)
     )
     h = jnp.where(chroma > 0, h / 6.0, 0.0)
     h = jnp.where(h < 0, h + 1.0, h)

@@ -51,7 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack.kernels import cells, hough, scale_search
-from jvtrack.kernels.color import hsv_bin_index
+from jvtrack.kernels.color import hsv_bin_index, rgb_to_hsv
 from jvtrack.kernels.crops import crop_resize, window_to_image
 from jvtrack.kernels.histogram import weighted_histogram
 from jvtrack.kernels.integral import box_sums, integral_image
@@ -211,28 +211,7 @@ def _observe(frame, box, image_hw, cfg: VoteConfig):
     """Fine HSV bin (N, N) int32 and in-image mask (N, N) bool of the window around ``box``."""
     crop, inside = crop_resize(frame, _window_box(box, cfg), out_hw=(cfg.window, cfg.window), image_hw=image_hw)
     g = cells.fine_levels(base=cfg.base, depth=cfg.depth)
-    return hsv_bin_index(_rgb_to_hsv(crop), bins=(g, g, g)), inside
-
-
-def _rgb_to_hsv(rgb):
-    """:func:`jvtrack.kernels.color.rgb_to_hsv` with the hue formula picked by ``argmax``.
-
-    ``rgb_to_hsv`` picks it by exact tests ``max(r, g, b) == r``; compiled under ``vmap``, XLA
-    computed the two sides with different rounding and took the wrong formula for about half
-    of a window's pixels (hue off by up to 5/6). Same values otherwise (ties: r, then g, then b).
-    """
-    rgb = jnp.asarray(rgb, jnp.float32) / 255.0
-    first = jnp.argmax(rgb, axis=-1)
-    v = jnp.max(rgb, axis=-1)
-    chroma = v - jnp.min(rgb, axis=-1)
-    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    safe = jnp.where(chroma > 0, chroma, 1.0)
-    h = jnp.where(first == 0, (g - b) / safe, jnp.where(first == 1, 2.0 + (b - r) / safe, 4.0 + (r - g) / safe))
-    h = jnp.where(chroma > 0, h / 6.0, 0.0)
-    h = jnp.where(h < 0, h + 1.0, h)
-    h = jnp.where(h >= 1.0, h - 1.0, h)
-    s = jnp.where(v > 0, chroma / jnp.where(v > 0, v, 1.0), 0.0)
-    return jnp.stack([h, s, v], axis=-1)
+    return hsv_bin_index(rgb_to_hsv(crop), bins=(g, g, g)), inside
 
 
 def _box_mask(center, size, cfg: VoteConfig):
