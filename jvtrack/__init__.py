@@ -1,3 +1,10 @@
-"""jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX."""
+"""jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX.
 
+``jvtrack.track`` tracks one sequence, ``jvtrack.track_many`` a vmapped batch, and
+``jvtrack.sweep`` runs a grid of tracker parameters over sequences in one compiled call.
+"""
+from jvtrack.api import track, track_many
+from jvtrack.sweep import sweep
+
+__all__ = ["sweep", "track", "track_many"]
 __version__ = "0.1.0"
