@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jvtrack import evaluation, sequences, synthetic
+from jvtrack.kernels.crops import window_to_image
 from jvtrack.trackers import driver, get_tracker, vote
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
@@ -62,6 +63,20 @@ def test_shared_sequence_accuracy():
     _, pred = _track(frames, gt[0])
     auc = float(evaluation.sequence_metrics(pred, gt).auc)
     assert auc > CROSSING_AUC, auc
+
+
+def test_init_history_matches_step_coordinates(small):
+    """The first history row holds the center as step writes it, so a box that does not move
+    makes no change in the motion model."""
+    seq = small[0]
+    hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
+    box = jnp.asarray(seq.boxes[0], jnp.float32)
+    state = JIT_INIT(seq.frames[0], box, hw, TRACKER.default_params())
+    center, size = state.history[-1, :2], state.history[-1, 2:]
+    unmoved = window_to_image(vote._window_center(CFG)[None], vote._window_box(box, CFG),
+                              out_hw=(CFG.window, CFG.window))[0]
+    np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
+    np.testing.assert_allclose(np.asarray(vote._center_box(center, size)), np.asarray(box), atol=1e-4)
 
 
 def test_scan_equals_jitted_steps(small):

@@ -365,7 +365,8 @@ def init(frame, box, image_hw, cfg: VoteConfig = DEFAULT, params: VoteParams | N
         codebook=codebook,
         vote_ref=jnp.float32(1.0),
         size_cost=jnp.zeros((2,), jnp.float32),
-        history=jnp.tile(jnp.concatenate([box[:2] + box[2:] / 2.0, box[2:]])[None], (cfg.history, 1)),
+        # centers in pixel-center coordinates, as step writes them (window_to_image)
+        history=jnp.tile(jnp.concatenate([box[:2] + box[2:] / 2.0 - 0.5, box[2:]])[None], (cfg.history, 1)),
         count=jnp.int32(1),
         trackability=jnp.float32(0.0),
         lost=jnp.bool_(False),
