@@ -115,7 +115,7 @@ def test_trackability_verdicts(small):
     hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
     check = vote.trackability(seq.frames[0], seq.boxes[0], hw)
     assert 0.2 < float(check.score) <= 1.0  # an orange target on a clutter without orange
-    assert vote.VERDICTS[int(check.verdict)] in ("trackable", "may be tracked")
+    assert vote.VERDICTS[int(check.verdict)] in ("tracked", "may be tracked")
     # a box on a uniform gray image: no unique colors
     gray = np.full((96, 128, 3), 120, np.uint8)
     flat = vote.trackability(gray, np.array([40, 30, 20, 20], np.float32), hw)

@@ -56,10 +56,9 @@ from jvtrack.kernels.crops import crop_resize, window_to_image
 from jvtrack.kernels.histogram import weighted_histogram
 from jvtrack.kernels.integral import box_sums, integral_image
 from jvtrack.trackers.driver import Tracker
+from jvtrack.trackers.trackability import (CANNOT_BE_TRACKED, MAY_BE_TRACKED, TRACKABLE, VERDICTS,
+                                           Trackability, from_score)
 
-TRACKABLE, MAY_BE_TRACKED, CANNOT_BE_TRACKED = 2, 1, 0
-VERDICTS = {TRACKABLE: "trackable", MAY_BE_TRACKED: "may be tracked", CANNOT_BE_TRACKED: "cannot be tracked"}
-TRACKABLE_THRESHOLDS = (0.5, 0.2)  # eq. 4.4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,13 +155,6 @@ class VoteOutput(NamedTuple):
     lost: jax.Array  # () bool occluded / lost: no model update
     vote: jax.Array  # () float32 center vote peak / reference peak
     trackability: jax.Array  # () float32 track-ability score of the first frame
-
-
-class Trackability(NamedTuple):
-    """Track-ability check of a first frame (5.2.1)."""
-
-    score: jax.Array  # () float32 (S_t - S_b) / S_x
-    verdict: jax.Array  # () int32 TRACKABLE / MAY_BE_TRACKED / CANNOT_BE_TRACKED
 
 
 # ---------------------------------------------------------------------------------------------
@@ -332,11 +324,6 @@ def _trackability_score(table: cells.CellTable, bins, inside, cfg: VoteConfig, p
     return (s_t - s_b) / jnp.maximum(jnp.sum(in_box), 1)
 
 
-def _verdict(score):
-    hi, lo = TRACKABLE_THRESHOLDS
-    return jnp.where(score > hi, TRACKABLE, jnp.where(score > lo, MAY_BE_TRACKED, CANNOT_BE_TRACKED)).astype(jnp.int32)
-
-
 # ---------------------------------------------------------------------------------------------
 # init / step
 
@@ -389,7 +376,7 @@ def trackability(frame, box, image_hw, cfg: VoteConfig = DEFAULT, params: VotePa
       > 0.5 trackable, > 0.2 may be tracked, otherwise cannot be tracked).
     """
     score = init(frame, box, image_hw, cfg, params).trackability
-    return Trackability(score=score, verdict=_verdict(score))
+    return from_score(score)
 
 
 def step(state: VoteState, frame, image_hw, cfg: VoteConfig = DEFAULT, params: VoteParams | None = None):
