@@ -7,8 +7,8 @@ import jax.numpy as jnp
 def weighted_histogram(index, weights, *, num_bins):
     """Sum of ``weights`` per bin (``numpy.bincount(index, weights, minlength=num_bins)``).
 
-    Several histograms over the same bins come from one pass when ``weights`` has a trailing
-    channel axis (one scatter instead of C).
+    Several histograms over the same bins come from one call when ``weights`` has a trailing
+    channel axis.
 
     Args:
       index: int array of flat bin indices in [0, num_bins) (any shape S).
@@ -25,9 +25,16 @@ def weighted_histogram(index, weights, *, num_bins):
         channels = weights.shape[-1:]
     else:
         raise ValueError(f"index {index.shape} and weights {weights.shape} must match")
-    flat = weights.reshape((-1,) + channels)
-    hist = jnp.zeros((num_bins,) + channels, jnp.float32)
-    return hist.at[index.reshape(-1)].add(flat, mode="drop")
+    flat_index = index.reshape(-1)
+
+    def one(w):
+        return jnp.zeros((num_bins,), jnp.float32).at[flat_index].add(w.reshape(-1), mode="drop")
+
+    if not channels:
+        return one(weights)
+    # one scalar scatter per channel: on XLA:CPU faster than one scatter of C-vectors, whose
+    # stacked weights get computed C times over per pixel (bin sums in the same order)
+    return jnp.stack([one(weights[..., c]) for c in range(channels[0])], axis=-1)
 
 
 def backproject(hist, index):

@@ -6,35 +6,36 @@ Pixels outside the array are neutral: they never erode a pixel and never dilate 
 """
 from __future__ import annotations
 
-import functools
-
 import jax.numpy as jnp
+from jax import lax
 
 
 def _window_reduce(mask, size, *, fill, op):
-    """Separable square-window reduction: a row pass then a column pass of shifted slices
-    (elementwise ops that XLA fuses; faster on CPU than ``lax.reduce_window``)."""
+    """Separable square-window reduction: a row then a column ``lax.reduce_window`` on uint8,
+    padded with the neutral ``fill``. Inside a larger jitted function this beats chains of
+    shifted slices, which XLA:CPU fuses into each other and recomputes per pixel (measured in
+    the color tracker's step, where opening + closing follow a back-projection)."""
     mask = jnp.asarray(mask, jnp.bool_)
     if mask.ndim != 2:
         raise ValueError(f"morphology expects a (H, W) mask, got shape {mask.shape}")
     if size < 1:
         raise ValueError(f"structuring element size must be >= 1, got {size}")
     lo, hi = size // 2, size - 1 - size // 2
-    h, w = mask.shape
-    p = jnp.pad(mask, ((0, 0), (lo, hi)), constant_values=fill)
-    x = functools.reduce(op, [p[:, k:k + w] for k in range(size)])
-    p = jnp.pad(x, ((lo, hi), (0, 0)), constant_values=fill)
-    return functools.reduce(op, [p[k:k + h] for k in range(size)])
+    reducer = lax.min if op == "and" else lax.max
+    x = mask.astype(jnp.uint8)
+    x = lax.reduce_window(x, jnp.uint8(fill), reducer, (1, size), (1, 1), ((0, 0), (lo, hi)))
+    x = lax.reduce_window(x, jnp.uint8(fill), reducer, (size, 1), (1, 1), ((lo, hi), (0, 0)))
+    return x.astype(jnp.bool_)
 
 
 def erode(mask, *, size):
     """Erosion: (H, W) bool -> (H, W) bool, True where the whole size x size square is True."""
-    return _window_reduce(mask, size, fill=True, op=jnp.logical_and)
+    return _window_reduce(mask, size, fill=True, op="and")
 
 
 def dilate(mask, *, size):
     """Dilation: (H, W) bool -> (H, W) bool, True where any pixel of the square is True."""
-    return _window_reduce(mask, size, fill=False, op=jnp.logical_or)
+    return _window_reduce(mask, size, fill=False, op="or")
 
 
 def opening(mask, *, size):

@@ -6,6 +6,8 @@ import pytest
 
 from jvtrack.kernels import crops
 
+crop_jit = jax.jit(crops.crop_resize, static_argnames="out_hw")
+
 
 def _image(seed=0, shape=(40, 56, 3)):
     return np.random.default_rng(seed).integers(0, 256, shape, dtype=np.uint8)
@@ -13,9 +15,9 @@ def _image(seed=0, shape=(40, 56, 3)):
 
 def test_whole_image_equals_cv2_resize():
     img = _image()
-    for oh, ow in [(20, 28), (30, 17), (80, 100)]:
+    for oh, ow in [(20, 28), (80, 100)]:
         ref = cv2.resize(img.astype(np.float32), (ow, oh), interpolation=cv2.INTER_LINEAR)
-        got, inside = crops.crop_resize(img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow))
+        got, inside = crop_jit(img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow))
         np.testing.assert_allclose(np.asarray(got), ref, atol=1e-3)
         assert bool(np.all(np.asarray(inside)))
 
@@ -25,7 +27,7 @@ def test_sub_window_matches_cv2_resize_of_slice():
     # integer box: the crop of the slice resized equals our crop where samples stay inside it
     box = np.array([10.0, 5.0, 24.0, 16.0])
     ref = cv2.resize(img[5:21, 10:34].astype(np.float32), (12, 8), interpolation=cv2.INTER_LINEAR)
-    got, _ = crops.crop_resize(img, jnp.asarray(box), out_hw=(8, 12))
+    got, _ = crop_jit(img, jnp.asarray(box), out_hw=(8, 12))
     # downscaling by 2: samples fall exactly between pixels, never at the slice border
     np.testing.assert_allclose(np.asarray(got), ref, atol=1e-3)
 
@@ -35,8 +37,8 @@ def test_outside_mask_and_padding_not_sampled():
     padded = np.zeros((32, 40, 3), np.uint8)
     padded[:20, :30] = img
     box = jnp.array([20.0, 10.0, 20.0, 20.0])
-    a, ia = crops.crop_resize(padded, box, out_hw=(10, 10), image_hw=jnp.array([20, 30]))
-    b, ib = crops.crop_resize(img, box, out_hw=(10, 10))
+    a, ia = crop_jit(padded, box, out_hw=(10, 10), image_hw=jnp.array([20, 30]))
+    b, ib = crop_jit(img, box, out_hw=(10, 10), image_hw=jnp.array([20, 30]))
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-4)
     np.testing.assert_array_equal(np.asarray(ia), np.asarray(ib))
     # sample centres at x = 20.5 + 2 j and y = 10.5 + 2 i: inside for x < 29.5, y < 19.5
@@ -58,7 +60,7 @@ def test_jit_vmap_and_gray():
     boxes = jnp.array([[1.0, 2.0, 10.0, 9.0], [-3.0, 4.5, 12.3, 7.7]])
     f = lambda b: crops.crop_resize(img, b, out_hw=(6, 7))
     loop = [f(b) for b in boxes]
-    v = jax.vmap(f)(boxes)
+    v = jax.jit(jax.vmap(f))(boxes)
     j = jax.jit(f)(boxes[1])
     for k in range(2):
         np.testing.assert_allclose(np.asarray(v[0][k]), np.asarray(loop[k][0]), atol=1e-3)

@@ -269,10 +269,12 @@ def _num_bins(cfg):
 
 def _corrected_map(win, short_counts, long_counts, params):
     """Short-time map v_s and corrected long-time map (eq. 4.6), (n, n) float32 each."""
-    v_s = jnp.maximum(histogram.backproject(_likelihood(short_counts, params.count_prior), win.index), 0)
-    v_l = jnp.maximum(histogram.backproject(_likelihood(long_counts, params.count_prior), win.index), 0)
-    v_s = v_s * win.inside
-    v_l = v_l * win.inside
+    # both models' max(V, 0) back-projected by one gather of (B, 2) rows (one pass over the
+    # window's bin indices instead of two)
+    table = jnp.maximum(jnp.stack([_likelihood(short_counts, params.count_prior),
+                                   _likelihood(long_counts, params.count_prior)], axis=-1), 0.0)
+    v = jnp.take(table, win.index, axis=0, mode="clip") * win.inside[..., None]
+    v_s, v_l = v[..., 0], v[..., 1]
     return v_s, params.a * v_l + (1 - params.a) * v_s
 
 
@@ -289,14 +291,20 @@ def _segment(corrected, region, cfg, params, *, filtered=True):
     smooth = morphology.closing(morphology.opening(fg, size=cfg.morph_size), size=cfg.morph_size)
     fg = jnp.where(filtered, smooth, fg)
     k, m = cfg.segment_block, cfg.window // cfg.segment_block
-    share = fg.reshape(m, k, m, k).mean(axis=(1, 3))
-    labels = components.connected_components(share >= 0.25)
-    labels = jnp.repeat(jnp.repeat(labels, k, axis=0), k, axis=1) * fg  # fine px, 0 off the mask
-    w = jnp.stack([jnp.ones_like(corrected), region.astype(jnp.float32)], axis=-1)
+
+    def block_sums(x):  # (n, n) -> (m, m) float32 sums over blocks
+        return x.astype(jnp.float32).reshape(m, k, m, k).sum(axis=(1, 3))
+
+    counts = block_sums(fg)
+    labels = components.connected_components(counts >= 0.25 * k * k)
+    # a region's mask pixels and those inside ``region``: every mask pixel of a block carries the
+    # block's label, so block sums scattered by block label equal the per-pixel histogram
+    w = jnp.stack([counts, block_sums(fg & region)], axis=-1)
     stats = histogram.weighted_histogram(labels, w, num_bins=m * m + 1)
     keep = (stats[:, 1] >= 0.5 * stats[:, 0]) & (stats[:, 0] > 0)
     keep = keep.at[0].set(False)
-    return keep[labels]
+    block_keep = keep[labels]
+    return jnp.repeat(jnp.repeat(block_keep, k, axis=0), k, axis=1) & fg
 
 
 def _circum_rect(mask, trim):
