@@ -9,6 +9,7 @@ import numpy as np
 
 from jvtrack import sequences
 from jvtrack.trackers import driver, get_tracker
+from jvtrack.trackers.trackability import describe
 
 CHUNK = 64  # frames per compiled chunk when tracking a stream of frames
 
@@ -62,6 +63,16 @@ def track(frames, box, method: str = "color", config=None, params=None) -> np.nd
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     outs = driver.track_sequence(tracker, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=cfg)
     return np.concatenate([box[None], np.asarray(outs.box)])
+
+
+def trackability(frame, box, method: str = "color", config=None, params=None) -> str:
+    """The track-ability check of ``method`` on a first frame (H, W, 3) uint8 RGB and box
+    ``[x, y, w, h]``, in words: ``"0.532 (tracked)"`` (thresholds 0.5 and 0.2, eq. 4.4)."""
+    tracker, cfg, params = _setup(method, config, params)
+    frame = _check_frames(np.asarray(frame)[None], what="frame")[0]
+    box = check_box(box, frame.shape[:2])
+    hw = jnp.asarray(frame.shape[:2], jnp.int32)
+    return describe(tracker.trackability(frame, box, hw, cfg, params))
 
 
 def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUNK) -> np.ndarray:

@@ -35,6 +35,7 @@ def cmd_demo(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     seq = synthetic.make_sequence()
     print(f"synthetic sequence: {seq.frames.shape[0]} frames of {seq.frames.shape[2]}x{seq.frames.shape[1]}")
+    print(f"track-ability at init: {api.trackability(seq.frames[0], seq.boxes[0], method=args.method)}")
     timed = api.track_timed(seq.frames, seq.boxes[0], method=args.method)
     metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
     result = report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics, timed.fps)
@@ -60,6 +61,8 @@ def cmd_track(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     box = seq.boxes[0]
+    first = next(sequences.iter_frames(seq))
+    print(f"track-ability at init: {api.trackability(first, box, method=args.method)}")
     n = len(seq.frame_paths) or None
     frames = _progress(sequences.iter_frames(seq), total=n, desc=f"{seq.name} ({args.method})")
     kept = []

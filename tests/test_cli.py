@@ -1,5 +1,6 @@
 """The command line on small inputs: demo, track (video), eval and sweep (OTB folder), errors."""
 import json
+import re
 
 import cv2
 import numpy as np
@@ -59,7 +60,9 @@ def test_track_video(tmp_path, small, capsys):
     assert boxes.shape == (24, 4)
     np.testing.assert_allclose(boxes[0], small.boxes[0], atol=0.01)
     assert (out / "clip_color.mp4").stat().st_size > 0
-    assert "tracked 24 frames" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "tracked 24 frames" in printed
+    assert re.search(r"track-ability at init: -?\d\.\d{3} \((tracked|may be tracked|cannot be tracked)\)", printed)
 
 
 def test_track_errors_name_the_problem(tmp_path, capsys):

@@ -116,7 +116,7 @@ def test_trackability_verdicts():
     assert float(t.score) > 0.9 and int(t.verdict) == color.TRACKABLE
     noise = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)  # target = background in law
     t = check(noise, box)
-    assert float(t.score) < 0.2 and int(t.verdict) == color.NOT_TRACKABLE
+    assert float(t.score) < 0.2 and int(t.verdict) == color.CANNOT_BE_TRACKED
     # the score is kept in the state from init
     state = jax.jit(color.init, static_argnames="cfg")(jnp.asarray(easy), box, jnp.array([90, 120]), CFG, PARAMS)
     assert float(state.trackability) > 0.9

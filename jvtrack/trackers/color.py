@@ -70,14 +70,12 @@ import jax.numpy as jnp
 
 from jvtrack.kernels import color, components, crops, histogram, integral, morphology
 from jvtrack.trackers.driver import Tracker
+from jvtrack.trackers.trackability import CANNOT_BE_TRACKED, MAY_BE_TRACKED, TRACKABLE, Trackability, from_score
 
 SURROUND_4_2_1 = (2.0, 1.5)  # (short-time surround = search window, long-time surround) x box
 SURROUND_4_3_1 = (3.0, 1.0)
 
 TRACKED, PARTIAL, LOST = 0, 1, 2  # ColorOutput.status codes
-TRACKABLE, MAYBE_TRACKABLE, NOT_TRACKABLE = 0, 1, 2  # Trackability.verdict codes
-
-
 @dataclasses.dataclass(frozen=True)
 class ColorConfig:
     """Static configuration (shapes and code paths) of the color tracker."""
@@ -180,13 +178,6 @@ class ColorOutput(NamedTuple):
     status: jax.Array  # () int32 TRACKED / PARTIAL / LOST
     mask: jax.Array | None  # (window, window) bool silhouette, when cfg.return_mask
     window: jax.Array | None  # (4,) float32 image box the mask covers, when cfg.return_mask
-
-
-class Trackability(NamedTuple):
-    """Track-ability of a first frame (eqs. 4.3, 4.4)."""
-
-    score: jax.Array  # () float32 (S_t - S_b) / S_x, at most 1
-    verdict: jax.Array  # () int32 TRACKABLE (> 0.5) / MAYBE_TRACKABLE (> 0.2) / NOT_TRACKABLE
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,8 +377,7 @@ def _trackability(win, in_box, short, params):
     s_t = jnp.sum(is_target & target)
     s_b = jnp.sum(is_target & ~in_box & win.inside)
     score = (s_t - s_b) / s_x
-    verdict = jnp.where(score > 0.5, TRACKABLE, jnp.where(score > 0.2, MAYBE_TRACKABLE, NOT_TRACKABLE))
-    return Trackability(score.astype(jnp.float32), verdict.astype(jnp.int32))
+    return from_score(score)
 
 
 def trackability(frame, box, image_hw=None, cfg: ColorConfig = DEFAULT, params: ColorParams | None = None):
@@ -395,8 +385,8 @@ def trackability(frame, box, image_hw=None, cfg: ColorConfig = DEFAULT, params: 
 
     ``S_t`` = box pixels whose color votes target (``V_s > 0``), ``S_b`` = surround pixels (in
     the short-time surround ``B``) whose color votes target, ``S_x`` = box pixels:
-    score ``(S_t - S_b) / S_x``; verdict TRACKABLE above 0.5, MAYBE_TRACKABLE above 0.2, else
-    NOT_TRACKABLE.
+    score ``(S_t - S_b) / S_x``; verdict TRACKABLE above 0.5, MAY_BE_TRACKED above 0.2, else
+    CANNOT_BE_TRACKED (:mod:`jvtrack.trackers.trackability`).
 
     Args:
       frame: (H, W, 3) uint8 RGB; box: (4,) float [x, y, w, h] px; image_hw: (2,) int real
@@ -512,4 +502,4 @@ def step(state: ColorState, frame, image_hw, cfg: ColorConfig, params: ColorPara
     return new_state, out
 
 
-TRACKER = Tracker("color", init, step, DEFAULT, default_params)
+TRACKER = Tracker("color", init, step, DEFAULT, default_params, trackability)

@@ -32,6 +32,8 @@ class Tracker(NamedTuple):
     step: Callable[..., tuple[Any, Any]]
     default_cfg: Any
     default_params: Callable[[], Any]  # builds the default params pytree
+    # trackability(frame, box, image_hw, cfg, params) -> trackability.Trackability (first frame)
+    trackability: Callable[..., Any] | None = None
 
 
 class Carry(NamedTuple):

@@ -442,7 +442,7 @@ def step(state: VoteState, frame, image_hw, cfg: VoteConfig = DEFAULT, params: V
     return new_state, VoteOutput(box=box, score=lam, lost=lost, vote=vote, trackability=state.trackability)
 
 
-TRACKER = Tracker("vote", init, step, DEFAULT, default_params)
+TRACKER = Tracker("vote", init, step, DEFAULT, default_params, trackability)
 
 __all__ = [
     "CANNOT_BE_TRACKED",
