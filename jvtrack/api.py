@@ -83,14 +83,16 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
     box = check_box(box, first.shape[:2])
     hw = jnp.asarray(first.shape[:2], jnp.int32)
     carry = driver.init_state(tracker, first, box, params, hw, cfg=cfg)
-    boxes = [box[None]]
-    buffer = np.zeros((chunk, *first.shape), np.uint8)
+    # Each chunk goes to a fresh buffer and its result stays on the device until the end: the
+    # dispatch is asynchronous, so the next chunk is decoded while this one is tracked.
+    chunks = []
     done = False
     while not done:
+        buffer = np.zeros((chunk, *first.shape), np.uint8)
         n = 0
         for frame in frames:
             if frame.shape != first.shape or frame.dtype != np.uint8:
-                raise ValueError(f"frame {len(boxes) + n} is {frame.dtype} {frame.shape}; "
+                raise ValueError(f"frame {1 + chunk * len(chunks) + n} is {frame.dtype} {frame.shape}; "
                                  f"expected uint8 {first.shape} like frame 0")
             buffer[n] = frame
             n += 1
@@ -99,7 +101,8 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
         done = n < chunk
         if n:
             carry, outs = driver.track_chunk(tracker, carry, buffer, jnp.int32(n), params, hw, cfg=cfg)
-            boxes.append(np.asarray(outs.box)[:n])
+            chunks.append((outs.box, n))
+    boxes = [box[None]] + [np.asarray(b)[:n] for b, n in chunks]
     return np.concatenate(boxes).astype(np.float32)
 
 

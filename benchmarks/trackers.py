@@ -1,0 +1,109 @@
+"""jvtrack's trackers beside OpenCV's, on the same sequences, in one run.
+
+    python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] [--opencv CSRT KCF ...]
+                                  [--out DIR]
+
+Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
+compilation; compile time reported apart), the speed ratios to each OpenCV tracker measured in
+this run, the aggregate FPS of one vmapped batch of all sequences against tracking them one by
+one, and end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
+
+from jvtrack import api, evaluation, report, sequences  # noqa: E402
+from jvtrack.trackers import METHODS  # noqa: E402
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
+
+
+def run_jvtrack(method, seqs, frames):
+    """Per sequence: (SequenceResult, compile seconds)."""
+    results, compile_s = [], []
+    for seq, f in zip(seqs, frames):
+        timed = api.track_timed(f, seq.boxes[0], method=method)
+        metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
+        results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics, timed.fps))
+        compile_s.append(timed.compile_s)
+        print(f"  {method} on {seq.name}: AUC {float(metrics.auc):.3f}, {timed.fps:.0f} FPS, "
+              f"compile {timed.compile_s:.1f} s", file=sys.stderr)
+    return results, compile_s
+
+
+def batch_fps(method, seqs, frames):
+    """Aggregate FPS of one vmapped call over all sequences (second call, compiled)."""
+    boxes = [s.boxes[0] for s in seqs]
+    api.track_many(frames, boxes, method=method)
+    start = time.perf_counter()
+    api.track_many(frames, boxes, method=method)
+    seconds = time.perf_counter() - start
+    return sum(len(f) - 1 for f in frames) / seconds
+
+
+def end_to_end(method, seq):
+    """(decode-only FPS, end-to-end FPS) streaming the sequence from its files (decoding in
+    threads, tracking in compiled chunks)."""
+    api.track(sequences.iter_frames(seq), seq.boxes[0], method=method)  # compile the chunk path
+    start = time.perf_counter()
+    n = sum(1 for _ in sequences.iter_frames(seq))
+    decode = n / (time.perf_counter() - start)
+    start = time.perf_counter()
+    api.track(sequences.iter_frames(seq), seq.boxes[0], method=method)
+    return decode, n / (time.perf_counter() - start)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--opencv", nargs="*", default=list(OPENCV_METHODS), choices=OPENCV_METHODS)
+    parser.add_argument("--out", metavar="DIR", help="also write plots and tables here")
+    args = parser.parse_args(argv)
+
+    seqs = sequences.find_sequences(args.sequences)
+    frames = [sequences.load_frames(s) for s in seqs]
+    print(f"{len(seqs)} sequences, {sum(len(f) for f in frames)} frames", file=sys.stderr)
+    results, compile_s = {}, {}
+    for method in args.methods:
+        results[method], compile_s[method] = run_jvtrack(method, seqs, frames)
+    if args.opencv:
+        runs = run_opencv(seqs, methods=args.opencv, frames=frames,
+                          progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr))
+        results.update(to_results(runs, seqs))
+
+    print(format_table(results))
+    table = report.summary(results)
+    fps = {m: row["mean"]["fps"] for m, row in table.items()}
+    largest = max(range(len(seqs)), key=lambda i: frames[i][0].size)  # decoding costs most here
+    print()
+    for method in args.methods:
+        seq_fps = [r.fps for r in results[method]]
+        ratios = ", ".join(f"{fps[method] / fps[o]:.1f}x {o}" for o in args.opencv)
+        print(f"{method}: tracking-only {fps[method]:.0f} FPS aggregate "
+              f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}")
+        print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
+        b = batch_fps(method, seqs, frames)
+        print(f"{method}: vmapped batch of {len(seqs)} sequences {b:.0f} FPS aggregate "
+              f"= {b / fps[method]:.2f}x one-by-one")
+        decode, e2e = end_to_end(method, seqs[largest])
+        track_fps = results[method][largest].fps
+        serial = 1.0 / (1.0 / decode + 1.0 / track_fps)  # both stages sharing the same cores
+        print(f"{method}: {seqs[largest].name} from files: decode-only {decode:.0f} FPS, tracking-only "
+              f"{track_fps:.0f} FPS, end-to-end {e2e:.0f} FPS = {e2e / decode:.0%} of decode-only, "
+              f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)")
+    if args.out:
+        report.write_report(args.out, results, title="jvtrack vs OpenCV")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
