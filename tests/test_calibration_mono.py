@@ -18,10 +18,7 @@ SIZE = (640, 480)
 TRUE = np.array([540.0, 530.0, 331.0, 246.0, -0.25, 0.08, 0.001, -0.0015, -0.01])
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def synthetic_views(board, intrinsics, num_views, *, seed, noise=0.0, tilt=0.5):

@@ -14,10 +14,7 @@ BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def _angle_deg(r_a, r_b):

@@ -21,10 +21,7 @@ collinearity = jax.jit(camera.collinearity)
 project_cameras = jax.jit(camera.project_cameras)
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def _points(n=60, seed=0):

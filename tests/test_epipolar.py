@@ -25,10 +25,7 @@ epipolar_lines = jax.jit(epipolar.epipolar_lines)
 symmetric_distance = jax.jit(epipolar.symmetric_epipolar_distance)
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 @pytest.fixture(scope="module")

@@ -14,10 +14,7 @@ OPK = np.array([0.1, -0.05, 0.3])  # camera above the table, looking down
 CENTER = np.array([25.0, 20.0, 80.0])  # cm
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def _observe(world, noise, seed):

@@ -22,10 +22,7 @@ class rotation:  # jitted once per module: eager dispatch of every op is slow on
     nearest_rotation = jax.jit(_rotation.nearest_rotation)
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def _rvecs():

@@ -16,10 +16,7 @@ RV = np.array([[0.0, 0, 0], [0.02, -0.1, 0.03], [-0.05, 0.2, 0.0]])
 TV = np.array([[0.0, 0, 0], [-3.3, 0.1, 0.05], [3.0, -0.2, 0.4]])
 
 
-@pytest.fixture(autouse=True)
-def _float64():
-    with jax.enable_x64(True):
-        yield
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def _scene(noise, seed, n=25):
