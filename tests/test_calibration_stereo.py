@@ -3,7 +3,6 @@ import glob
 from pathlib import Path
 
 import cv2
-import jax
 import numpy as np
 import pytest
 
