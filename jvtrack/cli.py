@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,12 +23,8 @@ def _add_method(p):
     p.add_argument("--method", choices=METHODS, default="color", help="tracking method (default: color)")
 
 
-def _write_json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=2) + "\n")
-
-
 def cmd_demo(args) -> int:
-    from jvtrack import api, evaluation, report, synthetic, video
+    from jvtrack import api, evaluation, report, sequences, synthetic, video
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -41,17 +36,11 @@ def cmd_demo(args) -> int:
     result = report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics, timed.fps)
     report.write_report(out, {args.method: [result]})
     video.write_annotated_video(out / "demo.mp4", seq.frames, timed.boxes, gt=seq.boxes)
-    np_save_boxes(out / "boxes.txt", timed.boxes)
+    sequences.write_boxes(out / "boxes.txt", timed.boxes)
     print(f"{args.method}: AUC {float(metrics.auc):.3f}  precision@20 {float(metrics.precision20):.3f}  "
           f"{timed.fps:.0f} FPS tracking-only (compile {timed.compile_s:.1f} s)")
     print(f"wrote {out}/demo.mp4, plots, metrics.json, metrics.md")
     return 0
-
-
-def np_save_boxes(path: Path, boxes) -> None:
-    from jvtrack import sequences
-
-    sequences.write_boxes(path, boxes)
 
 
 def cmd_track(args) -> int:
