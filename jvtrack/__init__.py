@@ -4,7 +4,7 @@
 ``jvtrack.sweep`` runs a grid of tracker parameters over sequences in one compiled call.
 """
 from jvtrack.api import track, track_many
-from jvtrack.sweep import sweep
+from jvtrack.sweeps import sweep
 
 __all__ = ["sweep", "track", "track_many"]
 __version__ = "0.1.0"

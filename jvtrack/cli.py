@@ -97,7 +97,7 @@ def cmd_eval(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from jvtrack.sweep import run_sweep_command
+    from jvtrack.sweeps import run_sweep_command
 
     grid = {}
     for item in args.param:

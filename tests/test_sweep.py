@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack import evaluation, sweep, synthetic
+from jvtrack import evaluation, sweeps, synthetic
 from jvtrack.trackers import driver, get_tracker
 
 
@@ -38,7 +38,7 @@ def _individual(method, seqs, setting):
     ("color", {"a": [0.3, 0.7]}),
 ])
 def test_sweep_matches_individual_runs(seqs, method, grid):
-    result = sweep.sweep(seqs, method, grid)
+    result = sweeps.sweep(seqs, method, grid)
     assert result.names == ("a", "b")
     assert result.auc.shape == (np.prod([len(v) for v in grid.values()]), 2)
     assert [tuple(s) for s in result.settings] == [tuple(grid)] * len(result.settings)
@@ -49,31 +49,37 @@ def test_sweep_matches_individual_runs(seqs, method, grid):
 
 def test_param_grid_and_errors():
     base = get_tracker("vote").default_params()
-    stacked, settings = sweep.param_grid(base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]})
+    stacked, settings = sweeps.param_grid(base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]})
     assert len(settings) == 6 and settings[1] == {"theta_u": 0.05, "occlusion": 0.3}
     assert stacked.theta_u.shape == (6,) and stacked.theta_v.shape == (6,)
     np.testing.assert_allclose(np.asarray(stacked.occlusion), [0.2, 0.3, 0.4] * 2)
     np.testing.assert_allclose(np.asarray(stacked.theta_v), float(base.theta_v))
     with pytest.raises(ValueError, match="unknown parameter 'nope'"):
-        sweep.param_grid(base, {"nope": [1.0]})
+        sweeps.param_grid(base, {"nope": [1.0]})
     with pytest.raises(ValueError, match="no values"):
-        sweep.param_grid(base, {"theta_u": []})
+        sweeps.param_grid(base, {"theta_u": []})
     with pytest.raises(ValueError, match="no sequences"):
-        sweep.sweep([], "vote", {})
+        sweeps.sweep([], "vote", {})
 
 
 def test_groups_bound_padding():
-    groups = sweep._groups([(500, 96, 128), (140, 240, 320), (120, 240, 360), (74, 288, 352)], 1 << 30)
+    groups = sweeps._groups([(500, 96, 128), (140, 240, 320), (120, 240, 360), (74, 288, 352)], 1 << 30)
     assert sorted(i for g in groups for i in g) == [0, 1, 2, 3]
     assert [0] in groups  # the long small sequence is not padded to the large frames
 
 
 def test_write_sweep(tmp_path):
-    result = sweep.SweepResult("vote", ("a", "b"), ({"theta_v": 0.2}, {"theta_v": 0.4}),
+    result = sweeps.SweepResult("vote", ("a", "b"), ({"theta_v": 0.2}, {"theta_v": 0.4}),
                                np.array([[0.5, 0.7], [0.6, 0.2]]), np.array([[0.9, 1.0], [0.8, 0.3]]))
-    paths = sweep.write_sweep(result, tmp_path / "out")
+    paths = sweeps.write_sweep(result, tmp_path / "out")
     table = paths["markdown"].read_text()
     assert "| theta_v=0.2 | 0.500 | 0.700 | **0.600** |" in table
     data = json.loads(paths["json"].read_text())
     assert data["mean_auc"] == pytest.approx([0.6, 0.4])
     assert paths["plot"].stat().st_size > 1000
+
+
+def test_public_sweep_is_the_function():
+    import jvtrack
+
+    assert jvtrack.sweep is sweeps.sweep
