@@ -75,3 +75,21 @@ def image_to_window(points, box, *, out_hw):
     box = jnp.asarray(box, jnp.float32)
     scale = box[2:] / jnp.asarray([out_hw[1], out_hw[0]], jnp.float32)
     return (jnp.asarray(points, jnp.float32) - box[:2] + 0.5) / scale - 0.5
+
+
+def rect_mask(rect, *, shape, offset=0.0):
+    """Pixels whose centre lies in a continuous rectangle.
+
+    Args:
+      rect: (4,) float ``[x0, y0, x1, y1]`` in the grid's coordinates.
+      shape: static ``(h, w)`` of the pixel grid.
+      offset: coordinate of the first pixel centre (0.0 when centres sit at integers, as in
+        image coordinates; 0.5 when pixel i spans [i, i + 1)).
+    Returns:
+      (h, w) bool, True where ``x0 <= x < x1`` and ``y0 <= y < y1`` for the pixel centre.
+    """
+    cx = jnp.arange(shape[1], dtype=jnp.float32) + offset
+    cy = jnp.arange(shape[0], dtype=jnp.float32) + offset
+    in_x = (cx >= rect[0]) & (cx < rect[2])
+    in_y = (cy >= rect[1]) & (cy < rect[3])
+    return in_y[:, None] & in_x[None, :]

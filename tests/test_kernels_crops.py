@@ -68,3 +68,12 @@ def test_jit_vmap_and_gray():
     np.testing.assert_allclose(np.asarray(j[0]), np.asarray(loop[1][0]), atol=1e-3)
     with pytest.raises(ValueError, match="crop_resize"):
         crops.crop_resize(np.zeros((2, 2, 2, 2)), boxes[0], out_hw=(2, 2))
+
+
+def test_rect_mask_matches_numpy():
+    rect = np.array([2.3, 1.0, 7.5, 4.99], np.float32)
+    for offset in (0.0, 0.5):
+        cy, cx = np.mgrid[0:6, 0:9].astype(np.float32) + offset
+        ref = (cx >= rect[0]) & (cx < rect[2]) & (cy >= rect[1]) & (cy < rect[3])
+        got = jax.jit(crops.rect_mask, static_argnames=("shape", "offset"))(rect, shape=(6, 9), offset=offset)
+        np.testing.assert_array_equal(np.asarray(got), ref)

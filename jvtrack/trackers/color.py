@@ -207,10 +207,7 @@ def _scaled_rect_xy(rect, factors):
 
 def _rect_mask(rect, n):
     """(n, n) bool: window pixels whose centre lies in the continuous rect [x0, y0, x1, y1]."""
-    c = jnp.arange(n, dtype=jnp.float32) + 0.5
-    inx = (c >= rect[0]) & (c < rect[2])
-    iny = (c >= rect[1]) & (c < rect[3])
-    return iny[:, None] & inx[None, :]
+    return crops.rect_mask(rect, shape=(n, n), offset=0.5)
 
 
 def _likelihood(counts, prior):

@@ -52,7 +52,7 @@ import numpy as np
 
 from jvtrack.kernels import cells, hough, scale_search
 from jvtrack.kernels.color import hsv_bin_index, rgb_to_hsv
-from jvtrack.kernels.crops import crop_resize, window_to_image
+from jvtrack.kernels.crops import crop_resize, rect_mask, window_to_image
 from jvtrack.kernels.histogram import weighted_histogram
 from jvtrack.kernels.integral import box_sums, integral_image
 from jvtrack.trackers.driver import Tracker
@@ -208,11 +208,8 @@ def _observe(frame, box, image_hw, cfg: VoteConfig):
 
 def _box_mask(center, size, cfg: VoteConfig):
     """(N, N) bool: window pixels whose centers lie in the box (see scale_search)."""
-    p = jnp.arange(cfg.window, dtype=jnp.float32)
     lo, hi = center - size / 2.0, center + size / 2.0
-    in_x = (p >= lo[0]) & (p < hi[0])
-    in_y = (p >= lo[1]) & (p < hi[1])
-    return in_y[:, None] & in_x[None, :]
+    return rect_mask(jnp.concatenate([lo, hi]), shape=(cfg.window, cfg.window))
 
 
 def _learn(bins, inside, center, size, cfg: VoteConfig):
