@@ -16,8 +16,8 @@ def _sample_coords(start, length, n):
     return start - 0.5 + (j + 0.5) * (length / n)
 
 
-def crop_resize(image, box, *, out_hw, image_hw=None):
-    """Bilinear resampling of the window ``box`` of ``image`` into ``out_hw`` pixels.
+def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, interpolation="linear"):
+    """Resampling of the window ``box`` of ``image`` into ``out_hw`` pixels.
 
     Samples outside the real image take the nearest edge pixel (``BORDER_REPLICATE``); the
     returned mask says which output pixels have their centre inside the real image.
@@ -27,8 +27,14 @@ def crop_resize(image, box, *, out_hw, image_hw=None):
       box: (4,) float ``[x, y, w, h]`` in 0-based image px.
       out_hw: static ``(oh, ow)``.
       image_hw: (2,) int ``[h, w]`` real image size (default the array's ``H, W``).
+      channels_first: static; return (C, oh, ow) planes instead of (oh, ow, C) (cheaper for
+        per-channel work that follows, such as :func:`jvtrack.kernels.color.rgb_bin_index`).
+      interpolation: static; ``"linear"`` (bilinear, as ``cv2.INTER_LINEAR``) or ``"nearest"``
+        (the pixel under each sample centre, as ``cv2.INTER_NEAREST_EXACT``; one read per
+        sample instead of four, and only colors that occur in the image).
     Returns:
-      ``(crop, inside)``: (oh, ow[, C]) float32 in the image's units, and (oh, ow) bool.
+      ``(crop, inside)``: (oh, ow[, C]) (or (C, oh, ow)) float32 in the image's units, and
+      (oh, ow) bool.
     """
     image = jnp.asarray(image)
     if image.ndim not in (2, 3):
@@ -43,24 +49,45 @@ def crop_resize(image, box, *, out_hw, image_hw=None):
     inside = (
         ((ys >= -0.5) & (ys < hw[0] - 0.5))[:, None] & ((xs >= -0.5) & (xs < hw[1] - 0.5))[None, :]
     )
+    if interpolation not in ("linear", "nearest"):
+        raise ValueError(f"crop_resize: interpolation must be 'linear' or 'nearest', got {interpolation!r}")
     xs = jnp.clip(xs, 0.0, (hw[1] - 1).astype(jnp.float32))
     ys = jnp.clip(ys, 0.0, (hw[0] - 1).astype(jnp.float32))
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    flat = image.reshape(-1)
+    row_stride = image.shape[1] * channels
+    if interpolation == "nearest":
+        # floor(c + 0.5): the pixel whose span [i - 0.5, i + 0.5) holds the sample centre
+        near = (jnp.floor(ys + 0.5).astype(jnp.int32)[:, None] * row_stride
+                + jnp.floor(xs + 0.5).astype(jnp.int32)[None, :] * channels)
+        planes = [flat[near + c].astype(jnp.float32) for c in range(channels)]
+    else:
+        planes = _bilinear_planes(flat, xs, ys, hw, row_stride, channels)
+    if image.ndim == 2:
+        return planes[0], inside
+    return jnp.stack(planes, axis=0 if channels_first else -1), inside
+
+
+def _bilinear_planes(flat, xs, ys, hw, row_stride, channels):
+    """Bilinear samples at clipped coordinates xs (ow,), ys (oh,): list of (oh, ow) float32."""
     x0 = jnp.floor(xs)
     y0 = jnp.floor(ys)
-    fx = xs - x0
-    fy = ys - y0
+    fx = (xs - x0)[None, :]
+    fy = (ys - y0)[:, None]
     x0 = x0.astype(jnp.int32)
     y0 = y0.astype(jnp.int32)
     x1 = jnp.minimum(x0 + 1, hw[1] - 1)
     y1 = jnp.minimum(y0 + 1, hw[0] - 1)
-    y0, y1, x0, x1 = y0[:, None], y1[:, None], x0[None, :], x1[None, :]
-    fx, fy = fx[None, :], fy[:, None]
-    if image.ndim == 3:
-        fx, fy = fx[..., None], fy[..., None]
-    px = lambda yy, xx: image[yy, xx].astype(jnp.float32)  # (oh, ow[, C]) gather
-    top = px(y0, x0) * (1 - fx) + px(y0, x1) * fx
-    bot = px(y1, x0) * (1 - fx) + px(y1, x1) * fx
-    return top * (1 - fy) + bot * fy, inside
+    # one scalar gather per channel and corner from the flat image: each channel comes out as a
+    # contiguous plane (a gather of (oh, ow, C) rows is slower on XLA:CPU, and so is everything
+    # that reads its stride-C channels)
+    corners = [(yy[:, None] * row_stride + xx[None, :] * channels) for yy in (y0, y1) for xx in (x0, x1)]
+
+    def plane(c):
+        p00, p01, p10, p11 = (flat[k + c].astype(jnp.float32) for k in corners)
+        return (p00 * (1 - fx) + p01 * fx) * (1 - fy) + (p10 * (1 - fx) + p11 * fx) * fy
+
+    return [plane(c) for c in range(channels)]
 
 
 def window_to_image(points, box, *, out_hw):

@@ -2,6 +2,7 @@ import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jvtrack.kernels import color
 
@@ -47,3 +48,22 @@ def test_jit_and_vmap():
     eager = np.stack([np.asarray(f(x)) for x in rgb])
     np.testing.assert_array_equal(np.asarray(jax.jit(f)(rgb[0])), eager[0])
     np.testing.assert_array_equal(np.asarray(jax.vmap(f)(rgb)), eager)
+
+
+def test_rgb_bin_index_equals_hsv_route_for_both_layouts():
+    rng = np.random.default_rng(4)
+    rgb = np.concatenate([_rgb(4).reshape(-1, 3).astype(np.float32),
+                          rng.uniform(0, 255, (499, 3)).astype(np.float32)])  # bilinear-like floats
+    ref = np.asarray(color.hsv_bin_index(color.rgb_to_hsv(rgb), bins=(12, 12, 5)))
+    np.testing.assert_array_equal(np.asarray(color.rgb_bin_index(rgb, bins=(12, 12, 5))), ref)
+    planar = np.ascontiguousarray(rgb.T)
+    got = jax.jit(lambda x: color.rgb_bin_index(x, bins=(12, 12, 5), channel_axis=0))(planar)
+    np.testing.assert_array_equal(np.asarray(got), ref)
+    batched = jax.vmap(lambda x: color.rgb_bin_index(x, bins=(16, 16, 16)))(rgb.reshape(2, -1, 3))
+    ref16 = np.asarray(color.hsv_bin_index(color.rgb_to_hsv(rgb), bins=(16, 16, 16)))
+    np.testing.assert_array_equal(np.asarray(batched).reshape(-1), ref16)
+
+
+def test_rgb_bin_index_rejects_wrong_channel_count():
+    with pytest.raises(ValueError, match="3 channels"):
+        color.rgb_bin_index(np.zeros((4, 5, 4), np.uint8))

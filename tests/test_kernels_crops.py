@@ -6,7 +6,7 @@ import pytest
 
 from jvtrack.kernels import crops
 
-crop_jit = jax.jit(crops.crop_resize, static_argnames="out_hw")
+crop_jit = jax.jit(crops.crop_resize, static_argnames=("out_hw", "channels_first", "interpolation"))
 
 
 def _image(seed=0, shape=(40, 56, 3)):
@@ -20,6 +20,27 @@ def test_whole_image_equals_cv2_resize():
         got, inside = crop_jit(img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow))
         np.testing.assert_allclose(np.asarray(got), ref, atol=1e-3)
         assert bool(np.all(np.asarray(inside)))
+
+
+def test_nearest_equals_cv2_inter_nearest_exact():
+    img = _image(5)
+    # sizes whose sample centres never fall exactly on a pixel edge (where rounding may differ)
+    for oh, ow in [(16, 24), (64, 80)]:
+        ref = cv2.resize(img, (ow, oh), interpolation=cv2.INTER_NEAREST_EXACT)
+        got, _ = crop_jit(img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow), interpolation="nearest")
+        np.testing.assert_array_equal(np.asarray(got), ref.astype(np.float32))
+    with pytest.raises(ValueError, match="interpolation"):
+        crops.crop_resize(img, jnp.array([0.0, 0.0, 8.0, 8.0]), out_hw=(4, 4), interpolation="cubic")
+
+
+def test_channels_first_is_the_transposed_crop():
+    img = _image(6)
+    box = jnp.array([3.3, -2.1, 30.7, 25.2])
+    for interpolation in ("linear", "nearest"):
+        hwc, inside = crop_jit(img, box, out_hw=(9, 11), interpolation=interpolation)
+        chw, inside2 = crop_jit(img, box, out_hw=(9, 11), interpolation=interpolation, channels_first=True)
+        np.testing.assert_array_equal(np.asarray(chw), np.moveaxis(np.asarray(hwc), -1, 0))
+        np.testing.assert_array_equal(np.asarray(inside), np.asarray(inside2))
 
 
 def test_sub_window_matches_cv2_resize_of_slice():
