@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from jvtrack.kernels.materialize import materialize
+
 
 def _sample_coords(start, length, n):
     """(n,) image coordinates of the centres of n output pixels spanning [start, start+length)."""
@@ -55,39 +57,40 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     ys = jnp.clip(ys, 0.0, (hw[0] - 1).astype(jnp.float32))
     channels = 1 if image.ndim == 2 else image.shape[2]
     flat = image.reshape(-1)
-    row_stride = image.shape[1] * channels
+    # flat offsets of the sampled rows and columns, computed once per window: otherwise XLA fuses
+    # the coordinate arithmetic of these (n,) vectors into the (oh, ow) gathers and redoes it per
+    # output pixel (measured: 5x the cost of the whole window on a 120 x 120 crop)
+    strides = (image.shape[1] * channels, channels)
     if interpolation == "nearest":
-        # floor(c + 0.5): the pixel whose span [i - 0.5, i + 0.5) holds the sample centre
-        near = (jnp.floor(ys + 0.5).astype(jnp.int32)[:, None] * row_stride
-                + jnp.floor(xs + 0.5).astype(jnp.int32)[None, :] * channels)
-        planes = [flat[near + c].astype(jnp.float32) for c in range(channels)]
+        rows, cols = materialize(lambda y, x: _pixel_offsets((y, x), hw, strides, 0.5), ys, xs)
+        planes = [flat[rows[:, None] + cols[None, :] + c].astype(jnp.float32) for c in range(channels)]
     else:
-        planes = _bilinear_planes(flat, xs, ys, hw, row_stride, channels)
+        (r0, r1), (c0, c1) = materialize(lambda y, x: _pixel_offsets((y, x), hw, strides, 0.0, pair=True), ys, xs)
+        fx = (xs - jnp.floor(xs))[None, :]
+        fy = (ys - jnp.floor(ys))[:, None]
+        corners = [rr[:, None] + cc[None, :] for rr in (r0, r1) for cc in (c0, c1)]
+
+        def plane(c):
+            p00, p01, p10, p11 = (flat[k + c].astype(jnp.float32) for k in corners)
+            return (p00 * (1 - fx) + p01 * fx) * (1 - fy) + (p10 * (1 - fx) + p11 * fx) * fy
+
+        planes = [plane(c) for c in range(channels)]
     if image.ndim == 2:
         return planes[0], inside
     return jnp.stack(planes, axis=0 if channels_first else -1), inside
 
 
-def _bilinear_planes(flat, xs, ys, hw, row_stride, channels):
-    """Bilinear samples at clipped coordinates xs (ow,), ys (oh,): list of (oh, ow) float32."""
-    x0 = jnp.floor(xs)
-    y0 = jnp.floor(ys)
-    fx = (xs - x0)[None, :]
-    fy = (ys - y0)[:, None]
-    x0 = x0.astype(jnp.int32)
-    y0 = y0.astype(jnp.int32)
-    x1 = jnp.minimum(x0 + 1, hw[1] - 1)
-    y1 = jnp.minimum(y0 + 1, hw[0] - 1)
-    # one scalar gather per channel and corner from the flat image: each channel comes out as a
-    # contiguous plane (a gather of (oh, ow, C) rows is slower on XLA:CPU, and so is everything
-    # that reads its stride-C channels)
-    corners = [(yy[:, None] * row_stride + xx[None, :] * channels) for yy in (y0, y1) for xx in (x0, x1)]
+def _pixel_offsets(coords, hw, strides, shift, *, pair=False):
+    """Flat offsets of the pixels under clipped sample coordinates ``(ys, xs)``.
 
-    def plane(c):
-        p00, p01, p10, p11 = (flat[k + c].astype(jnp.float32) for k in corners)
-        return (p00 * (1 - fx) + p01 * fx) * (1 - fy) + (p10 * (1 - fx) + p11 * fx) * fy
-
-    return [plane(c) for c in range(channels)]
+    ``floor(c + shift)`` per axis times its stride (``shift`` 0.5: the nearest pixel); with
+    ``pair``, that pixel and the next one (clamped to the image) for bilinear weights.
+    """
+    out = []
+    for c, size, stride in zip(coords, (hw[0], hw[1]), strides):
+        i = jnp.floor(c + shift).astype(jnp.int32)
+        out.append((i * stride, jnp.minimum(i + 1, size - 1) * stride) if pair else i * stride)
+    return tuple(out)
 
 
 def window_to_image(points, box, *, out_hw):
@@ -115,8 +118,11 @@ def rect_mask(rect, *, shape, offset=0.0):
     Returns:
       (h, w) bool, True where ``x0 <= x < x1`` and ``y0 <= y < y1`` for the pixel centre.
     """
-    cx = jnp.arange(shape[1], dtype=jnp.float32) + offset
-    cy = jnp.arange(shape[0], dtype=jnp.float32) + offset
-    in_x = (cx >= rect[0]) & (cx < rect[2])
-    in_y = (cy >= rect[1]) & (cy < rect[3])
+    def spans(rect):
+        cx = jnp.arange(shape[1], dtype=jnp.float32) + offset
+        cy = jnp.arange(shape[0], dtype=jnp.float32) + offset
+        return (cy >= rect[1]) & (cy < rect[3]), (cx >= rect[0]) & (cx < rect[2])
+
+    # computed once: the arithmetic that made ``rect`` would otherwise be redone per pixel
+    in_y, in_x = materialize(spans, jnp.asarray(rect, jnp.float32))
     return in_y[:, None] & in_x[None, :]

@@ -98,3 +98,15 @@ def test_rect_mask_matches_numpy():
         ref = (cx >= rect[0]) & (cx < rect[2]) & (cy >= rect[1]) & (cy < rect[3])
         got = jax.jit(crops.rect_mask, static_argnames=("shape", "offset"))(rect, shape=(6, 9), offset=offset)
         np.testing.assert_array_equal(np.asarray(got), ref)
+
+
+def test_bilinear_crop_differentiable_in_image_and_box():
+    img = jnp.asarray(_image(7, (20, 30, 3)), jnp.float32)
+    box = jnp.array([2.45, 1.85, 15.1, 13.3])  # every sample >= 0.14 px from a pixel centre
+    f = lambda im, b: jnp.sum(crops.crop_resize(im, b, out_hw=(8, 9))[0] ** 2)
+    g_img, g_box = jax.grad(f, argnums=(0, 1))(img, box)
+    assert np.isfinite(np.asarray(g_img)).all() and float(jnp.sum(jnp.abs(g_img))) > 0
+    for k in range(4):  # central differences (no sample crosses a pixel centre within +-eps)
+        e = jnp.zeros(4).at[k].set(1e-2)
+        fd = (f(img, box + e) - f(img, box - e)) / 2e-2
+        np.testing.assert_allclose(float(g_box[k]), float(fd), rtol=2e-3, atol=1.0)
