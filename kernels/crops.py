@@ -46,28 +46,24 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
         image_hw = image.shape[:2]
     hw = jnp.asarray(image_hw, jnp.int32)
     box = jnp.asarray(box, jnp.float32)
-    xs = _sample_coords(box[0], box[2], ow)
-    ys = _sample_coords(box[1], box[3], oh)
-    inside = (
-        ((ys >= -0.5) & (ys < hw[0] - 0.5))[:, None] & ((xs >= -0.5) & (xs < hw[1] - 0.5))[None, :]
-    )
     if interpolation not in ("linear", "nearest"):
         raise ValueError(f"crop_resize: interpolation must be 'linear' or 'nearest', got {interpolation!r}")
-    xs = jnp.clip(xs, 0.0, (hw[1] - 1).astype(jnp.float32))
-    ys = jnp.clip(ys, 0.0, (hw[0] - 1).astype(jnp.float32))
     channels = 1 if image.ndim == 2 else image.shape[2]
-    flat = image.reshape(-1)
-    # flat offsets of the sampled rows and columns, computed once per window: otherwise XLA fuses
-    # the coordinate arithmetic of these (n,) vectors into the (oh, ow) gathers and redoes it per
-    # output pixel (measured: 5x the cost of the whole window on a 120 x 120 crop)
     strides = (image.shape[1] * channels, channels)
+    # the per-row and per-column vectors (inside flags, flat pixel offsets) are computed once per
+    # window: otherwise XLA fuses their arithmetic into the (oh, ow) gathers and masks and redoes
+    # it per output pixel (measured: 5x the cost of the whole crop at 120 x 120)
+    spans = materialize(lambda b, s: _sampling(b, s, (oh, ow), strides, interpolation), box, hw)
+    inside = spans[0][0][:, None] & spans[1][0][None, :]
+    flat = image.reshape(-1)
     if interpolation == "nearest":
-        rows, cols = materialize(lambda y, x: _pixel_offsets((y, x), hw, strides, 0.5), ys, xs)
+        (_, rows), (_, cols) = spans
         planes = [flat[rows[:, None] + cols[None, :] + c].astype(jnp.float32) for c in range(channels)]
     else:
-        (r0, r1), (c0, c1) = materialize(lambda y, x: _pixel_offsets((y, x), hw, strides, 0.0, pair=True), ys, xs)
-        fx = (xs - jnp.floor(xs))[None, :]
-        fy = (ys - jnp.floor(ys))[:, None]
+        (_, r0, r1), (_, c0, c1) = spans
+        # the weights stay outside the loop, so the crop is differentiable in ``box``
+        fy, fx = (c - jnp.floor(c) for c in _clipped_coords(box, hw, (oh, ow)))
+        fx, fy = fx[None, :], fy[:, None]
         corners = [rr[:, None] + cc[None, :] for rr in (r0, r1) for cc in (c0, c1)]
 
         def plane(c):
@@ -80,16 +76,25 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     return jnp.stack(planes, axis=0 if channels_first else -1), inside
 
 
-def _pixel_offsets(coords, hw, strides, shift, *, pair=False):
-    """Flat offsets of the pixels under clipped sample coordinates ``(ys, xs)``.
+def _clipped_coords(box, hw, out_hw):
+    """Sample centres ``(ys (oh,), xs (ow,))`` in image px, clipped into the real image."""
+    ys = _sample_coords(box[1], box[3], out_hw[0])
+    xs = _sample_coords(box[0], box[2], out_hw[1])
+    return jnp.clip(ys, 0.0, (hw[0] - 1).astype(jnp.float32)), jnp.clip(xs, 0.0, (hw[1] - 1).astype(jnp.float32))
 
-    ``floor(c + shift)`` per axis times its stride (``shift`` 0.5: the nearest pixel); with
-    ``pair``, that pixel and the next one (clamped to the image) for bilinear weights.
-    """
+
+def _sampling(box, hw, out_hw, strides, interpolation):
+    """Per axis (rows, then columns): the inside flags of the sample centres and the flat offsets
+    of the pixels they read: the nearest one, or the bilinear pair (clamped to the image)."""
+    raw = (_sample_coords(box[1], box[3], out_hw[0]), _sample_coords(box[0], box[2], out_hw[1]))
     out = []
-    for c, size, stride in zip(coords, (hw[0], hw[1]), strides):
-        i = jnp.floor(c + shift).astype(jnp.int32)
-        out.append((i * stride, jnp.minimum(i + 1, size - 1) * stride) if pair else i * stride)
+    for axis, (r, c, stride) in enumerate(zip(raw, _clipped_coords(box, hw, out_hw), strides)):
+        inside = (r >= -0.5) & (r < hw[axis] - 0.5)
+        if interpolation == "nearest":
+            out.append((inside, jnp.floor(c + 0.5).astype(jnp.int32) * stride))
+        else:
+            i = jnp.floor(c).astype(jnp.int32)
+            out.append((inside, i * stride, jnp.minimum(i + 1, hw[axis] - 1) * stride))
     return tuple(out)
 
 

@@ -334,22 +334,24 @@ def _window_to_image_rect(rect, wbox, n):
 def _best_candidate(v_s, win, box, sigma, cfg):
     """Best box of the previous size (window-px rect) under the motion penalty, and its score."""
     n, st = cfg.window, cfg.stride
-    scale = n / win.box[2:]
-    bwh = jnp.maximum(jnp.round(box[2:] * scale), 1.0).astype(jnp.int32)  # (w, h) window px
-    prev = (box[:2] + box[2:] / 2 - win.box[:2]) * scale  # previous centre, window px
     centres = jnp.arange(st // 2, n, st, dtype=jnp.int32)
-    x0 = centres[None, :] - bwh[0] // 2
-    y0 = centres[:, None] - bwh[1] // 2
+
+    def grid(box, wbox, sigma):  # (m,) corner and penalty vectors per axis, computed once
+        scale = n / wbox[2:]
+        bwh = jnp.maximum(jnp.round(box[2:] * scale), 1.0).astype(jnp.int32)  # (w, h) window px
+        prev = (box[:2] + box[2:] / 2 - wbox[:2]) * scale  # previous centre, window px
+        lo = [centres - bwh[k] // 2 for k in range(2)]
+        d = [(centres.astype(jnp.float32) - prev[k]) / (sigma * bwh[k]) for k in range(2)]
+        return lo, [jnp.exp(-0.5 * dk * dk) for dk in d], bwh  # exp(-d^2 / 2) splits per axis
+
+    (x0, y0), (gx, gy), bwh = materialize(grid, box, win.box, sigma)
     ii = integral.integral_image(v_s)
-    sums = integral.box_sums(ii, x0, y0, x0 + bwh[0], y0 + bwh[1]) / (bwh[0] * bwh[1])
-    cf = centres.astype(jnp.float32)
-    dx = (cf[None, :] - prev[0]) / (sigma * bwh[0])
-    dy = (cf[:, None] - prev[1]) / (sigma * bwh[1])
-    score = sums * jnp.exp(-0.5 * (dx * dx + dy * dy))
+    sums = integral.box_sums(ii, x0[None, :], y0[:, None], x0[None, :] + bwh[0], y0[:, None] + bwh[1])
+    sums = sums / (bwh[0] * bwh[1]).astype(jnp.float32)
+    score = sums * gy[:, None] * gx[None, :]
     k = jnp.argmax(score)
     iy, ix = k // centres.shape[0], k % centres.shape[0]
-    bx0 = (x0[0, ix]).astype(jnp.float32)
-    by0 = (y0[iy, 0]).astype(jnp.float32)
+    bx0, by0 = x0[ix].astype(jnp.float32), y0[iy].astype(jnp.float32)
     rect = jnp.stack([bx0, by0, bx0 + bwh[0], by0 + bwh[1]])
     return rect, sums[iy, ix]
 
