@@ -5,8 +5,9 @@
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
 compilation; compile time reported apart), the speed ratios to each OpenCV tracker measured in
-this run, the aggregate FPS of one vmapped batch of all sequences against tracking them one by
-one, and end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
+this run, the aggregate FPS of tracking all sequences at once (``jvtrack.track_many``: packed
+into lanes tracked side by side) against tracking them one by one, and end-to-end FPS from the
+JPEG folder against decode-only on the sequence of largest frames.
 """
 from __future__ import annotations
 
@@ -15,13 +16,15 @@ import sys
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
 
-from jvtrack import api, evaluation, report, sequences  # noqa: E402
-from jvtrack.trackers import METHODS  # noqa: E402
+from jvtrack import api, evaluation, report, sequences, sweeps  # noqa: E402
+from jvtrack.trackers import METHODS, driver, get_tracker  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
@@ -40,13 +43,26 @@ def run_jvtrack(method, seqs, frames):
 
 
 def batch_fps(method, seqs, frames):
-    """Aggregate FPS of one vmapped call over all sequences (second call, compiled)."""
+    """Aggregate FPS of one ``track_many`` call over all sequences (second call, compiled)."""
     boxes = [s.boxes[0] for s in seqs]
     api.track_many(frames, boxes, method=method)
     start = time.perf_counter()
     api.track_many(frames, boxes, method=method)
     seconds = time.perf_counter() - start
     return sum(len(f) - 1 for f in frames) / seconds
+
+
+def vmapped_fps(method, seqs, frames):
+    """Aggregate FPS of one ``driver.track_batch`` call: every sequence in one ``vmap``, all
+    zero-padded to the longest and largest (second call, compiled)."""
+    tracker = get_tracker(method)
+    batch, _, lengths, hws = sweeps.pad_batch(frames, [s.boxes for s in seqs])
+    args = (tracker, jnp.asarray(batch), jnp.asarray(np.stack([s.boxes[0] for s in seqs]), jnp.float32),
+            tracker.default_params(), jnp.asarray(lengths), jnp.asarray(hws))
+    jax.block_until_ready(driver.track_batch(*args, cfg=tracker.default_cfg))
+    start = time.perf_counter()
+    jax.block_until_ready(driver.track_batch(*args, cfg=tracker.default_cfg))
+    return sum(len(f) - 1 for f in frames) / (time.perf_counter() - start)
 
 
 def end_to_end(method, seq):
@@ -92,8 +108,11 @@ def main(argv=None) -> int:
               f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}")
         print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
         b = batch_fps(method, seqs, frames)
-        print(f"{method}: vmapped batch of {len(seqs)} sequences {b:.0f} FPS aggregate "
+        print(f"{method}: batch of {len(seqs)} sequences in {min(api.LANES, len(seqs))} lanes {b:.0f} FPS aggregate "
               f"= {b / fps[method]:.2f}x one-by-one")
+        v = vmapped_fps(method, seqs, frames)
+        print(f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "
+              f"{max(len(f) for f in frames)} frames each) {v:.0f} FPS aggregate = {v / fps[method]:.2f}x one-by-one")
         decode, e2e = end_to_end(method, seqs[largest])
         track_fps = results[method][largest].fps
         serial = 1.0 / (1.0 / decode + 1.0 / track_fps)  # both stages sharing the same cores

@@ -1,6 +1,6 @@
 """jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX.
 
-``jvtrack.track`` tracks one sequence, ``jvtrack.track_many`` a vmapped batch, and
+``jvtrack.track`` tracks one sequence, ``jvtrack.track_many`` several side by side, and
 ``jvtrack.sweep`` runs a grid of tracker parameters over sequences in one compiled call.
 """
 from jvtrack.api import track, track_many

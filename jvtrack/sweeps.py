@@ -117,7 +117,15 @@ def _groups(shapes: list[tuple[int, int, int]], budget: int) -> list[list[int]]:
     return groups
 
 
-def _pad_batch(frame_list, box_list):
+def pad_batch(frame_list, box_list):
+    """Zero-pad sequences to one batch for :func:`jvtrack.trackers.driver.track_batch`.
+
+    Args:
+      frame_list: B arrays (T_i, H_i, W_i, 3) uint8; box_list: B ground-truth arrays (T_i, 4).
+    Returns:
+      ``(frames (B, T, H, W, 3) uint8, gts (B, T, 4) float32 NaN-padded, lengths (B,) int32,
+      image_hws (B, 2) int32)`` with T, H, W the largest of the batch.
+    """
     t = max(f.shape[0] for f in frame_list)
     h = max(f.shape[1] for f in frame_list)
     w = max(f.shape[2] for f in frame_list)
@@ -167,7 +175,7 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
     auc = np.zeros((len(settings), len(items)))
     prec = np.zeros_like(auc)
     for group in _groups([f.shape[:3] for _, f, _ in items], batch_bytes):
-        frames, gts, lengths, hws = _pad_batch([items[i][1] for i in group], [items[i][2] for i in group])
+        frames, gts, lengths, hws = pad_batch([items[i][1] for i in group], [items[i][2] for i in group])
         metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws, stacked, cfg=cfg)
         auc[:, group] = np.asarray(metrics.auc)
         prec[:, group] = np.asarray(metrics.precision20)
