@@ -1,9 +1,12 @@
 """Posterior state search: scale per axis and center under a Gaussian motion model (5.9).
 
-The state is ``(s_x, s_y, u_x, u_y)``. The observation model is the confidence map summed over
-the candidate box, ``C(X)`` (box sums from an integral image), as a Gibbs likelihood
-``p(Y | X) ~ exp(C(X) / temperature)`` (the text's ``p(Y | X) ~ C(X)`` with the confidence read
-as a log-likelihood, so that the sum of a signed map can rank boxes); the motion model is a Gaussian on the change of the state from the previous frame,
+The state is ``(s_x, s_y, u_x, u_y)``. The observation model scores a candidate box by its
+surround contrast ``C(X)`` on the confidence map (:func:`surround_contrast`: mean confidence in
+the box less the mean in the ring around it, from integral images), as a Gibbs likelihood
+``p(Y | X) ~ exp(C(X) / temperature)`` (the text's ``p(Y | X) ~ C(X)`` read as a
+log-likelihood). A sum of the map over the box would favour the biggest box wherever the map is
+positive; the contrast of a box fitting a region of uniform confidence is the largest. The
+motion model is a Gaussian on the change of the state from the previous frame,
 ``(du_x, du_y, ds_x, ds_y)`` with ``ds = s - 1``, whose mean and diagonal covariance come from
 the recent track (:func:`motion_model`). The estimate is the arg max of their product over a
 fixed set of candidate centers and per-axis scales.
@@ -33,8 +36,8 @@ class SearchResult(NamedTuple):
     center: jnp.ndarray  # (2,) float32 (x, y) px
     size: jnp.ndarray  # (2,) float32 (w, h) px
     scale: jnp.ndarray  # (2,) float32 (s_x, s_y) relative to the previous size
-    log_posterior: jnp.ndarray  # () float32 (C(X) - size cost) / temperature + log motion prior
-    likelihood: jnp.ndarray  # () float32 C(X): confidence summed over the estimated box
+    log_posterior: jnp.ndarray  # () float32 C(X) / temperature + log motion prior
+    likelihood: jnp.ndarray  # () float32 C(X): surround contrast of the estimated box (times core)
 
 
 def motion_model(history, count, *, floor, zero_mean: bool = False):
@@ -84,45 +87,101 @@ def candidate_boxes(centers, sizes):
     return lo[..., 0], lo[..., 1], hi[..., 0], hi[..., 1]
 
 
-def map_search(confidence, *, prev_center, prev_size, centers, scales, motion: Motion, temperature,
-               size_cost=(0.0, 0.0)) -> SearchResult:
+def surround_contrast(confidence, valid, centers, sizes, *, surround):
+    """Mean confidence inside each box less the mean in the ring around it.
+
+    The ring lies between the box and the box of ``surround`` times its size per axis, same
+    center; means are over the pixels of the ``valid`` rectangle only (a part outside the image
+    or the map says nothing). A box of uniform density on a background of another density
+    scores their difference when it fits the target, less when it is smaller (target pixels fall
+    into the ring) or bigger (background pixels dilute the inside), so, unlike the box sum, the
+    score has its maximum at the target's size; no size is favoured by having more pixels, and
+    scaling the map by a positive factor does not move the maximum.
+
+    Args:
+      confidence: (H, W) float map.
+      valid: (4,) int ``[x0, y0, x1, y1]`` half-open pixel rectangle of the pixels that count
+        (e.g. :func:`valid_rectangle` of an in-image mask).
+      centers: (M, 2) float (x, y) px; sizes: (S, 2) float (w, h) px.
+      surround: static float > 1, outer size of the ring / box size.
+    Returns:
+      (M, S) float32; an empty box or ring counts as mean 0.
+    """
+    conf = jnp.asarray(confidence, jnp.float32)
+    v = jnp.asarray(valid, jnp.int32)
+    ys, xs = jnp.arange(conf.shape[0]), jnp.arange(conf.shape[1])
+    inside = ((ys >= v[1]) & (ys < v[3]))[:, None] & ((xs >= v[0]) & (xs < v[2]))[None, :]
+    ii = integral_image(jnp.where(inside, conf, 0.0))
+    sizes = jnp.asarray(sizes, jnp.float32)
+
+    def sum_count(x0, y0, x1, y1):
+        nx = jnp.maximum(jnp.minimum(x1, v[2]) - jnp.maximum(x0, v[0]), 0)
+        ny = jnp.maximum(jnp.minimum(y1, v[3]) - jnp.maximum(y0, v[1]), 0)
+        return box_sums(ii, x0, y0, x1, y1), (nx * ny).astype(jnp.float32)
+
+    s_in, n_in = sum_count(*candidate_boxes(centers, sizes))
+    s_out, n_out = sum_count(*candidate_boxes(centers, sizes * surround))
+    s_out, n_out = s_out - s_in, n_out - n_in
+    mean = lambda s, n: jnp.where(n > 0.5, s / jnp.maximum(n, 1.0), 0.0)
+    return mean(s_in, n_in) - mean(s_out, n_out)
+
+
+def valid_rectangle(mask):
+    """(4,) int32 ``[x0, y0, x1, y1]``: the half-open bounding rectangle of a (H, W) bool mask
+    (the mask itself when it is a rectangle, as the in-image part of a crop); all 0 when empty."""
+    mask = jnp.asarray(mask, bool)
+    if mask.ndim != 2:
+        raise ValueError(f"valid_rectangle: mask must be (H, W), got {mask.shape}")
+    cols, rows = jnp.any(mask, axis=0), jnp.any(mask, axis=1)
+    first = lambda a: jnp.argmax(a)
+    last = lambda a: a.shape[0] - jnp.argmax(a[::-1])
+    empty = ~jnp.any(mask)
+    rect = jnp.stack([first(cols), first(rows), last(cols), last(rows)]).astype(jnp.int32)
+    return jnp.where(empty, 0, rect)
+
+
+def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, motion: Motion, temperature,
+               core=(1.0, 1.0), surround: float = 2.0**0.5) -> SearchResult:
     """Maximum a posteriori center and per-axis scale (5.9).
 
     Candidates are every ``centers[m]`` with every size ``prev_size * (scales[i], scales[j])``.
-    Log posterior ``(C(X) - size_cost . (w, h)) / temperature - 0.5 * sum(((X - X_prev - mean) /
-    std)^2)`` with the change
-    ``X - X_prev = (center - prev_center, scale - 1)``. Ties go to the first candidate (centers
-    major, then s_x, then s_y).
+    The likelihood of a candidate is :func:`surround_contrast` ``C(X)`` of the box ``core`` times
+    its size (the part of the box that the map covers, as measured on the first frame; 1: the
+    whole box). Log posterior ``C(X) / temperature - 0.5 * sum(((X - X_prev - mean) / std)^2)``
+    with the change ``X - X_prev = (center - prev_center, scale - 1)``. Ties go to the first
+    candidate (centers major, then s_x, then s_y).
 
     Args:
       confidence: (H, W) float confidence map (5.8), window px.
+      valid: (4,) int ``[x0, y0, x1, y1]`` rectangle of the pixels that count (in the image).
       prev_center: (2,) float previous (x, y) center, px of the same window.
       prev_size: (2,) float previous (w, h), px.
       centers: (M, 2) float candidate centers, px.
       scales: static sequence of S scale factors per axis (e.g. 0.9 ... 1.1).
       motion: :class:`Motion` in the window's px.
-      temperature: () float > 0, confidence units; may be traced.
-      size_cost: (2,) float confidence per px of box width and height subtracted from C(X) (a
-        linear size term; 0 by default).
+      temperature: () float > 0, contrast units; may be traced.
+      core: (2,) float > 0 size of the scored box / size of the candidate, per axis.
+      surround: static float > 1, see :func:`surround_contrast`.
     Returns:
       :class:`SearchResult`.
     """
     confidence = jnp.asarray(confidence, jnp.float32)
     if confidence.ndim != 2:
         raise ValueError(f"map_search: confidence must be (H, W), got {confidence.shape}")
+    if jnp.shape(valid) != (4,):
+        raise ValueError(f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}")
     centers = jnp.asarray(centers, jnp.float32)
     prev_center = jnp.asarray(prev_center, jnp.float32)
     prev_size = jnp.asarray(prev_size, jnp.float32)
     sx, sy = jnp.meshgrid(jnp.asarray(scales, jnp.float32), jnp.asarray(scales, jnp.float32), indexing="ij")
     pairs = jnp.stack([sx.reshape(-1), sy.reshape(-1)], axis=1)  # (S^2, 2)
     sizes = pairs * prev_size
-    ii = integral_image(confidence)
-    likelihood = box_sums(ii, *candidate_boxes(centers, sizes))  # (M, S^2)
+    likelihood = surround_contrast(confidence, valid, centers, sizes * jnp.asarray(core, jnp.float32),
+                                   surround=surround)  # (M, S^2)
     zc = (centers - prev_center - motion.mean[:2]) / motion.std[:2]  # (M, 2)
     zs = (pairs - 1.0 - motion.mean[2:]) / motion.std[2:]  # (S^2, 2)
     log_prior = -0.5 * (jnp.sum(zc**2, axis=1)[:, None] + jnp.sum(zs**2, axis=1)[None, :])
-    cost = jnp.sum(sizes * jnp.asarray(size_cost, jnp.float32), axis=1)  # (S^2,)
-    posterior = (likelihood - cost[None, :]) / temperature + log_prior
+    posterior = likelihood / temperature + log_prior
     flat = jnp.argmax(posterior)
     m, s = jnp.divmod(flat, pairs.shape[0])
     return SearchResult(
@@ -134,4 +193,5 @@ def map_search(confidence, *, prev_center, prev_size, centers, scales, motion: M
     )
 
 
-__all__ = ["Motion", "SearchResult", "candidate_boxes", "map_search", "motion_model"]
+__all__ = ["Motion", "SearchResult", "candidate_boxes", "map_search", "motion_model", "surround_contrast",
+           "valid_rectangle"]

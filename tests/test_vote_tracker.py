@@ -16,8 +16,8 @@ TRACKER = get_tracker("vote")
 CFG = vote.DEFAULT
 
 
-SYNTHETIC_AUC = 0.6  # measured 0.721 (first 50 frames of make_sequence(), default params)
-CROSSING_AUC = 0.6  # measured 0.717 (first 60 frames of Crossing, default params)
+SYNTHETIC_AUC = 0.6  # measured 0.737 (first 50 frames of make_sequence(), default params)
+CROSSING_AUC = 0.6  # measured 0.651 (first 60 frames of Crossing, default params)
 
 
 JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, CFG, p))
@@ -77,6 +77,23 @@ def test_init_history_matches_step_coordinates(small):
                               out_hw=(CFG.window, CFG.window))[0]
     np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
     np.testing.assert_allclose(np.asarray(vote._center_box(center, size)), np.asarray(box), atol=1e-4)
+
+
+def test_first_box_is_the_map_state_of_the_first_frame(small):
+    """Tracking the first frame again keeps the first box, even with a likelihood much sharper
+    than the scale prior: the contrast is of the box ``core`` times the candidate, the size at
+    which the first frame's contrast is the largest."""
+    seq = small[1]
+    hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
+    box = jnp.asarray(seq.boxes[0], jnp.float32)
+    loose = TRACKER.default_params(temperature=0.01, scale_floor=0.5)
+    state = JIT_INIT(seq.frames[0], box, hw, loose)
+    core = np.asarray(state.core)
+    assert np.all((core >= min(CFG.core_scales)) & (core <= max(CFG.core_scales)))
+    assert 0.0 < float(state.contrast) <= 2.0
+    _, out = JIT_STEP(state, seq.frames[0], hw, loose)
+    np.testing.assert_allclose(np.asarray(out.box[2:]), np.asarray(box[2:]), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(out.box[:2]), np.asarray(box[:2]), atol=1.5)
 
 
 def test_scan_equals_jitted_steps(small):

@@ -24,12 +24,26 @@ static. The pieces, with the readings chosen where the text is open:
   codebook entry of its cell (to the entry's rectangle, so 0 inside it); pixels of other cells
   get ``background_weight * d`` where ``d < 0``, so background colors count against a box.
 - State (5.9): MAP over per-axis scales ``cfg.scales`` and centers around the voted center with
-  :func:`jvtrack.kernels.scale_search.map_search`: Gibbs likelihood ``exp(C(X) / (temperature *
-  B))`` of the box sum ``C(X)`` less a linear size cost set on the first frame so that its box
-  is a stationary point per axis (:func:`_size_cost`), and a zero-mean Gaussian on the
-  per-frame change of center and scale whose spread is the RMS change over the last ``history`` (10) boxes (with a floor); a
-  zero mean rather than a fitted one keeps a lost track from running away on its last
-  velocity.
+  :func:`jvtrack.kernels.scale_search.map_search`. ``p(Y | X) ~ C(X)`` is read as a Gibbs
+  likelihood ``exp(C(X) / (temperature * C_1))`` of the surround contrast ``C(X)`` (mean
+  confidence in the box less the mean in the equal-area ring around it): a box sum grows with
+  the box wherever the map is positive, so it cannot tell the target's size, while the contrast
+  has its maximum where the box fits the region of high confidence. That region may be only part
+  of the target (a shirt, not the legs), so the contrast is taken of the box ``core`` times the
+  candidate, with ``core`` (per axis) the best-contrast size / the box on the first frame
+  (:func:`_core`), and ``C_1`` its first-frame contrast (the temperature is relative to how
+  well the map separates this target). Prior: a zero-mean Gaussian on the per-frame change of
+  center and scale whose spread is the RMS change over the last ``history`` (10) boxes (with a
+  floor); a zero mean rather than a fitted one keeps a lost track from running away on its last
+  velocity. Measured limits: with the default temperature the scale prior outweighs the
+  contrast gain of a 2.5 % step, so the box keeps its first size, as with the box sum it
+  replaces; a looser setting lets the box follow vot15_bag and Biker (AUC 0.54 -> 0.71 and
+  0.26 -> 0.40 at temperature 0.01, scale_floor 0.04) but shrinks it on Girl and Couple to a
+  fraction of the target (0.48 -> 0.15, 0.59 -> 0.29): with the model of the first frame, the
+  contrast optimum on later frames of Girl, Couple and Crossing is 10-25 % smaller than the
+  true size (the confidence fades first at the target's rim as the appearance changes), a bias
+  the motion prior cannot remove. What the contrast does improve is the choice among the
+  candidate centers.
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
@@ -51,10 +65,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack.kernels import cells, hough, scale_search
-from jvtrack.kernels.color import hsv_bin_index, rgb_to_hsv
+from jvtrack.kernels.color import rgb_bin_index
 from jvtrack.kernels.crops import crop_resize, rect_mask, window_to_image
 from jvtrack.kernels.histogram import weighted_histogram
-from jvtrack.kernels.integral import box_sums, integral_image
+from jvtrack.kernels.materialize import materialize
 from jvtrack.trackers.driver import Tracker
 from jvtrack.trackers.trackability import (CANNOT_BE_TRACKED, MAY_BE_TRACKED, TRACKABLE, VERDICTS,
                                            Trackability, from_score)
@@ -75,6 +89,8 @@ class VoteConfig:
     scales: tuple[float, ...] = (0.9, 0.925, 0.95, 0.975, 1.0, 1.025, 1.05, 1.075, 1.1)  # per axis (5.3.1)
     history: int = 10  # frames in the motion model (5.3.1)
     lambda_grid: int = 4  # Lambda compares target counts pooled on a lambda_grid^3 HSV grid
+    surround: float = 2.0**0.5  # scale likelihood: ring out to surround x the box per axis (equal area)
+    core_scales: tuple[float, ...] = tuple(float(x) for x in np.geomspace(0.5, 1.5, 45))  # 1st frame
 
     def __post_init__(self):
         if self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2:
@@ -97,7 +113,7 @@ class VoteParams(NamedTuple):
     vote_sigma: jax.Array  # Gaussian vote weighting sigma, fraction of the box side
     conf_sigma: jax.Array  # confidence map spatial sigma (5.8), fraction of the box side
     background_weight: jax.Array  # weight of the negative (non-unique) part of the confidence map
-    temperature: jax.Array  # Gibbs likelihood exp(C / (temperature * B)) of the box sums (5.9)
+    temperature: jax.Array  # Gibbs likelihood exp(C / (temperature * C_1)) of the surround contrast (5.9)
     center_floor: jax.Array  # motion model: min center std per frame, fraction of the box side
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
@@ -110,15 +126,18 @@ def default_params(**overrides) -> VoteParams:
     theta_u = 0.05 and theta_v = 0.2 are the dissertation's (5.3.1); it gives no values for the
     others. theta_h / theta_l (3, 1/3), min_count (8 descriptors), vote_sigma / conf_sigma (0.08 /
     0.1 box sides), background_weight (0.5), learn_power (2) and occlusion (0.3) are round
-    values that the sweeps on the shared sequences did not move; temperature (2) and
-    scale_floor (0.02) came out of a sweep (temperature 0.5..8 x scale_floor 0.01..0.04): a
-    sharper likelihood or a looser scale prior let the box size follow noise in the map;
-    center_floor 0.5 (of 0.2, 0.3, 0.5 box sides per frame): a tight motion prior makes the box
-    lag a fast target.
+    values that the sweeps on the shared sequences did not move (background_weight 0.25..1 x
+    conf_sigma 0.1, 0.2 re-checked with the contrast likelihood; learn_power 5..20, a slower
+    update, loses Crossing, Couple or Football1). temperature (0.1, in units of the first-frame
+    contrast) and scale_floor (0.02) are measured: a sweep of temperature 0.01..0.2 x
+    scale_floor 0.01..0.05 on the six shared sequences, each also started at a third of its
+    length; every setting loose enough to change the box size lost more on Girl / Couple than
+    it gained on vot15_bag (see the module docstring). center_floor 0.5 (of 0.2, 0.3, 0.5 box
+    sides per frame): a tight motion prior makes the box lag a fast target.
     """
     values = dict(
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
-        conf_sigma=0.1, background_weight=0.5, temperature=2.0, center_floor=0.5, scale_floor=0.02,
+        conf_sigma=0.1, background_weight=0.5, temperature=0.1, center_floor=0.5, scale_floor=0.02,
         learn_power=2.0, occlusion=0.3,
     )
     unknown = set(overrides) - set(values)
@@ -140,7 +159,8 @@ class VoteState(NamedTuple):
     background: jax.Array  # (F,) float32 background descriptor counts per fine bin
     codebook: jax.Array  # (C0, K) float32 R-table counts per level-0 cell and displacement entry
     vote_ref: jax.Array  # () float32 reference center vote peak
-    size_cost: jax.Array  # (2,) float32 confidence per window px of box width, height (1st frame)
+    core: jax.Array  # (2,) float32 size of the best-contrast box / the box, per axis (1st frame)
+    contrast: jax.Array  # () float32 its surround contrast on the first frame
     history: jax.Array  # (L, 4) float32 [cx, cy, w, h] of the last L boxes, oldest first
     count: jax.Array  # () int32 valid rows of ``history``
     trackability: jax.Array  # () float32 track-ability score at initialization
@@ -201,9 +221,11 @@ def _center_box(center, size):
 
 def _observe(frame, box, image_hw, cfg: VoteConfig):
     """Fine HSV bin (N, N) int32 and in-image mask (N, N) bool of the window around ``box``."""
-    crop, inside = crop_resize(frame, _window_box(box, cfg), out_hw=(cfg.window, cfg.window), image_hw=image_hw)
+    crop, inside = crop_resize(frame, _window_box(box, cfg), out_hw=(cfg.window, cfg.window), image_hw=image_hw,
+                               channels_first=True)
     g = cells.fine_levels(base=cfg.base, depth=cfg.depth)
-    return hsv_bin_index(rgb_to_hsv(crop), bins=(g, g, g)), inside
+    # read by several gathers and scatters: computed once (jvtrack.kernels.materialize)
+    return materialize(lambda rgb: rgb_bin_index(rgb, bins=(g, g, g), channel_axis=0), crop), inside
 
 
 def _box_mask(center, size, cfg: VoteConfig):
@@ -273,21 +295,22 @@ def _confidence_parts(maps: _Maps, inside, center, cfg: VoteConfig, params: Vote
     return positive, negative
 
 
-def _size_cost(confidence, cfg: VoteConfig):
-    """(2,) confidence per px of width / height that makes the first box a stationary point.
+def _core(confidence, inside, cfg: VoteConfig):
+    """(2,) per-axis size of the best-contrast box / the first box, and its contrast ().
 
-    The finite difference of the box sum between the smallest and the largest candidate scale,
-    per axis, on the first frame: subtracted as a linear size cost, it keeps a box that covers
-    parts of the target without unique colors (legs, a face) from shrinking to its unique core,
-    and lets it grow or shrink only when the map changes around its edges.
+    The surround contrast (:func:`jvtrack.kernels.scale_search.surround_contrast`) of boxes
+    ``cfg.core_scales`` x the first box per axis around its center, on the first frame: the
+    unique colors may cover only part of the target (a shirt, not the legs), and the target box
+    keeps this ratio to the box that fits them.
     """
-    ii = integral_image(confidence)
-    c = _window_center(cfg)
-    lo, hi = min(cfg.scales), max(cfg.scales)
-    b = cfg.box_px
-    sizes = jnp.asarray([[hi * b, b], [lo * b, b], [b, hi * b], [b, lo * b]], jnp.float32)
-    sums = box_sums(ii, *scale_search.candidate_boxes(c[None], sizes))[0]
-    return jnp.stack([sums[0] - sums[1], sums[2] - sums[3]]) / ((hi - lo) * b)
+    f = np.asarray(cfg.core_scales, np.float32)
+    fx, fy = np.meshgrid(f, f, indexing="ij")
+    pairs = jnp.asarray(np.stack([fx.reshape(-1), fy.reshape(-1)], axis=1))
+    scores = scale_search.surround_contrast(confidence, scale_search.valid_rectangle(inside),
+                                            _window_center(cfg)[None], pairs * cfg.box_px,
+                                            surround=cfg.surround)[0]
+    best = jnp.argmax(scores)
+    return pairs[best], scores[best]
 
 
 def _performance(table: cells.CellTable, target_old, target_new, cfg: VoteConfig, params: VoteParams):
@@ -348,7 +371,8 @@ def init(frame, box, image_hw, cfg: VoteConfig = DEFAULT, params: VoteParams | N
         background=background,
         codebook=codebook,
         vote_ref=jnp.float32(1.0),
-        size_cost=jnp.zeros((2,), jnp.float32),
+        core=jnp.ones((2,), jnp.float32),
+        contrast=jnp.float32(1.0),
         # centers in pixel-center coordinates, as step writes them (window_to_image)
         history=jnp.tile(jnp.concatenate([box[:2] + box[2:] / 2.0 - 0.5, box[2:]])[None], (cfg.history, 1)),
         count=jnp.int32(1),
@@ -358,8 +382,8 @@ def init(frame, box, image_hw, cfg: VoteConfig = DEFAULT, params: VoteParams | N
     maps = _maps(state, bins, inside, cfg, params)
     ref = _vote(maps, cfg, params).score
     positive, negative = _confidence_parts(maps, inside, _window_center(cfg), cfg, params)
-    return state._replace(vote_ref=jnp.maximum(ref, 1e-6),
-                          size_cost=_size_cost(positive - params.background_weight * negative, cfg),
+    core, contrast = _core(positive - params.background_weight * negative, inside, cfg)
+    return state._replace(vote_ref=jnp.maximum(ref, 1e-6), core=core, contrast=jnp.maximum(contrast, 1e-3),
                           trackability=_trackability_score(maps.table, bins, inside, cfg, params))
 
 
@@ -406,10 +430,11 @@ def step(state: VoteState, frame, image_hw, cfg: VoteConfig = DEFAULT, params: V
     # confidence map (5.8) and MAP state (5.9)
     positive, negative = _confidence_parts(maps, inside, voted, cfg, params)
     found = scale_search.map_search(
-        positive - params.background_weight * negative, prev_center=center0,
+        positive - params.background_weight * negative, valid=scale_search.valid_rectangle(inside),
+        prev_center=center0,
         prev_size=jnp.full((2,), cfg.box_px, jnp.float32), centers=voted + jnp.asarray(_search_shifts(cfg)),
-        scales=cfg.scales, motion=motion, temperature=params.temperature * cfg.box_px,
-        size_cost=state.size_cost)
+        scales=cfg.scales, motion=motion, temperature=params.temperature * state.contrast,
+        core=state.core, surround=cfg.surround)
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size, cfg)
     lam, untrusted = _performance(maps.table, state.target, target_new, cfg, params)
@@ -430,7 +455,8 @@ def step(state: VoteState, frame, image_hw, cfg: VoteConfig = DEFAULT, params: V
         background=blend(state.background, background_new),
         codebook=blend(state.codebook, codebook_new),
         vote_ref=blend(state.vote_ref, jnp.maximum(peak.score, 1e-6)),
-        size_cost=state.size_cost,
+        core=state.core,
+        contrast=state.contrast,
         history=history,
         count=jnp.minimum(state.count + 1, cfg.history),
         trackability=state.trackability,
