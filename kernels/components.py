@@ -17,6 +17,11 @@ import jax.numpy as jnp
 from jax import lax
 
 
+# rounds per loop trip: on small grids a trip costs mostly its fixed overhead, so two rounds
+# per trip (converged labels are a fixed point of a round) take fewer trips for the same result
+_ROUNDS_PER_TRIP = 2
+
+
 def _neighbour_min(lab, sentinel, connectivity):
     h, w = lab.shape
     p = jnp.pad(lab, 1, constant_values=sentinel)
@@ -53,8 +58,10 @@ def connected_components(mask, *, connectivity=8):
 
     def body(carry):  # the mask rides in the carry: no captured constants, so eager calls
         lab, fg, _ = carry  # of the same shape reuse one compiled loop
-        new = jnp.where(fg, _neighbour_min(lab, sentinel, connectivity), sentinel)
-        new = jump(jump(new))
+        new = lab
+        for _ in range(_ROUNDS_PER_TRIP):
+            new = jnp.where(fg, _neighbour_min(new, sentinel, connectivity), sentinel)
+            new = jump(jump(new))
         return new, fg, jnp.any(new != lab)
 
     lab, _, _ = lax.while_loop(lambda c: c[2], body, (lab0, mask, jnp.bool_(True)))
