@@ -52,7 +52,7 @@ def test_synthetic_auc(synthetic, synthetic_out):
     out = synthetic_out
     assert out.box.shape == (T - 1, 4) and out.score.shape == (T - 1,) and out.lost.dtype == jnp.bool_
     boxes = np.concatenate([synthetic.boxes[:1], np.asarray(out.box)])
-    # measured 0.423 (40 frames, 96 x 128, DEFAULT, default_params)
+    # measured 0.424 (40 frames, 96 x 128, DEFAULT, default_params)
     assert float(sequence_metrics(boxes, synthetic.boxes).auc) > 0.35
     score = np.asarray(out.score)
     assert np.all((score >= 0) & (score <= 1 + 1e-6))
@@ -139,5 +139,5 @@ def test_shared_sequence_auc():
     gt = seq.boxes[:T]
     out = _track(frames, gt[0], tracker=COUNTING)
     boxes = np.concatenate([gt[:1], np.asarray(out.box)])
-    # measured 0.712 on Girl's first 40 frames (DEFAULT, default_params)
+    # measured 0.707 on Girl's first 40 frames (DEFAULT, default_params)
     assert float(sequence_metrics(boxes, gt).auc) > 0.6
