@@ -6,7 +6,8 @@ dissertation does not say how the window is resampled; the default takes the nea
 (``cfg.interpolation``): it votes only colors that occur in the image (bilinear samples at a
 color edge mix two colors into a third bin) and reads one pixel per sample instead of four.
 Measured on the six shared sequences (OTB one-pass, default params): mean AUC 0.480 nearest,
-0.465 bilinear.
+0.465 bilinear; over the six plus six later starts (each sequence restarted at a third of its
+length, through :func:`jvtrack.sweep`): 0.486 nearest, 0.458 bilinear.
 
 1. **Color likelihood voting (4.1).** Pixels are binned in HSV (12 x 12 x 5). For a bin b with
    ``T(b)`` target and ``S(b)`` surround votes, ``V(b) = (T - S) / (T + S + prior)`` in [-1, 1]
