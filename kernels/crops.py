@@ -62,7 +62,7 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     else:
         (_, r0, r1), (_, c0, c1) = spans
         # the weights stay outside the loop, so the crop is differentiable in ``box``
-        fy, fx = (c - jnp.floor(c) for c in _clipped_coords(box, hw, (oh, ow)))
+        fy, fx = (c - jnp.floor(c) for c in _clipped(_sample_centres(box, (oh, ow)), hw))
         fx, fy = fx[None, :], fy[:, None]
         corners = [rr[:, None] + cc[None, :] for rr in (r0, r1) for cc in (c0, c1)]
 
@@ -76,19 +76,22 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     return jnp.stack(planes, axis=0 if channels_first else -1), inside
 
 
-def _clipped_coords(box, hw, out_hw):
-    """Sample centres ``(ys (oh,), xs (ow,))`` in image px, clipped into the real image."""
-    ys = _sample_coords(box[1], box[3], out_hw[0])
-    xs = _sample_coords(box[0], box[2], out_hw[1])
-    return jnp.clip(ys, 0.0, (hw[0] - 1).astype(jnp.float32)), jnp.clip(xs, 0.0, (hw[1] - 1).astype(jnp.float32))
+def _sample_centres(box, out_hw):
+    """Sample centres ``(ys (oh,), xs (ow,))`` of the window ``box`` in image px."""
+    return _sample_coords(box[1], box[3], out_hw[0]), _sample_coords(box[0], box[2], out_hw[1])
+
+
+def _clipped(centres, hw):
+    """``(ys, xs)`` clipped into the real image ``hw``."""
+    return tuple(jnp.clip(c, 0.0, (hw[k] - 1).astype(jnp.float32)) for k, c in enumerate(centres))
 
 
 def _sampling(box, hw, out_hw, strides, interpolation):
     """Per axis (rows, then columns): the inside flags of the sample centres and the flat offsets
     of the pixels they read: the nearest one, or the bilinear pair (clamped to the image)."""
-    raw = (_sample_coords(box[1], box[3], out_hw[0]), _sample_coords(box[0], box[2], out_hw[1]))
+    raw = _sample_centres(box, out_hw)
     out = []
-    for axis, (r, c, stride) in enumerate(zip(raw, _clipped_coords(box, hw, out_hw), strides)):
+    for axis, (r, c, stride) in enumerate(zip(raw, _clipped(raw, hw), strides)):
         inside = (r >= -0.5) & (r < hw[axis] - 0.5)
         if interpolation == "nearest":
             out.append((inside, jnp.floor(c + 0.5).astype(jnp.int32) * stride))

@@ -20,7 +20,8 @@ def materialize(fn, *args):
 
     ``fn`` runs as the body of a one-trip ``lax.while_loop`` whose trip count XLA cannot see at
     compile time, so its result is a loop output, which no consumer can fuse into. Works under
-    ``jit`` and ``vmap``; not for values to differentiate (``while_loop`` has no reverse mode).
+    ``jit`` and ``vmap``; reverse-mode gradients do not flow through it (``while_loop``), so keep
+    it to integer or constant results (offsets, masks, bin indices).
 
     Args:
       fn: function of ``args`` returning a pytree of arrays.
