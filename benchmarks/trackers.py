@@ -5,9 +5,9 @@
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
 compilation; compile time reported apart), the speed ratios to each OpenCV tracker measured in
-this run, the aggregate FPS of tracking all sequences at once (``jvtrack.track_many``: packed
-into lanes tracked side by side) against tracking them one by one, and end-to-end FPS from the
-JPEG folder against decode-only on the sequence of largest frames.
+this run, the aggregate FPS of tracking all sequences at once (``jvtrack.track_many``, in threads
+on all cores, and one vmapped ``driver.track_batch``) against tracking them one by one, and
+end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
 """
 from __future__ import annotations
 
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
               f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}")
         print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
         b = batch_fps(method, seqs, frames)
-        print(f"{method}: batch of {len(seqs)} sequences in {min(api.LANES, len(seqs))} lanes {b:.0f} FPS aggregate "
+        print(f"{method}: track_many of {len(seqs)} sequences in {api.default_workers()} threads {b:.0f} FPS aggregate "
               f"= {b / fps[method]:.2f}x one-by-one")
         v = vmapped_fps(method, seqs, frames)
         print(f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "

@@ -1,10 +1,12 @@
 """The high-level Python API: :func:`track` one sequence, :func:`track_many` several at once."""
 from __future__ import annotations
 
+import concurrent.futures
+import os
 import time
 from collections.abc import Iterable, Sequence
 from typing import NamedTuple
-import jax
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -13,8 +15,6 @@ from jvtrack.trackers import driver, get_tracker
 from jvtrack.trackers.trackability import describe
 
 CHUNK = 64  # frames per compiled chunk when tracking a stream of frames
-LANES = 2  # sequences tracked at once by track_many: one per core of the 2-core target machine
-LANE_CHUNK = 16  # frames per lane per track_many call (measured: less host copying than 64)
 
 
 def check_box(box, image_hw, *, what: str = "box") -> np.ndarray:
@@ -109,86 +109,28 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
     return np.concatenate(boxes).astype(np.float32)
 
 
-def _assign_lanes(lengths: Sequence[int], lanes: int) -> list[list[int]]:
-    """Sequence indices per lane: longest first, each to the lane with the fewest frames so far
-    (so the lanes finish close together)."""
-    queues: list[list[int]] = [[] for _ in range(lanes)]
-    load = [0] * lanes
-    for i in sorted(range(len(lengths)), key=lambda i: -lengths[i]):
-        b = load.index(min(load))
-        queues[b].append(i)
-        load[b] += lengths[i]
-    return queues
-
-
-class _Schedule(NamedTuple):
-    """Sequences packed end to end into lanes: sequence i holds slots [t_i, t_i + T_i) of its lane."""
-
-    offsets: dict          # sequence index -> (lane, first slot t_i)
-    lengths: list          # T_i per sequence
-    slots: driver.LaneChunk  # every slot (S, lanes, ...) but ``frames`` (None: filled per chunk)
-
-
-def _schedule(frames_list, first, lanes: int) -> _Schedule:
-    lengths = [f.shape[0] for f in frames_list]
-    queues = _assign_lanes(lengths, lanes)
-    offsets = {}
-    for b, queue in enumerate(queues):
-        t = 0
-        for i in queue:
-            offsets[i] = (b, t)
-            t += lengths[i]
-    size = -(-max(sum(lengths[i] for i in q) for q in queues) // LANE_CHUNK) * LANE_CHUNK
-    valid = np.zeros((size, lanes), bool)
-    starts = np.zeros((size, lanes), bool)
-    hws = np.ones((size, lanes, 2), np.int32)
-    boxes = np.zeros((size, lanes, 4), np.float32)
-    for i, (b, t) in offsets.items():
-        valid[t:t + lengths[i], b] = True
-        starts[t, b] = True
-        hws[t:t + lengths[i], b] = frames_list[i].shape[1:3]
-        boxes[t, b] = first[i]
-    return _Schedule(offsets, lengths, driver.LaneChunk(None, boxes, hws, starts, valid))
-
-
-def _aligned_frames(shape) -> np.ndarray:
-    """An uninitialized uint8 array whose data is 64-byte aligned: jax on CPU then uses it in
-    place (it copies other arrays, into fresh memory: measured 0.6 ms per 360 x 640 frame)."""
-    raw = np.empty(int(np.prod(shape)) + 64, np.uint8)
-    offset = (-raw.ctypes.data) % 64
-    return raw[offset:offset + int(np.prod(shape))].reshape(shape)
-
-
-def _fill_chunk(buffer, held, t0, frames_list, schedule: _Schedule) -> None:
-    """Copy the frames of slots [t0, t0 + LANE_CHUNK) into ``buffer`` (LANE_CHUNK, lanes, H, W, 3),
-    zeroing the padding of slots whose ``held`` (LANE_CHUNK, lanes, 2) image size changes."""
-    for i, (b, t) in schedule.offsets.items():
-        lo, hi = max(t0, t), min(t0 + LANE_CHUNK, t + schedule.lengths[i])
-        if lo >= hi:
-            continue
-        h, w = frames_list[i].shape[1:3]
-        dst = buffer[lo - t0:hi - t0, b]
-        dst[:, :h, :w] = frames_list[i][lo - t:hi - t]
-        stale = np.flatnonzero((held[lo - t0:hi - t0, b] != (h, w)).any(-1))
-        dst[stale, h:] = 0
-        dst[stale, :h, w:] = 0
-        held[lo - t0:hi - t0, b] = (h, w)
+def default_workers() -> int:
+    """The usable cores + 1: one thread more than cores keeps every core busy while a thread is
+    in Python between compiled calls (measured, six shared sequences on 2 cores: 3 threads 1.8x
+    the aggregate FPS of one by one, 2 threads 1.6x)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (cores or 1) + 1
 
 
 def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", config=None,
-               params=None, *, lanes: int = LANES) -> list[np.ndarray]:
+               params=None, *, workers: int | None = None) -> list[np.ndarray]:
     """Track several sequences at once, for throughput.
 
-    The sequences are packed end to end into ``lanes`` queues (longest first, to the least loaded
-    lane) that :func:`jvtrack.trackers.driver.track_lanes` advances side by side in chunks of
-    :data:`LANE_CHUNK` frames, so no frame is padded in time; frames are zero-padded to the
-    largest height and width. Each sequence gets the same boxes as :func:`track` on it alone.
+    Each sequence is tracked by :func:`track` in one of ``workers`` threads, longest first: jax
+    releases the GIL while a compiled call runs, so the sequences run on all cores side by side.
+    Each sequence gets exactly the boxes of :func:`track` on it alone, and compiles as it would
+    (once per new frame shape). Every sequence and box is checked before any is tracked.
 
     Args:
       frames_list: B arrays (T_i, H_i, W_i, 3) uint8 RGB.
       boxes: (B, 4) first-frame boxes ``[x, y, w, h]``.
       method, config, params: as for :func:`track` (params shared by all sequences).
-      lanes: sequences tracked side by side (at most B); one compile per (lanes, H, W).
+      workers: threads (default: the usable cores + 1).
     Returns:
       B numpy arrays (T_i, 4) float32, each starting with its given box.
     """
@@ -196,31 +138,18 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", 
         raise ValueError("track_many needs at least one sequence")
     if len(boxes) != len(frames_list):
         raise ValueError(f"{len(frames_list)} sequences but {len(boxes)} boxes")
-    if lanes < 1:
-        raise ValueError(f"track_many: lanes must be >= 1, got {lanes}")
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"track_many: workers must be >= 1, got {workers}")
     for i, f in enumerate(frames_list):
         _check_frames(f, what=f"sequence {i} frames")
-    tracker, cfg, params = _setup(method, config, params)
     first = [check_box(b, f.shape[1:3], what=f"box of sequence {i}")
              for i, (b, f) in enumerate(zip(boxes, frames_list))]
-    lanes = min(lanes, len(frames_list))
-    schedule = _schedule(frames_list, first, lanes)
-    frame_shape = (max(f.shape[1] for f in frames_list), max(f.shape[2] for f in frames_list), 3)
-    carries = (driver.empty_carry(tracker, frame_shape, params, cfg=cfg),) * lanes
-    # two frame buffers in turn: jax reads a buffer in place, so it is refilled only once the
-    # chunk that reads it is done; ``held`` is the image size each slot's zero padding is right for
-    buffers = [_aligned_frames((LANE_CHUNK, lanes, *frame_shape)) for _ in range(2)]
-    held = np.full((2, LANE_CHUNK, lanes, 2), -1)
-    outs = []
-    for k, t0 in enumerate(range(0, len(schedule.slots.valid), LANE_CHUNK)):
-        if k >= 2:
-            jax.block_until_ready(outs[k - 2])
-        _fill_chunk(buffers[k % 2], held[k % 2], t0, frames_list, schedule)
-        chunk = jax.tree.map(lambda x: x[t0:t0 + LANE_CHUNK], schedule.slots)._replace(frames=buffers[k % 2])
-        carries, out = driver.track_lanes(tracker, carries, jax.device_put(chunk), params, cfg=cfg)
-        outs.append(out.box)
-    lane_boxes = np.concatenate([np.asarray(o) for o in outs])  # (slots, lanes, 4)
-    return [lane_boxes[t:t + schedule.lengths[i], b].copy() for i, (b, t) in sorted(schedule.offsets.items())]
+    tracker, cfg, params = _setup(method, config, params)
+    longest_first = sorted(range(len(frames_list)), key=lambda i: -len(frames_list[i]))
+    with concurrent.futures.ThreadPoolExecutor(min(workers, len(frames_list))) as pool:
+        futures = {i: pool.submit(track, frames_list[i], first[i], method, cfg, params) for i in longest_first}
+        return [futures[i].result() for i in range(len(frames_list))]
 
 
 class Timed(NamedTuple):

@@ -64,63 +64,26 @@ def test_stream_equals_array_across_chunks():
                                api.track(frames, box, method="toy"), atol=1e-5)
 
 
-def test_batch_equals_loop_with_padding():
-    seqs = [_blob_sequence(9, 30, 40, 2), _blob_sequence(5, 24, 50, 3)]
-    batch = api.track_many([f for f, _ in seqs], [b for _, b in seqs], method="toy")
-    for (frames, box), got in zip(seqs, batch):
-        np.testing.assert_allclose(got, api.track(frames, box, method="toy"), atol=1e-4)
-
-
-def test_packed_lanes_equal_loop(monkeypatch):
-    """More sequences than lanes, sequences ending and starting inside a chunk and spanning
-    several chunks, a one-frame sequence, different image sizes in one lane."""
-    monkeypatch.setattr(api, "LANE_CHUNK", 4)
+def test_track_many_equals_loop():
+    """More sequences than threads, a one-frame sequence, different image sizes: each sequence
+    gets exactly the boxes of ``track`` on it alone, in the given order."""
     seqs = [_blob_sequence(t, h, w, 10 + t) for t, h, w in
             [(11, 30, 40), (3, 24, 50), (1, 30, 40), (7, 20, 20), (9, 36, 30)]]
     frames, boxes = [f for f, _ in seqs], [b for _, b in seqs]
-    for lanes in (1, 2, 3, 8):
-        batch = api.track_many(frames, boxes, method="toy", lanes=lanes)
+    for workers in (1, 2, 8):
+        batch = api.track_many(frames, boxes, method="toy", workers=workers)
         assert [b.shape for b in batch] == [(len(f), 4) for f in frames]
         for (f, box), got in zip(seqs, batch):
             assert got.dtype == np.float32
-            np.testing.assert_allclose(got, api.track(f, box, method="toy"), atol=1e-4)
+            np.testing.assert_array_equal(got, api.track(f, box, method="toy"))
 
 
-class PadOut(NamedTuple):
-    box: jax.Array
-    score: jax.Array
-    lost: jax.Array
-
-
-def _pad_sum_step(state, frame, image_hw, cfg, params):
-    """Output box x = the sum of the frame's pixels outside ``image_hw`` (0 when zero-padded)."""
-    h, w = frame.shape[:2]
-    inside = (jnp.arange(h)[:, None] < image_hw[0]) & (jnp.arange(w)[None, :] < image_hw[1])
-    outside = jnp.sum(jnp.where(inside[..., None], 0, frame.astype(jnp.float32)))
-    box = jnp.stack([outside, 0.0, 1.0, 1.0])
-    return state, PadOut(box, outside, outside > 0)
-
-
-PAD_SUM = driver.Tracker("pad_sum", lambda f, b, hw, c, p: b, _pad_sum_step, None, lambda: jnp.float32(0.0))
-
-
-def test_lanes_pad_with_zeros(monkeypatch):
-    """A lane that goes from a large sequence to a smaller one sees zeros beyond the smaller
-    image, not the stale pixels of the larger one (the driver's zero-padding contract)."""
-    monkeypatch.setattr(api, "get_tracker", lambda method: PAD_SUM)
-    monkeypatch.setattr(api, "LANE_CHUNK", 4)
-    big = np.full((6, 20, 30, 3), 255, np.uint8)
-    small = np.full((9, 10, 12, 3), 255, np.uint8)
-    out = api.track_many([big, small], [[1, 1, 3, 3]] * 2, method="pad_sum", lanes=1)
-    np.testing.assert_array_equal(out[1][1:, 0], 0.0)
-
-
-def test_lanes_do_not_retrace():
+def test_track_many_does_not_retrace():
     seqs = [_blob_sequence(6, 30, 40, 20), _blob_sequence(8, 30, 40, 21), _blob_sequence(5, 30, 40, 22)]
     api.track_many([f for f, _ in seqs], [b for _, b in seqs], method="toy")
-    before = driver.track_lanes._cache_size(), driver.empty_carry._cache_size()
+    before = driver.track_sequence._cache_size()
     api.track_many([f[::-1].copy() for f, _ in seqs[::-1]], [b + 1 for _, b in seqs], method="toy")
-    assert (driver.track_lanes._cache_size(), driver.empty_carry._cache_size()) == before
+    assert driver.track_sequence._cache_size() == before
 
 
 def test_track_many_bad_input():
@@ -129,10 +92,12 @@ def test_track_many_bad_input():
         api.track_many([], [], method="toy")
     with pytest.raises(ValueError, match="1 sequences but 2 boxes"):
         api.track_many([frames], [box, box], method="toy")
-    with pytest.raises(ValueError, match="lanes must be >= 1"):
-        api.track_many([frames], [box], method="toy", lanes=0)
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        api.track_many([frames], [box], method="toy", workers=0)
     with pytest.raises(ValueError, match="sequence 1 frames must be uint8"):
         api.track_many([frames, frames.astype(np.float32)], [box, box], method="toy")
+    with pytest.raises(ValueError, match="box of sequence 1"):
+        api.track_many([frames, frames], [box, [500, 500, 4, 4]], method="toy")
 
 
 def test_same_shapes_do_not_retrace():

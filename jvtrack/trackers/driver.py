@@ -12,17 +12,13 @@ float arrays (sweepable with ``vmap``). ``out`` is a NamedTuple with at least ``
 ``score`` () (the performance measure Lambda) and ``lost`` () bool.
 
 Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
-:func:`track_batch` (``vmap`` over a padded batch) and :func:`init_state` + :func:`track_chunk`
-(a stream of frames in fixed-size chunks, so decoding overlaps tracking and nothing recompiles).
-A fourth, :func:`track_lanes`, runs several sequences at once for throughput: each of B lanes
-is a queue of sequences packed end to end (a lane is re-initialized on the first frame of its
-next sequence, wherever it falls), advanced chunk by chunk. Its lanes are unrolled, not
-vmapped: each runs the unbatched step under ``lax.switch`` (init / step / hold), so a sequence
-gets exactly the boxes of :func:`track_sequence`, padding frames cost nothing, and XLA:CPU may
-run the lanes on different cores. Measured on the six shared sequences with the color tracker:
-a vmapped step gives boxes up to 2.5 px away from the unbatched one (float differences that
-tracking amplifies), and vmapped lanes (restarts only at chunk starts) were no faster than
-these. :func:`track_batch` stays the ``vmap`` of :func:`track_sequence` that sweeps vmap again.
+:func:`track_batch` (``vmap`` over a padded batch, which sweeps vmap again over settings) and
+:func:`init_state` + :func:`track_chunk` (a stream of frames in fixed-size chunks, so decoding
+overlaps tracking and nothing recompiles). For throughput over many sequences on a CPU,
+:func:`jvtrack.track_many` runs :func:`track_sequence` in threads instead of one vmapped batch:
+on XLA:CPU a vmapped step gives boxes up to 2.5 px away from the unbatched one (float
+differences that tracking amplifies), and a vmapped step of six sequences cost 0.95x the time
+of six unbatched steps (measured on the six shared sequences), where threads use every core.
 """
 from __future__ import annotations
 
@@ -61,7 +57,7 @@ def _initial_carry(tracker, frame, box, image_hw, params, cfg) -> Carry:
 
 
 def _stepped(tracker, carry: Carry, frames, index, image_hw, params, cfg) -> Carry:
-    """``step`` on the frame ``frames[index]``, for a ``lax.cond`` / ``lax.switch`` branch.
+    """``step`` on the frame ``frames[index]``, for a ``lax.cond`` branch.
 
     The branch indexes the frame itself (as an operand the frame would be copied out first);
     ``image_hw`` comes in from outside (sliced inside the branch, it is re-sliced in every fused
@@ -132,61 +128,3 @@ def track_chunk(tracker: Tracker, carry: Carry, frames, num_valid, params, image
     are real. Returns ``(carry, outs)`` with outputs stacked over the N frames."""
     valid = jnp.arange(frames.shape[0]) < num_valid
     return _scan(tracker, carry, frames, 0, valid, image_hw, params, cfg)
-
-
-@functools.partial(jax.jit, static_argnames=("tracker", "frame_shape", "cfg"))
-def empty_carry(tracker: Tracker, frame_shape, params, *, cfg) -> Carry:
-    """A zero :class:`Carry` of the right shapes for frames of ``frame_shape`` (static (H, W, 3)):
-    the starting carry of a :func:`track_lanes` lane, whose first frame re-initializes it.
-    Jitted so that a second call does not trace ``init`` and ``step`` again."""
-    frame = jax.ShapeDtypeStruct(tuple(frame_shape), jnp.uint8)
-    box = jax.ShapeDtypeStruct((4,), jnp.float32)
-    hw = jax.ShapeDtypeStruct((2,), jnp.int32)
-    shapes = jax.eval_shape(lambda f, b, h: _initial_carry(tracker, f, b, h, params, cfg), frame, box, hw)
-    return jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
-
-
-class LaneChunk(NamedTuple):
-    """The inputs of one :func:`track_lanes` chunk, leading axes (N frames, B lanes)."""
-
-    frames: Any     # (N, B, H, W, 3) uint8 RGB, zero-padded beyond each frame's image_hw
-    boxes: Any      # (N, B, 4) float32 first-frame box [x, y, w, h] where ``starts`` (else unused)
-    image_hws: Any  # (N, B, 2) int32 real [height, width] of each frame
-    starts: Any     # (N, B) bool the frame is the first of a sequence: the lane re-initializes
-    valid: Any      # (N, B) bool the frame is real (starts included); others hold the carry
-
-
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def track_lanes(tracker: Tracker, carries, chunk: LaneChunk, params, *, cfg):
-    """Advance B independent lanes over a chunk of N frames.
-
-    Per lane and frame, one of: ``init`` on a start frame (the output is the given box, other
-    output fields zero), ``step`` on another real frame, or nothing (the output repeats the
-    last one). Each lane runs the unbatched functions under ``lax.switch`` (module docstring), so
-    a sequence gives the same outputs as :func:`track_sequence` over it.
-
-    Args:
-      carries: a tuple of B :class:`Carry` (from :func:`empty_carry` or the previous chunk).
-      chunk: :class:`LaneChunk`.
-      params: the tracker's params pytree, shared by the lanes.
-    Returns:
-      ``(carries, outs)``: the B carries after the chunk, and the tracker's outputs stacked with
-      leading axes (N, B).
-    """
-    def lane(carry, t, b):
-        image_hw = chunk.image_hws[t, b]
-
-        def begin(_):
-            return _initial_carry(tracker, chunk.frames[t, b], chunk.boxes[t, b], image_hw, params, cfg)
-
-        def advance(c):
-            return _stepped(tracker, c, chunk.frames, (t, b), image_hw, params, cfg)
-
-        branch = jnp.where(chunk.starts[t, b], 0, jnp.where(chunk.valid[t, b], 1, 2))
-        return jax.lax.switch(branch, [begin, advance, lambda c: c], carry)
-
-    def body(carries, t):
-        new = tuple(lane(c, t, b) for b, c in enumerate(carries))
-        return new, jax.tree.map(lambda *x: jnp.stack(x), *(c.last for c in new))
-
-    return jax.lax.scan(body, tuple(carries), jnp.arange(chunk.starts.shape[0]))
