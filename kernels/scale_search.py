@@ -9,7 +9,8 @@ positive; the contrast of a box fitting a region of uniform confidence is the la
 motion model is a Gaussian on the change of the state from the previous frame,
 ``(du_x, du_y, ds_x, ds_y)`` with ``ds = s - 1``, whose mean and diagonal covariance come from
 the recent track (:func:`motion_model`). The estimate is the arg max of their product over a
-fixed set of candidate centers and per-axis scales.
+fixed set of candidate centers and per-axis scales, optionally times a likelihood of the center
+from a second observation (the vote tracker: its center votes).
 
 A box of center ``(cx, cy)`` and size ``(w, h)`` covers the pixels whose centers lie in
 ``[cx - w / 2, cx + w / 2) x [cy - h / 2, cy + h / 2)`` (pixel centers at integer coordinates).
@@ -141,15 +142,16 @@ def valid_rectangle(mask):
 
 
 def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, motion: Motion, temperature,
-               core=(1.0, 1.0), surround: float = 2.0**0.5) -> SearchResult:
+               core=(1.0, 1.0), surround: float = 2.0**0.5, center_log_likelihood=None) -> SearchResult:
     """Maximum a posteriori center and per-axis scale (5.9).
 
     Candidates are every ``centers[m]`` with every size ``prev_size * (scales[i], scales[j])``.
     The likelihood of a candidate is :func:`surround_contrast` ``C(X)`` of the box ``core`` times
     its size (the part of the box that the map covers, as measured on the first frame; 1: the
-    whole box). Log posterior ``C(X) / temperature - 0.5 * sum(((X - X_prev - mean) / std)^2)``
-    with the change ``X - X_prev = (center - prev_center, scale - 1)``. Ties go to the first
-    candidate (centers major, then s_x, then s_y).
+    whole box). Log posterior ``C(X) / temperature + L(center) - 0.5 * sum(((X - X_prev - mean) /
+    std)^2)`` with the change ``X - X_prev = (center - prev_center, scale - 1)`` and ``L`` the
+    optional ``center_log_likelihood`` of a second, independent observation of the center (0 when
+    None). Ties go to the first candidate (centers major, then s_x, then s_y).
 
     Args:
       confidence: (H, W) float confidence map (5.8), window px.
@@ -162,6 +164,8 @@ def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, mo
       temperature: () float > 0, contrast units; may be traced.
       core: (2,) float > 0 size of the scored box / size of the candidate, per axis.
       surround: static float > 1, see :func:`surround_contrast`.
+      center_log_likelihood: optional (M,) float log-likelihood of each candidate center (e.g. of
+        the center votes, 5.3-5.6); may be traced.
     Returns:
       :class:`SearchResult`.
     """
@@ -171,6 +175,9 @@ def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, mo
     if jnp.shape(valid) != (4,):
         raise ValueError(f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}")
     centers = jnp.asarray(centers, jnp.float32)
+    if center_log_likelihood is not None and jnp.shape(center_log_likelihood) != centers.shape[:1]:
+        raise ValueError(f"map_search: center_log_likelihood must be ({centers.shape[0]},), "
+                         f"got shape {jnp.shape(center_log_likelihood)}")
     prev_center = jnp.asarray(prev_center, jnp.float32)
     prev_size = jnp.asarray(prev_size, jnp.float32)
     sx, sy = jnp.meshgrid(jnp.asarray(scales, jnp.float32), jnp.asarray(scales, jnp.float32), indexing="ij")
@@ -182,6 +189,8 @@ def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, mo
     zs = (pairs - 1.0 - motion.mean[2:]) / motion.std[2:]  # (S^2, 2)
     log_prior = -0.5 * (jnp.sum(zc**2, axis=1)[:, None] + jnp.sum(zs**2, axis=1)[None, :])
     posterior = likelihood / temperature + log_prior
+    if center_log_likelihood is not None:
+        posterior = posterior + jnp.asarray(center_log_likelihood, jnp.float32)[:, None]
     flat = jnp.argmax(posterior)
     m, s = jnp.divmod(flat, pairs.shape[0])
     return SearchResult(

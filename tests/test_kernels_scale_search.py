@@ -164,3 +164,37 @@ def test_bad_input_is_rejected(problem):
     with pytest.raises(ValueError, match="valid must be"):
         ss.map_search(conf, valid=valid, prev_center=c0, prev_size=s0, centers=centers, scales=SCALES,
                       motion=ss.Motion(jnp.zeros(4), jnp.ones(4)), temperature=1.0)
+
+
+def test_center_log_likelihood_is_added_per_center(problem):
+    """A second observation of the center adds its log-likelihood to every size of that center:
+    the brute-force arg max with it, and a strong enough one moves the estimate onto its center."""
+    conf, valid, c0, s0, centers = problem
+    motion = ss.Motion(jnp.zeros(4), jnp.array([3.0, 3.0, 0.1, 0.1]))
+    rng = np.random.default_rng(1)
+    extra = rng.uniform(-3.0, 0.0, centers.shape[0]).astype(np.float32)
+    run = lambda ll: SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
+                            motion=motion, temperature=0.5, core=jnp.ones(2), center_log_likelihood=ll)
+    got = run(extra)
+    best = (-np.inf, None)
+    for m, (cx, cy) in enumerate(centers):
+        for sx, sy in itertools.product(SCALES, SCALES):
+            lik = _contrast(conf, valid, cx, cy, s0[0] * sx, s0[1] * sy, SURROUND)
+            z = np.array([cx - c0[0], cy - c0[1], sx - 1, sy - 1]) / np.asarray(motion.std)
+            post = lik / 0.5 - 0.5 * np.sum(z**2) + extra[m]
+            if post > best[0]:
+                best = (post, (cx, cy, sx, sy))
+    np.testing.assert_allclose(np.asarray(got.center), best[1][:2])
+    np.testing.assert_allclose(np.asarray(got.scale), best[1][2:], rtol=1e-6)
+    np.testing.assert_allclose(float(got.log_posterior), best[0], rtol=1e-4, atol=1e-4)
+    far = int(np.argmax(np.hypot(*(centers - np.array([23.0, 13.0])).T)))  # far from the blob
+    pulled = run(np.where(np.arange(centers.shape[0]) == far, 0.0, -1e3).astype(np.float32))
+    np.testing.assert_allclose(np.asarray(pulled.center), centers[far])
+    zero = run(np.zeros(centers.shape[0], np.float32))
+    none = SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
+                  motion=motion, temperature=0.5, core=jnp.ones(2))
+    for a, b in zip(zero, none):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="center_log_likelihood must be"):
+        ss.map_search(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
+                      scales=SCALES, motion=motion, temperature=1.0, center_log_likelihood=np.zeros(3))

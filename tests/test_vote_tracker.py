@@ -16,8 +16,8 @@ TRACKER = get_tracker("vote")
 CFG = vote.DEFAULT
 
 
-SYNTHETIC_AUC = 0.6  # measured 0.737 (first 50 frames of make_sequence(), default params)
-CROSSING_AUC = 0.6  # measured 0.651 (first 60 frames of Crossing, default params)
+SYNTHETIC_AUC = 0.6  # measured 0.732 (first 50 frames of make_sequence(), default params)
+CROSSING_AUC = 0.6  # measured 0.665 (first 60 frames of Crossing, default params)
 
 
 JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, CFG, p))
@@ -94,6 +94,19 @@ def test_first_box_is_the_map_state_of_the_first_frame(small):
     _, out = JIT_STEP(state, seq.frames[0], hw, loose)
     np.testing.assert_allclose(np.asarray(out.box[2:]), np.asarray(box[2:]), rtol=1e-5)
     np.testing.assert_allclose(np.asarray(out.box[:2]), np.asarray(box[:2]), atol=1.5)
+
+
+def test_vote_log_likelihood_hand_computed():
+    """``vote_weight * log(score(u) / peak)`` at the candidate's nearest pixel (clipped to the
+    window), floored at 1e-3 of the peak."""
+    scores = np.zeros((6, 8), np.float32)
+    scores[3, 5], scores[2, 4], scores[0, 7] = 2.0, 1.0, 0.5
+    peak = vote.hough.peak(scores)
+    centers = jnp.asarray([[5.0, 3.0], [4.2, 1.8], [1.0, 1.0], [9.0, -2.0]], jnp.float32)
+    params = TRACKER.default_params(vote_weight=0.5)
+    got = vote._vote_log_likelihood(jnp.asarray(scores), peak, centers, params)
+    want = 0.5 * np.log([1.0, 0.5, 1e-3, 0.25])  # the last one clipped to pixel (7, 0)
+    np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5)
 
 
 def test_scan_equals_jitted_steps(small):

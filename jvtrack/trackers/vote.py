@@ -18,7 +18,8 @@ static. The pieces, with the readings chosen where the text is open:
   R-table (the share, rather than one vote per entry as in 5.3, keeps big cells from
   dominating); Gaussian-weighted scores; arg max. The vote is trusted when its peak is at least
   ``theta_v`` of the reference peak (the model voting on its own frame, kept up to date with the
-  learning factor); otherwise the center predicted by the motion model is used.
+  learning factor); otherwise the center predicted by the motion model is used. Candidate
+  centers for 5.9: within ``search_radius`` (6) px of it.
 - Confidence map (5.8): ``d(C) * exp(-dist^2 / (2 sigma^2))`` for pixels of unique cells, with
   ``dist`` the distance of the pixel's displacement from the voted center to the nearest
   codebook entry of its cell (to the entry's rectangle, so 0 inside it); pixels of other cells
@@ -35,15 +36,21 @@ static. The pieces, with the readings chosen where the text is open:
   well the map separates this target). Prior: a zero-mean Gaussian on the per-frame change of
   center and scale whose spread is the RMS change over the last ``history`` (10) boxes (with a
   floor); a zero mean rather than a fitted one keeps a lost track from running away on its last
-  velocity. Measured limits: with the default temperature the scale prior outweighs the
-  contrast gain of a 2.5 % step, so the box keeps its first size, as with the box sum it
-  replaces; a looser setting lets the box follow vot15_bag and Biker (AUC 0.54 -> 0.71 and
-  0.26 -> 0.40 at temperature 0.01, scale_floor 0.04) but shrinks it on Girl and Couple to a
-  fraction of the target (0.48 -> 0.15, 0.59 -> 0.29): with the model of the first frame, the
-  contrast optimum on later frames of Girl, Couple and Crossing is 10-25 % smaller than the
-  true size (the confidence fades first at the target's rim as the appearance changes), a bias
-  the motion prior cannot remove. What the contrast does improve is the choice among the
-  candidate centers.
+  velocity. Added to 5.9 (not in the text, which uses the votes only to place the search): the
+  votes are a second observation of the center, ``p(votes | u) ~ (score(u) / score(peak)) **
+  vote_weight`` (floored at 1e-3) when they are trusted, so a candidate away from the peak must
+  gain more contrast than it loses votes; the text's own remark that the result "is not solely
+  depending on the voting center but also the confidence map" (5.3, Figure 5.10) asks for both.
+  With it the search may reach further (6 px of the window, 0.18 box sides, instead of 4)
+  without the contrast pulling the box onto a distractor. Measured limits: with the default
+  temperature the scale prior outweighs the contrast gain of a 2.5 % step, so the box keeps its
+  first size, as with the box sum it replaces; a looser setting lets the box follow vot15_bag
+  and Biker (AUC 0.54 -> 0.71 and 0.26 -> 0.40 at temperature 0.01, scale_floor 0.04) but
+  shrinks it on Girl and Couple to a fraction of the target (0.48 -> 0.15, 0.59 -> 0.29): with
+  the model of the first frame, the contrast optimum on later frames of Girl, Couple and
+  Crossing is 10-25 % smaller than the true size (the confidence fades first at the target's
+  rim as the appearance changes), a bias the motion prior cannot remove. What the contrast
+  does improve is the choice among the candidate centers.
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
@@ -85,7 +92,7 @@ class VoteConfig:
     depth: int = 1  # maximum number of 2^3 splits of a cell
     codebook: int = 5  # R-table: codebook x codebook displacement entries per cell
     vote_radius: int = 5  # px, neighbourhood of the Gaussian vote weighting (5.5)
-    search_radius: int = 4  # px, candidate centers within +-radius of the voted center
+    search_radius: int = 6  # px, candidate centers within +-radius of the voted center
     scales: tuple[float, ...] = (0.9, 0.925, 0.95, 0.975, 1.0, 1.025, 1.05, 1.075, 1.1)  # per axis (5.3.1)
     history: int = 10  # frames in the motion model (5.3.1)
     lambda_grid: int = 4  # Lambda compares target counts pooled on a lambda_grid^3 HSV grid
@@ -114,6 +121,7 @@ class VoteParams(NamedTuple):
     conf_sigma: jax.Array  # confidence map spatial sigma (5.8), fraction of the box side
     background_weight: jax.Array  # weight of the negative (non-unique) part of the confidence map
     temperature: jax.Array  # Gibbs likelihood exp(C / (temperature * C_1)) of the surround contrast (5.9)
+    vote_weight: jax.Array  # the votes' likelihood of a center in 5.9: (score / peak score) ** vote_weight
     center_floor: jax.Array  # motion model: min center std per frame, fraction of the box side
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
@@ -133,12 +141,16 @@ def default_params(**overrides) -> VoteParams:
     scale_floor 0.01..0.05 on the six shared sequences, each also started at a third of its
     length; every setting loose enough to change the box size lost more on Girl / Couple than
     it gained on vot15_bag (see the module docstring). center_floor 0.5 (of 0.2, 0.3, 0.5 box
-    sides per frame): a tight motion prior makes the box lag a fast target.
+    sides per frame): a tight motion prior makes the box lag a fast target. vote_weight 0.7 (of
+    0, 0.5, 0.7, 1, 1.5) with the 6 px search: the twelve runs above, each started from the true
+    first box and from two boxes shifted (in another check: rescaled) by 3 %, mean AUC 0.494
+    (0.499) against 0.485 (0.493) with no vote term and a 4 px search, 0.480 (0.488) with
+    weight 1; a gain within the tracker's run-to-run spread except on Football1 (0.67 -> 0.72).
     """
     values = dict(
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
-        conf_sigma=0.1, background_weight=0.5, temperature=0.1, center_floor=0.5, scale_floor=0.02,
-        learn_power=2.0, occlusion=0.3,
+        conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7, center_floor=0.5,
+        scale_floor=0.02, learn_power=2.0, occlusion=0.3,
     )
     unknown = set(overrides) - set(values)
     if unknown:
@@ -266,12 +278,25 @@ def _maps(state: VoteState, bins, inside, cfg: VoteConfig, params: VoteParams) -
     return _Maps(uniqueness=d, unique=(d > params.theta_u) & inside, entries=state.codebook[level0], table=table)
 
 
-def _vote(maps: _Maps, cfg: VoteConfig, params: VoteParams) -> hough.VotePeak:
+_VOTE_FLOOR = 1e-3  # vote likelihood: a candidate with almost no votes costs log(1e-3) ~ -7, not -inf
+
+
+def _vote_scores(maps: _Maps, cfg: VoteConfig, params: VoteParams):
+    """(N, N) float32 Gaussian-weighted center vote scores (5.3-5.6)."""
     share = maps.entries / jnp.maximum(jnp.sum(maps.entries, axis=-1, keepdims=True), 1e-6)
     weights = jnp.where(maps.unique, maps.uniqueness, 0.0)[..., None] * share
     votes = hough.vote_map(weights, offsets=_vote_offsets(cfg))
-    scores = hough.gaussian_scores(votes, sigma=params.vote_sigma * cfg.box_px, radius=cfg.vote_radius)
-    return hough.peak(scores)
+    return hough.gaussian_scores(votes, sigma=params.vote_sigma * cfg.box_px, radius=cfg.vote_radius)
+
+
+def _vote_log_likelihood(scores, peak: hough.VotePeak, centers, params: VoteParams):
+    """(M,) ``vote_weight * log(score(u) / score(peak))`` of the candidate centers (M, 2) (x, y) px
+    of the (H, W) ``scores``, at the nearest pixel clipped to the map; the ratio floored at
+    ``_VOTE_FLOOR``."""
+    h, w = scores.shape
+    at = jnp.clip(jnp.round(centers).astype(jnp.int32), 0, jnp.asarray([w - 1, h - 1]))
+    ratio = scores[at[:, 1], at[:, 0]] / jnp.maximum(peak.score, 1e-9)
+    return params.vote_weight * jnp.log(jnp.maximum(ratio, _VOTE_FLOOR))
 
 
 def _confidence_parts(maps: _Maps, inside, center, cfg: VoteConfig, params: VoteParams):
@@ -380,7 +405,7 @@ def init(frame, box, image_hw, cfg: VoteConfig = DEFAULT, params: VoteParams | N
         lost=jnp.bool_(False),
     )
     maps = _maps(state, bins, inside, cfg, params)
-    ref = _vote(maps, cfg, params).score
+    ref = hough.peak(_vote_scores(maps, cfg, params)).score
     positive, negative = _confidence_parts(maps, inside, _window_center(cfg), cfg, params)
     core, contrast = _core(positive - params.background_weight * negative, inside, cfg)
     return state._replace(vote_ref=jnp.maximum(ref, 1e-6), core=core, contrast=jnp.maximum(contrast, 1e-3),
@@ -424,17 +449,22 @@ def step(state: VoteState, frame, image_hw, cfg: VoteConfig = DEFAULT, params: V
     center0 = _window_center(cfg)
     predicted = center0 + motion.mean[:2]
     # center voting (5.3-5.6) with the vote threshold theta_v
-    peak = _vote(maps, cfg, params)
+    scores = _vote_scores(maps, cfg, params)
+    peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
-    voted = jnp.where(vote >= params.theta_v, peak.center, predicted)
+    trusted = vote >= params.theta_v
+    voted = jnp.where(trusted, peak.center, predicted)
+    centers = voted + jnp.asarray(_search_shifts(cfg))
+    # the votes as a second observation of the center in 5.9 (none when they are not trusted)
+    vote_ll = jnp.where(trusted, _vote_log_likelihood(scores, peak, centers, params), 0.0)
     # confidence map (5.8) and MAP state (5.9)
     positive, negative = _confidence_parts(maps, inside, voted, cfg, params)
     found = scale_search.map_search(
         positive - params.background_weight * negative, valid=scale_search.valid_rectangle(inside),
         prev_center=center0,
-        prev_size=jnp.full((2,), cfg.box_px, jnp.float32), centers=voted + jnp.asarray(_search_shifts(cfg)),
+        prev_size=jnp.full((2,), cfg.box_px, jnp.float32), centers=centers,
         scales=cfg.scales, motion=motion, temperature=params.temperature * state.contrast,
-        core=state.core, surround=cfg.surround)
+        core=state.core, surround=cfg.surround, center_log_likelihood=vote_ll)
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size, cfg)
     lam, untrusted = _performance(maps.table, state.target, target_new, cfg, params)
