@@ -93,7 +93,8 @@ def track_opencv(method: str, frames_bgr: Seq[np.ndarray], box) -> tuple[np.ndar
     return out, time.perf_counter() - start
 
 
-def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, progress=None) -> dict[str, list[TrackRun]]:
+def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, progress=None,
+               repeats: int = 1) -> dict[str, list[TrackRun]]:
     """Run OpenCV trackers on sequences, single-threaded.
 
     Args:
@@ -103,6 +104,8 @@ def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, pr
       frames: optional list of (T, H, W, 3) uint8 RGB arrays, one per sequence, already in
         memory (the lead's benchmark passes the frames it loaded); decoded here otherwise.
       progress: optional callable ``progress(method, sequence_name)`` called before each run.
+      repeats: runs per tracker and sequence; the boxes are the first run's, the time the
+        median (as :func:`jvtrack.api.track_timed`'s).
     Returns:
       ``{method: [TrackRun per sequence]}``.
     """
@@ -117,6 +120,8 @@ def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, pr
             if progress is not None:
                 progress(method, seq.name)
             boxes, seconds = track_opencv(method, seq_bgr, seq.boxes[0])
+            seconds = float(np.median([seconds] + [track_opencv(method, seq_bgr, seq.boxes[0])[1]
+                                                   for _ in range(repeats - 1)]))
             runs[method].append(TrackRun(method, seq.name, boxes, seconds, len(seq_bgr) / seconds))
     return runs
 

@@ -1,10 +1,11 @@
 """jvtrack's trackers beside OpenCV's, on the same sequences, in one run.
 
     python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] [--opencv CSRT KCF ...]
-                                  [--out DIR]
+                                  [--repeats N] [--out DIR]
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
-compilation; compile time reported apart), the speed ratios to each OpenCV tracker measured in
+compilation, the median of N timed runs per sequence, for OpenCV's trackers too; compile time
+reported apart), the speed ratios to each OpenCV tracker measured in
 this run, the aggregate FPS of tracking all sequences at once (``jvtrack.track_many``, in threads
 on all cores, and one vmapped ``driver.track_batch``) against tracking them one by one, and
 end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
@@ -29,11 +30,11 @@ from jvtrack.trackers import METHODS, driver, get_tracker  # noqa: E402
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
 
-def run_jvtrack(method, seqs, frames):
+def run_jvtrack(method, seqs, frames, repeats):
     """Per sequence: (SequenceResult, compile seconds)."""
     results, compile_s = [], []
     for seq, f in zip(seqs, frames):
-        timed = api.track_timed(f, seq.boxes[0], method=method)
+        timed = api.track_timed(f, seq.boxes[0], method=method, repeats=repeats)
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics, timed.fps))
         compile_s.append(timed.compile_s)
@@ -82,6 +83,8 @@ def main(argv=None) -> int:
     parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--opencv", nargs="*", default=list(OPENCV_METHODS), choices=OPENCV_METHODS)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timed runs per tracker and sequence, the median reported (default 3)")
     parser.add_argument("--out", metavar="DIR", help="also write plots and tables here")
     args = parser.parse_args(argv)
 
@@ -90,9 +93,9 @@ def main(argv=None) -> int:
     print(f"{len(seqs)} sequences, {sum(len(f) for f in frames)} frames", file=sys.stderr)
     results, compile_s = {}, {}
     for method in args.methods:
-        results[method], compile_s[method] = run_jvtrack(method, seqs, frames)
+        results[method], compile_s[method] = run_jvtrack(method, seqs, frames, args.repeats)
     if args.opencv:
-        runs = run_opencv(seqs, methods=args.opencv, frames=frames,
+        runs = run_opencv(seqs, methods=args.opencv, frames=frames, repeats=args.repeats,
                           progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr))
         results.update(to_results(runs, seqs))
 

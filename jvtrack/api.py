@@ -156,8 +156,8 @@ class Timed(NamedTuple):
     """Boxes from :func:`track_timed` with the compile and tracking-only wall times."""
 
     boxes: np.ndarray     # (T, 4) float32 [x, y, w, h]
-    compile_s: float      # first call minus second call, seconds
-    track_s: float        # second call (frames already in memory, compiled), seconds
+    compile_s: float      # first call minus the timed calls' median, seconds
+    track_s: float        # median of the timed calls (frames in memory, compiled), seconds
 
     @property
     def fps(self) -> float:
@@ -165,13 +165,20 @@ class Timed(NamedTuple):
         return (len(self.boxes) - 1) / max(self.track_s, 1e-9)
 
 
-def track_timed(frames: np.ndarray, box, method: str = "color", config=None, params=None) -> Timed:
-    """:func:`track` twice on in-memory frames: the first call compiles (when the shape is new),
-    the second is timed as tracking only. Both calls give the same boxes."""
+def track_timed(frames: np.ndarray, box, method: str = "color", config=None, params=None, *,
+                repeats: int = 1) -> Timed:
+    """:func:`track` on in-memory frames, once to compile (when the shape is new), then
+    ``repeats`` times timed as tracking only (the median is reported). All calls give the same
+    boxes."""
+    if repeats < 1:
+        raise ValueError(f"track_timed: repeats must be >= 1, got {repeats}")
     start = time.perf_counter()
     track(frames, box, method, config, params)
     first = time.perf_counter() - start
-    start = time.perf_counter()
-    boxes = track(frames, box, method, config, params)
-    second = time.perf_counter() - start
-    return Timed(boxes, max(first - second, 0.0), second)
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        boxes = track(frames, box, method, config, params)
+        seconds.append(time.perf_counter() - start)
+    median = float(np.median(seconds))
+    return Timed(boxes, max(first - median, 0.0), median)

@@ -100,6 +100,15 @@ def test_track_many_bad_input():
         api.track_many([frames, frames], [box, [500, 500, 4, 4]], method="toy")
 
 
+def test_track_timed():
+    frames, box = _blob_sequence(6, 30, 40, 24)
+    timed = api.track_timed(frames, box, method="toy", repeats=3)
+    np.testing.assert_array_equal(timed.boxes, api.track(frames, box, method="toy"))
+    assert timed.track_s > 0 and timed.compile_s >= 0 and timed.fps == 5 / timed.track_s
+    with pytest.raises(ValueError, match="repeats must be >= 1"):
+        api.track_timed(frames, box, method="toy", repeats=0)
+
+
 def test_same_shapes_do_not_retrace():
     frames, box = _blob_sequence(6, 30, 40, 4)
     api.track(frames, box, method="toy")
