@@ -17,8 +17,9 @@ Three entry points share one scan body: :func:`track_sequence` (a whole sequence
 overlaps tracking and nothing recompiles). For throughput over many sequences on a CPU,
 :func:`jvtrack.track_many` runs :func:`track_sequence` in threads instead of one vmapped batch:
 on XLA:CPU a vmapped step gives boxes up to 2.5 px away from the unbatched one (float
-differences that tracking amplifies), and a vmapped step of six sequences cost 0.95x the time
-of six unbatched steps (measured on the six shared sequences), where threads use every core.
+differences that tracking amplifies), and a vmapped step of six sequences costs as much per
+sequence-frame as an unbatched one (measured on the six shared sequences), where threads use
+every core.
 """
 from __future__ import annotations
 
