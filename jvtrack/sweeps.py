@@ -6,10 +6,11 @@ A tracker's numeric parameters are a pytree of float arrays (``VoteParams``, ``C
 metrics of :mod:`jvtrack.evaluation` under one ``jax.vmap`` over that axis, for a padded batch
 of sequences, in one compiled call. Sequences are grouped into padded batches of similar size
 (so a long small sequence does not pad a short large one into gigabytes); each group is one
-call. :func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
+call, and the groups run in threads on all cores (as :func:`jvtrack.track_many`). :func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
 """
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import itertools
 import json
@@ -21,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack import evaluation, sequences as sequences_io
+from jvtrack.api import default_workers
 from jvtrack.trackers import driver, get_tracker
 
 BATCH_BYTES = 1 << 30  # most padded frame bytes in one call
@@ -140,7 +142,7 @@ def pad_batch(frame_list, box_list):
 
 
 def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base_params=None,
-          batch_bytes: int = BATCH_BYTES) -> SweepResult:
+          batch_bytes: int = BATCH_BYTES, workers: int | None = None) -> SweepResult:
     """AUC of every combination of parameter values on every sequence.
 
     Args:
@@ -152,6 +154,8 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
       cfg: static tracker configuration (default: the tracker's default).
       base_params: params the grid starts from (default: the tracker's defaults).
       batch_bytes: most padded frame bytes per compiled call.
+      workers: groups run at once in threads (default: the usable cores + 1; each holds its
+        padded frames, up to ``batch_bytes``).
     Returns:
       :class:`SweepResult`.
     """
@@ -172,13 +176,21 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
         if frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0] or frames.shape[0] < 2:
             raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes {boxes.shape} do not "
                              "match (need (T, H, W, 3) and (T, 4), T >= 2)")
-    auc = np.zeros((len(settings), len(items)))
-    prec = np.zeros_like(auc)
-    for group in _groups([f.shape[:3] for _, f, _ in items], batch_bytes):
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise ValueError(f"sweep: workers must be >= 1, got {workers}")
+
+    def run(group):
         frames, gts, lengths, hws = pad_batch([items[i][1] for i in group], [items[i][2] for i in group])
         metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws, stacked, cfg=cfg)
-        auc[:, group] = np.asarray(metrics.auc)
-        prec[:, group] = np.asarray(metrics.precision20)
+        return np.asarray(metrics.auc), np.asarray(metrics.precision20)
+
+    auc = np.zeros((len(settings), len(items)))
+    prec = np.zeros_like(auc)
+    groups = _groups([f.shape[:3] for _, f, _ in items], batch_bytes)
+    with concurrent.futures.ThreadPoolExecutor(min(workers, len(groups))) as pool:
+        for group, (a, p) in zip(groups, pool.map(run, groups)):
+            auc[:, group], prec[:, group] = a, p
     return SweepResult(method, tuple(n for n, _, _ in items), settings, auc, prec)
 
 

@@ -47,6 +47,16 @@ def test_sweep_matches_individual_runs(seqs, method, grid):
     assert np.all((result.auc >= 0) & (result.auc <= 1))
 
 
+def test_groups_in_threads(seqs):
+    """One group per sequence, run in two threads: the numbers of the single batch."""
+    grid = {"a": [0.3, 0.7]}
+    together = sweeps.sweep(seqs, "color", grid)
+    apart = sweeps.sweep(seqs, "color", grid, batch_bytes=1, workers=2)
+    np.testing.assert_allclose(apart.auc, together.auc, atol=1e-6)
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        sweeps.sweep(seqs, "color", grid, workers=0)
+
+
 def test_param_grid_and_errors():
     base = get_tracker("vote").default_params()
     stacked, settings = sweeps.param_grid(base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]})
