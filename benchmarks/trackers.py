@@ -5,10 +5,10 @@
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
 compilation, the median of N timed runs per sequence, for OpenCV's trackers too; compile time
-reported apart), the speed ratios to each OpenCV tracker measured in
-this run, the aggregate FPS of tracking all sequences at once (``jvtrack.track_many``, in threads
-on all cores, and one vmapped ``driver.track_batch``) against tracking them one by one, and
-end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
+reported apart), the speed ratios to each OpenCV tracker measured in this run, the aggregate FPS
+of tracking all sequences at once (``jvtrack.track_many``, in threads on all cores, and one
+vmapped ``driver.track_batch``) against tracking them one by one, and end-to-end FPS from the
+JPEG folder against decode-only on the sequence of largest frames.
 """
 from __future__ import annotations
 
