@@ -7,6 +7,7 @@ import time
 from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -47,7 +48,10 @@ def track(frames, box, method: str = "color", config=None, params=None) -> np.nd
 
     Args:
       frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames (tracked
-        as a stream in chunks of :data:`CHUNK` frames, so decoding can overlap tracking).
+        as a stream in chunks of :data:`CHUNK` frames, so decoding can overlap tracking). An
+        array with 64-byte aligned data (as :func:`jvtrack.sequences.load_frames` returns, or
+        :func:`jvtrack.sequences.empty_frames` makes) is read in place; any other is copied
+        once first (measured: 0.19x the tracking speed for 1440 x 960 frames).
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).
@@ -64,6 +68,8 @@ def track(frames, box, method: str = "color", config=None, params=None) -> np.nd
     if frames.shape[0] == 1:
         return box[None]
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    # in place when 64-byte aligned (sequences.empty_frames); the call blocks until done with it
+    frames = jax.device_put(frames, may_alias=True)
     outs = driver.track_sequence(tracker, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=cfg)
     return np.concatenate([box[None], np.asarray(outs.box)])
 
@@ -91,7 +97,7 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
     chunks = []
     done = False
     while not done:
-        buffer = np.zeros((chunk, *first.shape), np.uint8)
+        buffer = sequences.empty_frames((chunk, *first.shape))
         n = 0
         for frame in frames:
             if frame.shape != first.shape or frame.dtype != np.uint8:
@@ -103,7 +109,10 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
                 break
         done = n < chunk
         if n:
-            carry, outs = driver.track_chunk(tracker, carry, buffer, jnp.int32(n), params, hw, cfg=cfg)
+            buffer[n:] = 0
+            # used in place: each chunk has its own buffer, never written again
+            chunk_frames = jax.device_put(buffer, may_alias=True)
+            carry, outs = driver.track_chunk(tracker, carry, chunk_frames, jnp.int32(n), params, hw, cfg=cfg)
             chunks.append((outs.box, n))
     boxes = [box[None]] + [np.asarray(b)[:n] for b, n in chunks]
     return np.concatenate(boxes).astype(np.float32)

@@ -446,6 +446,19 @@ def _iter_frames(seq: Sequence, threads: int, prefetch: int) -> Iterator[np.ndar
         yield frame
 
 
+def empty_frames(shape) -> np.ndarray:
+    """An uninitialized uint8 array of ``shape`` whose data is 64-byte aligned.
+
+    ``jax.device_put`` on the CPU uses such an array in place; it copies any other (measured:
+    one 1440 x 960 RGB frame in 2.7 ms), and a numpy array passed to a jitted function is
+    copied either way.
+    """
+    size = int(np.prod(shape))
+    raw = np.empty(size + 64, np.uint8)
+    start = (-raw.ctypes.data) % 64
+    return raw[start:start + size].reshape(shape)
+
+
 def load_frames(seq: Sequence, *, threads: int = 4) -> np.ndarray:
     """All frames of a sequence in memory.
 
@@ -453,7 +466,8 @@ def load_frames(seq: Sequence, *, threads: int = 4) -> np.ndarray:
       seq: a :class:`Sequence`.
       threads: decoding threads.
     Returns:
-      (T, H, W, 3) uint8 RGB with T = ``seq.num_frames``.
+      (T, H, W, 3) uint8 RGB with T = ``seq.num_frames``, 64-byte aligned (:func:`empty_frames`)
+      when decoded here.
     Raises:
       SequenceError: an unreadable image, or a video that yields fewer frames than counted.
     """
@@ -463,7 +477,7 @@ def load_frames(seq: Sequence, *, threads: int = 4) -> np.ndarray:
     count = 0
     for count, frame in enumerate(iter_frames(seq, threads=threads), start=1):
         if out is None:
-            out = np.empty((seq.num_frames, *frame.shape), np.uint8)
+            out = empty_frames((seq.num_frames, *frame.shape))
         if count > seq.num_frames:
             break
         out[count - 1] = frame
@@ -477,6 +491,7 @@ __all__ = [
     "Sequence",
     "SequenceError",
     "check_first_box",
+    "empty_frames",
     "find_sequences",
     "is_sequence_folder",
     "iter_frames",

@@ -3,12 +3,14 @@ sequences (skipped without ../shared)."""
 from pathlib import Path
 
 import cv2
+import jax
 import numpy as np
 import pytest
 
 from jvtrack.sequences import (
     Sequence,
     SequenceError,
+    empty_frames,
     find_sequences,
     iter_frames,
     load_frames,
@@ -156,6 +158,7 @@ def test_iter_frames_in_order_rgb_and_prefetch(tmp_path):
             np.testing.assert_array_equal(a, b)
     stack = load_frames(seq, threads=2)
     assert stack.shape == (9, H, W, 3) and stack.dtype == np.uint8
+    assert stack.ctypes.data % 64 == 0  # aligned: jax.device_put uses it in place
     np.testing.assert_array_equal(stack, np.stack(expected))
     with pytest.raises(ValueError, match="threads and prefetch must be >= 1"):
         iter_frames(seq, threads=0)
@@ -336,3 +339,14 @@ def test_binary_ground_truth(tmp_path):
     (folder / "groundtruth_rect.txt").write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(SequenceError, match="groundtruth_rect.txt: ground-truth file is not text"):
         load_sequence(folder)
+
+
+def test_empty_frames_are_aligned_and_used_in_place():
+    for shape in [(3, 5, 7, 3), (1, 1, 1, 3), (2, 37, 41, 3)]:
+        frames = empty_frames(shape)
+        assert frames.shape == shape and frames.dtype == np.uint8 and frames.flags.c_contiguous
+        assert frames.ctypes.data % 64 == 0
+        frames[...] = 9
+        on_device = jax.device_put(frames, may_alias=True)
+        assert on_device.unsafe_buffer_pointer() == frames.ctypes.data
+        assert int(on_device.sum()) == 9 * frames.size
