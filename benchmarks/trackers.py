@@ -111,7 +111,7 @@ def main(argv=None) -> int:
               f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}")
         print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
         b = batch_fps(method, seqs, frames)
-        print(f"{method}: track_many of {len(seqs)} sequences in {api.default_workers()} threads {b:.0f} FPS aggregate "
+        print(f"{method}: track_many of {len(seqs)} sequences in {api.thread_count()} threads {b:.0f} FPS aggregate "
               f"= {b / fps[method]:.2f}x one-by-one")
         v = vmapped_fps(method, seqs, frames)
         print(f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "

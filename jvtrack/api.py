@@ -118,12 +118,17 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
     return np.concatenate(boxes).astype(np.float32)
 
 
-def default_workers() -> int:
-    """The usable cores + 1: one thread more than cores keeps every core busy while a thread is
-    in Python between compiled calls (measured, six shared sequences on 2 cores: 3 threads 1.8x
-    the aggregate FPS of one by one, 2 threads 1.6x)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (cores or 1) + 1
+def thread_count(workers: int | None = None) -> int:
+    """``workers`` threads, checked to be >= 1, or by default the usable cores + 1: one thread
+    more than cores keeps every core busy while a thread is in Python between compiled calls
+    (measured, six shared sequences on 2 cores: 3 threads 1.8x the aggregate FPS of one by one,
+    2 threads 1.6x)."""
+    if workers is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        return (cores or 1) + 1
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    return workers
 
 
 def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", config=None,
@@ -147,9 +152,7 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", 
         raise ValueError("track_many needs at least one sequence")
     if len(boxes) != len(frames_list):
         raise ValueError(f"{len(frames_list)} sequences but {len(boxes)} boxes")
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"track_many: workers must be >= 1, got {workers}")
+    workers = thread_count(workers)
     for i, f in enumerate(frames_list):
         _check_frames(f, what=f"sequence {i} frames")
     first = [check_box(b, f.shape[1:3], what=f"box of sequence {i}")

@@ -6,7 +6,8 @@ A tracker's numeric parameters are a pytree of float arrays (``VoteParams``, ``C
 metrics of :mod:`jvtrack.evaluation` under one ``jax.vmap`` over that axis, for a padded batch
 of sequences, in one compiled call. Sequences are grouped into padded batches of similar size
 (so a long small sequence does not pad a short large one into gigabytes); each group is one
-call, and the groups run in threads on all cores (as :func:`jvtrack.track_many`). :func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
+call, and the groups run in threads on all cores (as :func:`jvtrack.track_many`).
+:func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack import evaluation, sequences as sequences_io
-from jvtrack.api import default_workers
+from jvtrack.api import thread_count
 from jvtrack.trackers import driver, get_tracker
 
 BATCH_BYTES = 1 << 30  # most padded frame bytes in one call
@@ -176,9 +177,7 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
         if frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0] or frames.shape[0] < 2:
             raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes {boxes.shape} do not "
                              "match (need (T, H, W, 3) and (T, 4), T >= 2)")
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"sweep: workers must be >= 1, got {workers}")
+    workers = thread_count(workers)
 
     def run(group):
         frames, gts, lengths, hws = pad_batch([items[i][1] for i in group], [items[i][2] for i in group])

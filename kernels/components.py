@@ -5,9 +5,9 @@ minimum label over the pixel's neighbourhood (foreground only; 3-tap minima of s
 which XLA fuses) and jumps pointers once (``label <- label[label]``); rounds repeat until nothing
 changes (``lax.while_loop``). The number of rounds grows with the components' geodesic length
 (blobs need a few, long thin corridors many), so label small grids (the color tracker labels a
-30 x 30 block grid). On convergence each component carries the smallest flat index among its pixels, so labels
-are stable and independent of scan order. The partition equals ``cv2.connectedComponents``'s
-(its numbering differs).
+30 x 30 block grid). On convergence each component carries the smallest flat index among its
+pixels, so labels are stable and independent of scan order. The partition equals
+``cv2.connectedComponents``'s (its numbering differs).
 """
 from __future__ import annotations
 
