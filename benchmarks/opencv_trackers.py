@@ -44,15 +44,30 @@ from jvtrack.evaluation import sequence_metrics
 from jvtrack.report import SequenceResult, summary, write_report
 from jvtrack.sequences import find_sequences, load_frames
 
-# name -> (constructor, takes an integer Rect)
-OPENCV_TRACKERS: dict[str, tuple[Callable, bool]] = {
-    "CSRT": (cv2.TrackerCSRT_create, True),
-    "KCF": (cv2.TrackerKCF_create, True),
-    "MIL": (cv2.TrackerMIL_create, True),
-    "MOSSE": (cv2.legacy.TrackerMOSSE_create, False),
-    "MedianFlow": (cv2.legacy.TrackerMedianFlow_create, False),
+# name -> (constructor's attribute path in cv2, takes an integer Rect)
+OPENCV_TRACKERS: dict[str, tuple[str, bool]] = {
+    "CSRT": ("TrackerCSRT_create", True),
+    "KCF": ("TrackerKCF_create", True),
+    "MIL": ("TrackerMIL_create", True),
+    "MOSSE": ("legacy.TrackerMOSSE_create", False),
+    "MedianFlow": ("legacy.TrackerMedianFlow_create", False),
 }
 OPENCV_METHODS = tuple(OPENCV_TRACKERS)
+CONTRIB_HINT = ("OpenCV's classic trackers come with opencv-contrib-python-headless, which jvtrack "
+                "does not install (it writes the same cv2 package as opencv-python-headless). "
+                "Swap them for the benchmarks: pip uninstall -y opencv-python-headless && "
+                "pip install opencv-contrib-python-headless")
+
+
+def opencv_constructor(method: str) -> Callable:
+    """The cv2 constructor of ``method``; SystemExit with :data:`CONTRIB_HINT` when this cv2
+    build lacks it (plain opencv-python-headless has no CSRT, KCF, MOSSE or MedianFlow)."""
+    obj = cv2
+    for part in OPENCV_TRACKERS[method][0].split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise SystemExit(f"cv2 {cv2.__version__} has no {method} tracker. {CONTRIB_HINT}")
+    return obj
 
 
 class TrackRun(NamedTuple):
@@ -78,7 +93,7 @@ def track_opencv(method: str, frames_bgr: Seq[np.ndarray], box) -> tuple[np.ndar
     """
     if method not in OPENCV_TRACKERS:
         raise ValueError(f"unknown OpenCV tracker {method!r}; choose one of {', '.join(OPENCV_METHODS)}")
-    create, integer_rect = OPENCV_TRACKERS[method]
+    create, integer_rect = opencv_constructor(method), OPENCV_TRACKERS[method][1]
     box = np.asarray(box, np.float64)
     init_box = tuple(int(round(v)) for v in box) if integer_rect else tuple(float(v) for v in box)
     out = np.full((len(frames_bgr), 4), np.nan)
@@ -109,6 +124,8 @@ def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, pr
     Returns:
       ``{method: [TrackRun per sequence]}``.
     """
+    for method in methods:  # before any work: say what to install when a tracker is missing
+        opencv_constructor(method)
     cv2.setNumThreads(1)
     if frames is None:
         frames = [load_frames(seq) for seq in sequences]
