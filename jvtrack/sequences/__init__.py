@@ -1,0 +1,34 @@
+"""Image sequences with ground truth: find them, load them, decode their frames ahead of use.
+
+One module per job: :mod:`~jvtrack.sequences.layout` (OTB / UAV123 / VOT folders, plain image
+folders, videos), :mod:`~jvtrack.sequences.groundtruth` (ground-truth text files),
+:mod:`~jvtrack.sequences.checks` (boxes given or read) and :mod:`~jvtrack.sequences.decoding`
+(frames decoded in threads into aligned arrays). The names below are the public API;
+``from jvtrack import sequences; sequences.load_sequence(...)`` is the usual way in.
+"""
+from jvtrack.sequences.checks import check_first_box, parse_box
+from jvtrack.sequences.decoding import empty_frames, iter_frames, load_frames
+from jvtrack.sequences.groundtruth import read_groundtruth, write_boxes
+from jvtrack.sequences.layout import (
+    IMAGE_SUFFIXES,
+    find_sequences,
+    is_sequence_folder,
+    load_sequence,
+)
+from jvtrack.sequences.sequence import Sequence, SequenceError
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "Sequence",
+    "SequenceError",
+    "check_first_box",
+    "empty_frames",
+    "find_sequences",
+    "is_sequence_folder",
+    "iter_frames",
+    "load_frames",
+    "load_sequence",
+    "parse_box",
+    "read_groundtruth",
+    "write_boxes",
+]

@@ -1,0 +1,160 @@
+"""Frames of a sequence decoded ahead of use: image files in a thread pool, a video in one
+background thread (cv2 releases the GIL while it decodes), into 64-byte aligned arrays that
+``jax.device_put`` reads in place."""
+from __future__ import annotations
+
+import collections
+import concurrent.futures
+import queue
+import threading
+from collections.abc import Iterator
+
+import cv2
+import numpy as np
+
+from jvtrack.sequences.sequence import Sequence, SequenceError
+
+
+def read_image(path) -> np.ndarray:
+    """(H, W, 3) uint8 RGB from an image file; :class:`SequenceError` when it cannot be read."""
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise SequenceError(f"{path}: cannot read image")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def _iter_images(paths, threads: int, prefetch: int) -> Iterator[np.ndarray]:
+    pending = collections.deque()
+    with concurrent.futures.ThreadPoolExecutor(max_workers=threads) as pool:
+        try:
+            todo = iter(paths)
+            for path in todo:
+                pending.append(pool.submit(read_image, path))
+                if len(pending) >= prefetch:
+                    break
+            while pending:
+                frame = pending.popleft().result()
+                for path in todo:
+                    pending.append(pool.submit(read_image, path))
+                    break
+                yield frame
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def _iter_video(path: str, prefetch: int) -> Iterator[np.ndarray]:
+    frames: queue.Queue = queue.Queue(maxsize=prefetch)
+    stop = threading.Event()
+    done = object()
+
+    def put(item) -> bool:
+        while not stop.is_set():
+            try:
+                frames.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def decode():
+        cap = cv2.VideoCapture(path)
+        try:
+            while True:
+                ok, bgr = cap.read()
+                if not ok:
+                    put(done)
+                    return
+                if not put(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)):
+                    return
+        except Exception as exc:  # handed to the consumer, which raises it
+            put(exc)
+        finally:
+            cap.release()
+
+    worker = threading.Thread(target=decode, daemon=True)
+    worker.start()
+    try:
+        while (item := frames.get()) is not done:
+            if isinstance(item, Exception):
+                raise SequenceError(f"{path}: cannot decode video: {item}")
+            yield item
+    finally:
+        stop.set()
+        worker.join()
+
+
+def iter_frames(seq: Sequence, *, threads: int = 4, prefetch: int = 32) -> Iterator[np.ndarray]:
+    """The frames of a sequence, decoded ahead in worker threads (cv2 releases the GIL).
+
+    Args:
+      seq: a :class:`Sequence`.
+      threads: decoding threads for image files (a video decodes in one background thread).
+      prefetch: frames decoded ahead of the consumer at most.
+    Yields:
+      (H, W, 3) uint8 RGB frames, ``seq.num_frames`` of them for image files and in-memory
+      frames (a video yields what it decodes).
+    Raises:
+      SequenceError: an image cannot be read, or its size differs from the first frame's.
+    """
+    if threads < 1 or prefetch < 1:
+        raise ValueError(f"threads and prefetch must be >= 1; got {threads}, {prefetch}")
+    return _iter_frames(seq, threads, prefetch)
+
+
+def _iter_frames(seq: Sequence, threads: int, prefetch: int) -> Iterator[np.ndarray]:
+    if seq.frames is not None:
+        yield from seq.frames
+        return
+    if seq.video_path is not None:
+        yield from _iter_video(seq.video_path, prefetch)
+        return
+    shape = None
+    for path, frame in zip(seq.frame_paths, _iter_images(seq.frame_paths, threads, prefetch)):
+        if shape is None:
+            shape = frame.shape
+        elif frame.shape != shape:
+            raise SequenceError(f"{path}: frame size {frame.shape[:2]} differs from the first "
+                                f"frame's {shape[:2]}")
+        yield frame
+
+
+def empty_frames(shape) -> np.ndarray:
+    """An uninitialized uint8 array of ``shape`` whose data is 64-byte aligned.
+
+    ``jax.device_put`` on the CPU uses such an array in place; it copies any other (measured:
+    one 1440 x 960 RGB frame in 2.7 ms), and a numpy array passed to a jitted function is
+    copied either way.
+    """
+    size = int(np.prod(shape))
+    raw = np.empty(size + 64, np.uint8)
+    start = (-raw.ctypes.data) % 64
+    return raw[start:start + size].reshape(shape)
+
+
+def load_frames(seq: Sequence, *, threads: int = 4) -> np.ndarray:
+    """All frames of a sequence in memory.
+
+    Args:
+      seq: a :class:`Sequence`.
+      threads: decoding threads.
+    Returns:
+      (T, H, W, 3) uint8 RGB with T = ``seq.num_frames``, 64-byte aligned (:func:`empty_frames`)
+      when decoded here.
+    Raises:
+      SequenceError: an unreadable image, or a video that yields fewer frames than counted.
+    """
+    if seq.frames is not None:
+        return np.asarray(seq.frames, np.uint8)
+    out = None
+    count = 0
+    for count, frame in enumerate(iter_frames(seq, threads=threads), start=1):
+        if out is None:
+            out = empty_frames((seq.num_frames, *frame.shape))
+        if count > seq.num_frames:
+            break
+        out[count - 1] = frame
+    if count < seq.num_frames:
+        raise SequenceError(f"{seq.video_path or seq.name}: decoded {count} frames, expected "
+                            f"{seq.num_frames}")
+    return out

@@ -1,0 +1,30 @@
+"""The :class:`Sequence` record (where a sequence's frames are, and its ground truth) and
+:class:`SequenceError`, shared by the layout, ground-truth, check and decoding modules."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class SequenceError(ValueError):
+    """A sequence, its ground truth, a frame or a given box cannot be used (the message names
+    the file or argument and the problem)."""
+
+
+class Sequence(NamedTuple):
+    """One sequence: where its frames are and its ground truth.
+
+    Exactly one frame source is set: ``frame_paths`` (image files), ``video_path`` or
+    ``frames`` (held in memory, e.g. the synthetic sequence).
+    """
+
+    name: str
+    frame_paths: tuple[str, ...]  # (T,) image files in frame order; () for a video or in memory
+    video_path: str | None  # the video file, or None
+    boxes: np.ndarray  # (T, 4) float64 ground truth [x, y, w, h], 0-based px; NaN = not annotated
+    frames: np.ndarray | None = None  # (T, H, W, 3) uint8 RGB in memory, or None
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.boxes.shape[0])

@@ -1,0 +1,54 @@
+"""Sequence I/O, ground-truth files: NaN rows, the OTB writer round trip, every malformed file
+named with its line."""
+import numpy as np
+import pytest
+
+from jvtrack.sequences import SequenceError, load_sequence, read_groundtruth, write_boxes
+
+
+def test_later_invalid_rows_become_nan(tmp_path, files):
+    rows = ["3,5,8,6", "NaN,NaN,NaN,NaN", "4,5,0,6", "4,5,8,-1", "4,5,8,6"]
+    seq = load_sequence(files.otb_folder(tmp_path, rows, 5))
+    assert np.isnan(seq.boxes[1:4]).all() and np.isfinite(seq.boxes[[0, 4]]).all()
+
+
+def test_write_boxes_round_trip(tmp_path, files):
+    rng = np.random.default_rng(0)
+    boxes = np.column_stack([rng.uniform(-5, 300, (20, 2)), rng.uniform(1, 80, (20, 2))])
+    boxes = boxes.astype(np.float32)
+    boxes[:3] = np.round(boxes[:3])
+    boxes[7] = np.nan
+    path = tmp_path / "out" / "boxes.txt"
+    write_boxes(path, boxes)
+    first = path.read_text().splitlines()[0].split(",")
+    assert first[0] == str(int(boxes[0, 0]) + 1)  # whole numbers without ".0", 1-based
+    back = read_groundtruth(path, one_based=True)
+    np.testing.assert_array_equal(back, boxes.astype(np.float64))  # exact, NaN row included
+    # and a folder with it loads back the same boxes
+    folder = tmp_path / "seq"
+    files.write_images(folder / "img", 20, suffix=".png")
+    boxes[0] = [1, 1, 5, 5]
+    write_boxes(folder / "groundtruth_rect.txt", boxes)
+    np.testing.assert_array_equal(load_sequence(folder).boxes, boxes.astype(np.float64))
+    with pytest.raises(ValueError, match=r"\(T, 4\)"):
+        write_boxes(path, boxes[:, :3])
+
+
+def test_empty_ground_truth(tmp_path, files):
+    with pytest.raises(SequenceError, match="groundtruth_rect.txt: ground-truth file is empty"):
+        load_sequence(files.otb_folder(tmp_path, ["", "  "], 2))
+
+
+@pytest.mark.parametrize("row, match", [("1,2,3", "expected 4 or 8 values, got 3"),
+                                        ("1,2,3,4,5,6", "expected 4 or 8 values, got 6"),
+                                        ("1,2,x,4", "not numeric")])
+def test_bad_rows_name_the_line(tmp_path, row, match, files):
+    with pytest.raises(SequenceError, match=rf"groundtruth_rect.txt:2: {match}"):
+        load_sequence(files.otb_folder(tmp_path, ["3,5,8,6", row, "3,5,8,6"], 3))
+
+
+def test_binary_ground_truth(tmp_path, files):
+    folder = files.otb_folder(tmp_path, files.ROWS, 5)
+    (folder / "groundtruth_rect.txt").write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(SequenceError, match="groundtruth_rect.txt: ground-truth file is not text"):
+        load_sequence(folder)
