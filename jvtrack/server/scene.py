@@ -1,0 +1,65 @@
+"""The viewer's scene: where the fiducials, the table and the virtual arm are, in the table frame.
+
+The server sends it in its ``hello`` message; the viewer builds the table, the four markers and
+the arm from it and maps the table frame to the display (the ``up`` vector, the table normal
+towards the cameras, becomes the display's vertical). Lengths in mm, in the table frame of
+7.3.1 as ``jvtrack.stereo.table`` defines it: origin at the centre of the top-left marker, X
+towards the top-right marker, Z up out of the table, Y = Z x X (the bottom markers at y < 0).
+The default is the simulator's table and arm (``jvtrack.stereo.table.DEFAULT_LAYOUT`` and
+``jvtrack.stereo.simulate.arm_height``; tests/server/test_scene.py checks they agree).
+"""
+
+from __future__ import annotations
+
+import math
+
+DEFAULT_SCENE = {
+    "unit": "mm",
+    # marker centres: top-left (the origin), top-right, bottom-right, bottom-left
+    "fiducials": [[0.0, 0.0, 0.0], [500.0, 0.0, 0.0], [500.0, -300.0, 0.0], [0.0, -300.0, 0.0]],
+    "marker_size": 60.0,  # side of a square marker
+    "up": [0.0, 0.0, 1.0],  # table normal pointing to the cameras
+    # the virtual arm: a half-cylinder (round side up) whose axis lies on the table from start
+    # to end, and a hand beyond the end
+    "arm": {"start": [40.0, -150.0, 0.0], "end": [400.0, -150.0, 0.0], "radius": 40.0},
+}
+
+
+def _vector(value, where):
+    if not (isinstance(value, (list, tuple)) and len(value) == 3):
+        raise ValueError(f"scene: {where} must be a list of 3 numbers")
+    out = [float(v) for v in value]
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError(f"scene: {where} must be finite")
+    return out
+
+
+def check_scene(scene: dict) -> dict:
+    """A scene dict as the viewer reads it (floats), or ValueError naming the bad field.
+
+    scene: {"unit": str, "fiducials": 4 x [x, y, z], "marker_size": float, "up": [x, y, z]
+    (non-zero), "arm": {"start": [x, y, z], "end": [x, y, z], "radius": float}}.
+    """
+    try:
+        fiducials = scene["fiducials"]
+        arm = scene["arm"]
+        if len(fiducials) != 4:
+            raise ValueError("scene: fiducials must hold 4 marker centres")
+        out = {
+            "unit": str(scene["unit"]),
+            "fiducials": [_vector(f, f"fiducials[{i}]") for i, f in enumerate(fiducials)],
+            "marker_size": float(scene["marker_size"]),
+            "up": _vector(scene["up"], "up"),
+            "arm": {
+                "start": _vector(arm["start"], "arm.start"),
+                "end": _vector(arm["end"], "arm.end"),
+                "radius": float(arm["radius"]),
+            },
+        }
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"scene: missing or malformed field {e}") from None
+    if math.hypot(*out["up"]) == 0.0:
+        raise ValueError("scene: up must be non-zero")
+    if not (out["marker_size"] > 0 and out["arm"]["radius"] > 0):
+        raise ValueError("scene: marker_size and arm.radius must be positive")
+    return out
