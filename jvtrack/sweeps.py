@@ -249,24 +249,10 @@ def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
     return paths
 
 
-def run_sweep_command(dirs, method: str, params: dict[str, list[float]], out_dir, *, cfg=None) -> SweepResult:
-    """The ``jvtrack sweep`` command: sequences under ``dirs``, grid ``params``, files in ``out_dir``.
-
-    Prints the Markdown table and the written paths.
-    """
-    seqs = sequences_io.find_sequences(dirs)
-    result = sweep(seqs, method, params, cfg=cfg)
-    paths = write_sweep(result, out_dir)
-    print(markdown_table(result))
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
-    return result
-
-
 __all__ = [
     "SweepResult",
     "markdown_table",
     "param_grid",
-    "run_sweep_command",
     "sweep",
     "sweep_batch",
     "write_sweep",

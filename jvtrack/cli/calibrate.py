@@ -144,12 +144,13 @@ def _pairs(left, right, board):
         )
     index_l = {name: i for i, name in enumerate(det_l.found)}
     index_r = {name: i for i, name in enumerate(det_r.found)}
-    keep = [(l, r) for l, r in zip(map(str, left), map(str, right)) if l in index_l and r in index_r]
+    keep = [(a, b) for a, b in zip(map(str, left), map(str, right))
+            if a in index_l and b in index_r]
     failed = det_l.failed + det_r.failed
     if len(keep) < 3:
         raise _too_few("calibrate stereo (pairs with the board in both images)", len(keep), failed)
-    cl = np.stack([det_l.corners[index_l[l]] for l, _ in keep])
-    cr = np.stack([det_r.corners[index_r[r]] for _, r in keep])
+    cl = np.stack([det_l.corners[index_l[a]] for a, _ in keep])
+    cr = np.stack([det_r.corners[index_r[b]] for _, b in keep])
     return cl, cr, keep, failed, det_l.image_size
 
 
@@ -207,24 +208,26 @@ def run_stereo(args) -> int:
 
 
 def _plot_views(path, per_view_rms, rms):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Bar plot of each view's left and right RMS reprojection error (px) as a PNG."""
+    # A bare Figure renders with the Agg canvas and leaves pyplot's backend (notebooks) alone.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     errs = np.asarray(per_view_rms)
     x = np.arange(errs.shape[0])
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.5 * len(x) + 2.0), 3.5))
+    fig = Figure(figsize=(max(4.0, 0.5 * len(x) + 2.0), 3.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     ax.bar(x - 0.2, errs[:, 0], width=0.4, label="left")
     ax.bar(x + 0.2, errs[:, 1], width=0.4, label="right")
-    ax.axhline(float(rms), color="k", linestyle="--", linewidth=1, label=f"overall {float(rms):.3f}")
+    ax.axhline(float(rms), color="k", linestyle="--", linewidth=1,
+               label=f"overall {float(rms):.3f}")
     ax.set_xlabel("view")
     ax.set_ylabel("RMS reprojection error (px)")
     ax.set_xticks(x)
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def _write_yaml(path, kl, dl, kr, dr, result, e, f, rect, size):

@@ -1,4 +1,4 @@
-"""The command line on small inputs: demo, track (video), eval and sweep (OTB folder), errors."""
+"""`jvtrack demo | track | eval | sweep` on small inputs: outputs, and errors named."""
 import json
 import re
 
@@ -29,7 +29,7 @@ def otb_folder(tmp_path_factory, small):
 
 def test_help_lists_commands(capsys):
     with pytest.raises(SystemExit) as exit_:
-        cli.main(["--help"])
+        cli.main(argv=["--help"])
     assert exit_.value.code == 0
     out = capsys.readouterr().out
     for command in ("demo", "track", "eval", "sweep", "calibrate", "ba"):
@@ -37,8 +37,9 @@ def test_help_lists_commands(capsys):
 
 
 def test_demo_writes_report(tmp_path, capsys):
-    assert cli.main(["demo", "--out", str(tmp_path)]) == 0
-    for name in ("demo.mp4", "success.png", "precision.png", "metrics.json", "metrics.md", "boxes.txt"):
+    assert cli.main(argv=["demo", "--out", str(tmp_path)]) == 0
+    for name in ("demo.mp4", "success.png", "precision.png", "metrics.json", "metrics.md",
+                 "boxes.txt"):
         assert (tmp_path / name).stat().st_size > 0, name
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert "color" in json.dumps(metrics)
@@ -55,27 +56,28 @@ def test_track_video(tmp_path, small, capsys):
     writer.release()
     box = ",".join(f"{v:.1f}" for v in small.boxes[0])
     out = tmp_path / "out"
-    assert cli.main(["track", str(video), "--box", box, "--out", str(out)]) == 0
+    assert cli.main(argv=["track", str(video), "--box", box, "--out", str(out)]) == 0
     boxes = sequences.read_groundtruth(out / "clip_color.txt", one_based=True)
     assert boxes.shape == (24, 4)
     np.testing.assert_allclose(boxes[0], small.boxes[0], atol=0.01)
     assert (out / "clip_color.mp4").stat().st_size > 0
     printed = capsys.readouterr().out
     assert "tracked 24 frames" in printed
-    assert re.search(r"track-ability at init: -?\d\.\d{3} \((tracked|may be tracked|cannot be tracked)\)", printed)
+    verdict = r"\((tracked|may be tracked|cannot be tracked)\)"
+    assert re.search(r"track-ability at init: -?\d\.\d{3} " + verdict, printed)
 
 
 def test_track_errors_name_the_problem(tmp_path, capsys):
-    assert cli.main(["track", str(tmp_path / "missing.mp4"), "--box", "1,2,3,4"]) == 2
+    assert cli.main(argv=["track", str(tmp_path / "missing.mp4"), "--box", "1,2,3,4"]) == 2
     assert "missing.mp4" in capsys.readouterr().err
     broken = tmp_path / "broken.mp4"
     broken.write_bytes(b"not a video")
-    assert cli.main(["track", str(broken), "--box", "1,2,3,4", "--out", str(tmp_path)]) == 2
+    assert cli.main(argv=["track", str(broken), "--box", "1,2,3,4", "--out", str(tmp_path)]) == 2
     assert "broken.mp4" in capsys.readouterr().err
 
 
 def test_eval_folder(tmp_path, otb_folder, capsys):
-    assert cli.main(["eval", str(otb_folder), "--out", str(tmp_path)]) == 0
+    assert cli.main(argv=["eval", str(otb_folder), "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "metrics.json").read_text())
     assert "Small" in json.dumps(summary)
     assert (tmp_path / "success.png").exists() and (tmp_path / "Small_color.txt").exists()
@@ -83,7 +85,8 @@ def test_eval_folder(tmp_path, otb_folder, capsys):
 
 
 def test_sweep_folder(tmp_path, otb_folder):
-    assert cli.main(["sweep", str(otb_folder), "--param", "a=0.25,0.5", "--out", str(tmp_path)]) == 0
+    argv = ["sweep", str(otb_folder), "--param", "a=0.25,0.5", "--out", str(tmp_path)]
+    assert cli.main(argv=argv) == 0
     table = json.loads((tmp_path / "sweep.json").read_text())
     assert table["sequences"] == ["Small"]
     assert table["settings"] == [{"a": 0.25}, {"a": 0.5}]
@@ -93,4 +96,4 @@ def test_sweep_folder(tmp_path, otb_folder):
 
 def test_sweep_rejects_bad_param(otb_folder):
     with pytest.raises(SystemExit, match="NAME=v1,v2"):
-        cli.main(["sweep", str(otb_folder), "--param", "a=x,y"])
+        cli.main(argv=["sweep", str(otb_folder), "--param", "a=x,y"])

@@ -1,6 +1,5 @@
 """``jvtrack calibrate mono|stereo``: contract fields, YAML read back by cv2.FileStorage,
 the per-view plot, and every bad-input case."""
-import argparse
 import glob
 import json
 from pathlib import Path
@@ -9,15 +8,15 @@ import cv2
 import numpy as np
 import pytest
 
-from jvtrack.calibration import cli
+from jvtrack import cli
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "calibration" / "opencv_stereo_9x6"
+DATA = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "calibration"
+        / "opencv_stereo_9x6")
 
 
 def _run(argv):
-    parser = argparse.ArgumentParser(prog="jvtrack")
-    cli.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
+    """The handler's status, or the ValueError it raises (main would print it, status 2)."""
+    args = cli.build_parser().parse_args(argv)
     return args.func(args)
 
 
@@ -45,7 +44,8 @@ def _render_board(path, angle, shift):
 def test_mono_on_shared_set_writes_contract(tmp_path):
     images = _shared("left")
     out = tmp_path / "mono.json"
-    assert _run(["calibrate", "mono", *images, "--board", "9x6", "--square", "1.0", "--out", str(out)]) == 0
+    argv = ["calibrate", "mono", *images, "--board", "9x6", "--square", "1.0", "--out", str(out)]
+    assert _run(argv) == 0
     d = json.loads(out.read_text())
     assert {"rms", "K", "dist", "image_size", "views", "covariance"} <= set(d)
     assert d["image_size"] == [640, 480] and len(d["views"]) == 13 and len(d["dist"]) == 5
@@ -87,7 +87,8 @@ def test_unreadable_and_missing_files(tmp_path):
     with pytest.raises(ValueError, match="notes.txt: cv2 cannot read"):
         _run(["calibrate", "mono", str(text), "--out", str(tmp_path / "x.json")])
     with pytest.raises(ValueError, match="missing.png: no such image file"):
-        _run(["calibrate", "mono", str(tmp_path / "missing.png"), "--out", str(tmp_path / "x.json")])
+        _run(["calibrate", "mono", str(tmp_path / "missing.png"),
+              "--out", str(tmp_path / "x.json")])
     with pytest.raises(ValueError, match="--board"):
         _run(["calibrate", "mono", str(text), "--board", "9by6", "--out", str(tmp_path / "x.json")])
 
@@ -99,7 +100,8 @@ def test_fewer_than_three_detections_name_the_failed_images(tmp_path):
         cv2.imwrite(str(path), np.full((480, 640), 128, np.uint8))
         blank.append(str(path))
     good = [_render_board(tmp_path / "board.png", 0.0, (100, 50))]
-    with pytest.raises(ValueError, match=r"found in 1 view.*blank0.png, .*blank1.png, .*blank2.png"):
+    with pytest.raises(ValueError,
+                       match=r"found in 1 view.*blank0.png, .*blank1.png, .*blank2.png"):
         _run(["calibrate", "mono", *good, *blank, "--out", str(tmp_path / "x.json")])
 
 
@@ -111,7 +113,8 @@ def test_mismatched_left_right_lists(tmp_path):
 
 def test_degenerate_parallel_boards_are_reported(tmp_path):
     rng = np.random.default_rng(0)
-    images = [_render_board(tmp_path / f"b{i:02d}.png", rng.uniform(-20, 20), rng.uniform([20, 20], [260, 180]))
+    images = [_render_board(tmp_path / f"b{i:02d}.png", rng.uniform(-20, 20),
+                            rng.uniform([20, 20], [260, 180]))
               for i in range(13)]
     with pytest.raises(ValueError, match="degenerate views.*parallel"):
         _run(["calibrate", "mono", *images, "--out", str(tmp_path / "x.json")])

@@ -1,8 +1,11 @@
 """``jvtrack ba PROBLEM.txt --out F.json``: bundle adjustment of a BAL problem file.
 
-Writes ``{"initial_cost", "final_cost", "iterations", "compile_seconds", "solve_seconds"}`` (a
-contract: these names are relied on). Costs are ``0.5 * sum(residuals ** 2)`` in pixels^2 (the
-robust cost with ``--loss``); seconds are wall-clock, the compile apart from the solve.
+Writes ``{"initial_cost", "final_cost", "iterations", "converged", "compile_seconds",
+"solve_seconds"}`` (a contract: these names are relied on). ``converged`` is whether LM stopped
+on its gradient tolerance (``tol``) rather than at the ``--maxiter`` cap, with finite costs
+(:attr:`jvtrack.calibration.bundle.BundleResult.converged`). Costs are
+``0.5 * sum(residuals ** 2)`` in pixels^2 (the robust cost with ``--loss``); seconds are
+wall-clock, the compile apart from the solve.
 """
 from __future__ import annotations
 
@@ -45,6 +48,7 @@ def run_ba(args) -> int:
         "initial_cost": float(result.initial_cost),
         "final_cost": float(result.final_cost),
         "iterations": int(result.iterations),
+        "converged": bool(result.converged),
         "compile_seconds": compile_seconds,
         "solve_seconds": solve_seconds,
     }
