@@ -3,9 +3,12 @@
 ``PoseServer`` serves the viewer's files over plain HTTP at ``/`` (through websockets'
 ``process_request`` hook) and the pose stream at ``/ws``. The tracker calls ``publish(message)``
 from any thread: the message is encoded once there and handed to the server's event loop with
-``call_soon_threadsafe``, which never waits. Each client has one slot holding the newest pose
-and one sending task; a client that reads slowly (or not at all) only ever has one pose
-waiting, the older ones are dropped, so neither the tracker nor the other clients wait for it.
+``call_soon_threadsafe``, which never waits. In the loop, a pose is written to each client's
+socket at once while that client keeps up (its write buffer under ``WRITE_LIMIT``, as
+websockets' ``broadcast()`` writes); otherwise it waits in the client's one-pose slot for the
+client's sending task, which awaits the socket. A client that reads slowly (or not at all) thus
+only ever has one pose waiting, older ones are dropped, and neither the tracker nor the other
+clients wait for it.
 Clients that go away (close, reset, or stop answering the keepalive pings) are removed.
 
 Off loopback a token is required: a client presents it as ``/ws?token=...`` or in its first
@@ -26,7 +29,7 @@ import threading
 import time
 from urllib.parse import quote
 
-from websockets.asyncio.server import serve
+from websockets.asyncio.server import broadcast, serve
 from websockets.exceptions import ConnectionClosed
 
 from jvtrack.server import protocol, static_files
@@ -38,6 +41,7 @@ REPLY_BACKLOG = 16  # control replies (errors, pongs) kept for a client that doe
 PING_INTERVAL_S = 10.0  # keepalive: a client that does not answer a ping within
 PING_TIMEOUT_S = 10.0  # this many seconds is disconnected
 START_TIMEOUT_S = 10.0
+WRITE_LIMIT = 32768  # bytes buffered for a client before its poses wait in its slot
 CLOSE_TIMEOUT_S = 2.0  # a client's closing handshake, on close()
 
 
@@ -61,18 +65,26 @@ def is_loopback(host: str) -> bool:
 class _Client:
     """One viewer: the newest pose not yet sent, pending replies and the task that sends."""
 
-    __slots__ = ("ws", "latest", "replies", "wake", "dropped", "sent", "task")
+    __slots__ = ("ws", "latest", "replies", "wake", "idle", "dropped", "sent", "task")
 
     def __init__(self, ws):
         self.ws = ws
         self.latest = None  # str: newest pose JSON not yet sent, or None
         self.replies = collections.deque(maxlen=REPLY_BACKLOG)
         self.wake = asyncio.Event()
+        self.idle = False  # the sending task waits for work (nothing of ours is in flight)
         self.dropped = 0  # poses replaced before they could be sent
         self.sent = 0
         self.task = None
 
     def offer(self, text):
+        if (self.idle and not self.replies
+                and self.ws.transport.get_write_buffer_size() < WRITE_LIMIT):
+            # the socket keeps up: write now, as websockets' broadcast() does, without a
+            # round through the sending task
+            broadcast((self.ws,), text)
+            self.sent += 1
+            return
         if self.latest is not None:
             self.dropped += 1
         self.latest = text
@@ -85,7 +97,9 @@ class _Client:
     async def send_forever(self):
         try:
             while True:
+                self.idle = True
                 await self.wake.wait()
+                self.idle = False
                 self.wake.clear()
                 while self.replies:
                     await self.ws.send(self.replies.popleft())
@@ -103,11 +117,13 @@ class PoseServer:
     Starts at construction in a daemon thread with its own asyncio loop. host: address to bind
     (loopback by default; anything else requires ``token``); port: TCP port (0 picks a free one,
     see ``.port``); token: the string clients must present, or None (loopback only); scene: the
-    viewer's scene (``jvtrack.server.scene.DEFAULT_SCENE`` when None). Raises ValueError for a
-    busy port, a non-loopback host without a token, or a bad scene.
+    viewer's scene (``jvtrack.server.scene.DEFAULT_SCENE`` when None); ssl: an
+    ``ssl.SSLContext`` with the server's certificate to serve https:// and wss:// instead (a
+    headset's browser offers WebXR only to a secure page: https, or localhost). Raises
+    ValueError for a busy port, a non-loopback host without a token, or a bad scene.
     """
 
-    def __init__(self, host="127.0.0.1", port=8765, token=None, *, scene=None):
+    def __init__(self, host="127.0.0.1", port=8765, token=None, *, scene=None, ssl=None):
         if token is not None and (not isinstance(token, str) or not token):
             raise ValueError("token must be a non-empty string")
         if token is None and not is_loopback(host):
@@ -117,6 +133,7 @@ class PoseServer:
             )
         self.host = host
         self._token = token
+        self._ssl = ssl
         self._hello = json.dumps(
             {
                 "type": "hello",
@@ -154,7 +171,7 @@ class PoseServer:
         """The viewer's address (with the token, when one is required)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
         query = f"?token={quote(self._token, safe='')}" if self._token else ""
-        return f"http://{host}:{self.port}/{query}"
+        return f"{'https' if self._ssl else 'http'}://{host}:{self.port}/{query}"
 
     @property
     def client_count(self) -> int:
@@ -227,6 +244,8 @@ class PoseServer:
             ping_interval=PING_INTERVAL_S,
             ping_timeout=PING_TIMEOUT_S,
             close_timeout=CLOSE_TIMEOUT_S,
+            write_limit=WRITE_LIMIT,
+            ssl=self._ssl,
         )
 
     async def _shutdown(self):

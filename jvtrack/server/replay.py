@@ -32,13 +32,13 @@ def replay_schedule(poses: list[dict], *, path="trajectory") -> tuple[list[float
 
 
 def serve_replay(
-    csv_path, *, host="127.0.0.1", port=8765, token=None, loop=True, scene=None, stop=None,
-    on_ready=None,
+    csv_path, *, host="127.0.0.1", port=8765, token=None, loop=True, scene=None, ssl=None,
+    stop=None, on_ready=None,
 ):
     """Serve the viewer and stream a traj.csv's poses at their recorded rate; blocks.
 
     csv_path: a traj.csv (``jvtrack.stereo.messages.read_trajectory``; its ``t`` column gives
-    the rate, ``frame / DEFAULT_RATE_HZ`` without one). host, port, token, scene: as
+    the rate, ``frame / DEFAULT_RATE_HZ`` without one). host, port, token, scene, ssl: as
     ``PoseServer``. loop: start over after the last pose (forever) or return after one pass.
     stop: a threading.Event that ends the replay when set. on_ready: called with the running
     PoseServer before the first pose (otherwise one line with the viewer's address goes to
@@ -48,7 +48,7 @@ def serve_replay(
     poses = pose_messages.read_trajectory(csv_path)
     offsets, pause = replay_schedule(poses, path=csv_path)
     stop = threading.Event() if stop is None else stop
-    with PoseServer(host, port, token, scene=scene) as server:
+    with PoseServer(host, port, token, scene=scene, ssl=ssl) as server:
         if on_ready is None:
             print(
                 f"replaying {len(poses)} poses of {csv_path} at {server.url} "

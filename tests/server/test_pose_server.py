@@ -3,7 +3,10 @@ token, a busy port and the static files."""
 
 import asyncio
 import json
+import shutil
 import socket
+import ssl
+import subprocess
 import threading
 import time
 import urllib.error
@@ -316,3 +319,33 @@ def test_static_files(server):
             urllib.request.urlopen(base + path)
         e.value.close()
         assert e.value.code == 404, path
+
+
+def test_tls_serves_https_and_wss(tmp_path, pose):
+    if shutil.which("openssl") is None:
+        pytest.skip("the TLS test makes its certificate with the openssl command, not found")
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(
+        ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1",
+         "-keyout", str(key), "-out", str(cert), "-subj", "/CN=127.0.0.1",
+         "-addext", "subjectAltName=IP:127.0.0.1"],
+        check=True, capture_output=True,
+    )
+    server_ctx = ssl.create_default_context(ssl.Purpose.CLIENT_AUTH)
+    server_ctx.load_cert_chain(cert, key)
+    client_ctx = ssl.create_default_context(cafile=str(cert))
+    s = PoseServer(port=0, ssl=server_ctx)
+    try:
+        assert s.url.startswith("https://127.0.0.1:")
+        with urllib.request.urlopen(s.url, context=client_ctx) as r:
+            assert b"viewer.js" in r.read()
+
+        async def scenario():
+            async with connect(f"wss://127.0.0.1:{s.port}/ws", ssl=client_ctx) as ws:
+                assert (await recv_json(ws))["type"] == "hello"
+                s.publish(pose(2))
+                assert (await recv_json(ws))["frame"] == 2
+
+        asyncio.run(scenario())
+    finally:
+        s.close()
