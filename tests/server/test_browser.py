@@ -121,6 +121,11 @@ def test_poses_arrive_and_move_the_scalpel(browser, trajectory):
         assert any(np.allclose(state["lastTip"], tip) for tip in sent)
         # the drawn tip sits where the pose put it
         np.testing.assert_allclose(state["scalpelPosition"], state["lastTip"], atol=1e-9)
+        # and in the display: the table's centre at the origin, its up (+Z) vertical (three's
+        # +Y), its X along three's X, in metres (the default scene: centre (250, -150, 0) mm)
+        x, y, z = state["lastTip"]
+        np.testing.assert_allclose(state["scalpelWorld"],
+                                   [(x - 250) / 1e3, z / 1e3, -(y + 150) / 1e3], atol=1e-9)
     assert later["frame"] != first["frame"]
     assert np.linalg.norm(np.subtract(later["scalpelPosition"], first["scalpelPosition"])) > 1.0
     assert later["traceLength"] > first["traceLength"] or later["frame"] < first["frame"]

@@ -9,7 +9,8 @@
 // For tests the page exposes window.jvtrackViewer: status ('connecting', 'connected',
 // 'refused', 'disconnected', 'error'), poses (count received), frame, ok, reason, lastTip
 // (the tip received last, mm), scalpelPosition (where the drawn tip is, mm, table frame),
-// traceLength, renderedFrames, webgl, sceneLoaded, xr.
+// scalpelWorld (the same point in three's world, metres), traceLength, renderedFrames, webgl,
+// sceneLoaded, xr.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { ARButton } from 'three/addons/webxr/ARButton.js';
@@ -21,7 +22,7 @@ const HOLDER_TO_TIP_MM = 120;  // only used for a pose without LEDs
 
 const state = {
   status: 'connecting', poses: 0, frame: null, ok: null, reason: null, lastTip: null,
-  scalpelPosition: null, traceLength: 0, renderedFrames: 0, webgl: false, sceneLoaded: false,
+  scalpelPosition: null, scalpelWorld: null, traceLength: 0, renderedFrames: 0, webgl: false, sceneLoaded: false,
   xr: false, error: null,
 };
 window.jvtrackViewer = state;
@@ -251,6 +252,8 @@ function applyPose(msg) {
   scalpel.visible = true;
   state.lastTip = msg.tip.slice();
   state.scalpelPosition = tipMarker.position.toArray();
+  table.updateMatrixWorld(true);
+  state.scalpelWorld = tipMarker.getWorldPosition(new THREE.Vector3()).toArray();
   addToTrace(msg.tip);
   poseEl.textContent = `frame ${msg.frame}  tip ` +
     msg.tip.map((x) => x.toFixed(1)).join(', ') + ' mm';
