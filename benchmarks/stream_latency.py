@@ -159,7 +159,7 @@ def main(argv=None) -> int:
 
     print(f"{args.clients} clients in a second process, {args.poses} poses at {args.rate:g} Hz "
           f"(first {WARMUP} not counted)")
-    print("| server | clients | min received | median ms | p90 ms | p99 ms | max ms "
+    print("| server | clients | poses received (fewest) | median ms | p90 ms | p99 ms | max ms "
           "| publish() median us |")
     print("|---|---|---|---|---|---|---|---|")
     medians = {}

@@ -208,7 +208,7 @@ class PoseServer:
         if missing:
             raise ValueError(f"pose message without {', '.join(missing)}")
         try:
-            text = json.dumps({"type": "pose", **message}, allow_nan=False)
+            text = json.dumps({**message, "type": "pose"}, allow_nan=False)
         except (TypeError, ValueError) as e:
             raise ValueError(f"pose message is not JSON-serializable: {e}") from None
         self._loop.call_soon_threadsafe(self._fan_out, text)
