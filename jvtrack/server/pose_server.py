@@ -13,8 +13,9 @@ Clients that go away (close, reset, or stop answering the keepalive pings) are r
 
 Off loopback a token is required: a client presents it as ``/ws?token=...`` or in its first
 message ``{"type": "hello", "token": ...}`` (within ``AUTH_TIMEOUT_S``); a wrong or missing
-token gets an ``unauthorized`` error and the close code 1008. See ``jvtrack.server.protocol``
-for the client messages.
+token gets an ``unauthorized`` error and the close code 1008. A browser page from another
+origin (its Origin header naming another host:port than the request's Host) is refused with
+HTTP 403. See ``jvtrack.server.protocol`` for the client messages.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import json
 import socket
 import threading
 import time
-from urllib.parse import quote
+from urllib.parse import quote, urlsplit
 
 from websockets.asyncio.server import broadcast, serve
 from websockets.exceptions import ConnectionClosed
@@ -273,6 +274,13 @@ class PoseServer:
     def _process_request(self, connection, request):
         path = request.path.split("?", 1)[0]
         if path == "/ws":
+            # a browser names the page that opens the socket: only this server's own pages may
+            # (another site open in the same browser must not read the stream)
+            origin = request.headers.get("Origin")
+            if origin is not None and urlsplit(origin).netloc.lower() != (
+                request.headers.get("Host", "").lower()
+            ):
+                return connection.respond(403, "cross-origin WebSocket refused\n")
             return None  # go on with the WebSocket handshake
         response = static_files.file_response(self._static, path)
         return response if response is not None else connection.respond(404, "not found\n")

@@ -14,7 +14,7 @@ import urllib.request
 
 import pytest
 from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from jvtrack.server import PoseServer
 from jvtrack.server.pose_server import is_loopback
@@ -349,3 +349,15 @@ def test_tls_serves_https_and_wss(tmp_path, pose):
         asyncio.run(scenario())
     finally:
         s.close()
+
+
+def test_pages_of_other_origins_are_refused(server):
+    async def scenario():
+        with pytest.raises(InvalidStatus) as refused:
+            await connect(ws_url(server), origin="http://evil.example")
+        assert refused.value.response.status_code == 403
+        own = f"http://127.0.0.1:{server.port}"
+        async with connect(ws_url(server), origin=own) as ws:  # the viewer's own page
+            assert (await recv_json(ws))["type"] == "hello"
+
+    asyncio.run(scenario())
