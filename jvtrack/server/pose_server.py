@@ -255,10 +255,13 @@ class PoseServer:
             await asyncio.wait_for(self._server.wait_closed(), CLOSE_TIMEOUT_S)
         except asyncio.TimeoutError:
             # clients that do not finish a closing handshake (stalled, or an HTTP client that
-            # keeps its socket open): drop their connections
-            for connection in list(self._server.all_connections):
+            # keeps its socket open): drop their connections, then stop without them
+            for connection in list(getattr(self._server, "all_connections", ())):
                 connection.transport.abort()
-            await asyncio.wait_for(self._server.wait_closed(), CLOSE_TIMEOUT_S)
+            try:
+                await asyncio.wait_for(self._server.wait_closed(), CLOSE_TIMEOUT_S)
+            except asyncio.TimeoutError:
+                pass
 
     def _stop_loop(self):
         self._loop.call_soon_threadsafe(self._loop.stop)
