@@ -2,6 +2,7 @@
 token, a busy port and the static files."""
 
 import asyncio
+import copy
 import json
 import shutil
 import socket
@@ -19,6 +20,7 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from jvtrack.server import PoseServer
 from jvtrack.server.pose_server import is_loopback
 from jvtrack.server.protocol import MAX_MESSAGE_BYTES
+from jvtrack.server.scene import DEFAULT_SCENE
 
 
 def ws_url(server, query=""):
@@ -361,3 +363,20 @@ def test_pages_of_other_origins_are_refused(server):
             assert (await recv_json(ws))["type"] == "hello"
 
     asyncio.run(scenario())
+
+
+def test_the_scene_goes_to_clients_in_hello():
+    scene = copy.deepcopy(DEFAULT_SCENE)
+    scene["up"] = [0.0, 0.0, -1.0]
+    scene["arm"]["radius"] = 25.0
+    s = PoseServer(port=0, scene=scene)
+    try:
+        async def scenario():
+            async with connect(ws_url(s)) as ws:
+                return (await recv_json(ws))["scene"]
+
+        assert asyncio.run(scenario()) == scene
+    finally:
+        s.close()
+    with pytest.raises(ValueError, match="scene: up"):
+        PoseServer(port=0, scene={**DEFAULT_SCENE, "up": [0, 0, 0]})
