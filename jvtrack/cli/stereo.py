@@ -1,0 +1,186 @@
+"""``jvtrack stereo demo | register | track | serve``: the chapter-7 system on the command line.
+
+Contracts (relied on by users and tests):
+
+- ``stereo demo --out DIR [--frames N]`` writes ``metrics.json`` (at least ``frames,
+  tracked_fraction, tip_rmse_mm, led_rmse_mm, pairs_per_second``), ``trajectory.csv``,
+  ``tip_path.png``, ``errors.png``, ``stereo.mp4`` (both cameras side by side, detections
+  drawn), ``table.json`` and ``pivot.json``.
+- ``stereo register --calib stereo.json --left L.png --right R.png --out table.json``.
+- ``stereo track --calib stereo.json [--table table.json] --left L --right R --out traj.csv
+  [--serve HOST:PORT] [--token T] [--smooth none|mean|kalman] [--tip-offset D | --pivot
+  pivot.json] [--fps F]``: L, R are videos, image folders or camera indices; traj.csv columns
+  ``jvtrack.stereo.messages.COLUMNS`` then ``t`` (seconds since the first pair) and, when
+  smoothing, ``smooth_x, smooth_y, smooth_z``.
+- ``stereo serve --replay traj.csv [--host H] [--port P] [--token T] [--once]``.
+"""
+from __future__ import annotations
+
+import sys
+
+from jvtrack.cli import outputs, progress
+
+DEMO_FILES = ("metrics.json", "trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4",
+              "table.json", "pivot.json")
+
+
+def register(subparsers) -> None:
+    """Add ``stereo`` (demo, register, track, serve) to an argparse subparsers object."""
+    p = subparsers.add_parser(
+        "stereo", help="stereo LED scalpel tracking (chapter 7): demo, register, track, serve",
+        description="Track a scalpel with three LEDs in two calibrated cameras, register the "
+                    "rig to the operating table, stream the poses to the AR viewer.")
+    sub = p.add_subparsers(dest="stereo_command", required=True)
+
+    d = sub.add_parser("demo", help="simulate the rig, track, and report (mm)",
+                       description="Render the simulated rig (registration images, a pivot "
+                                   "recording and a tracing path with hidden LEDs), track it "
+                                   "and write metrics, trajectory, plots and a video.")
+    d.add_argument("--out", default="jvtrack-stereo-demo", help="output folder")
+    d.add_argument("--frames", type=int, default=240, help="pairs of the tracing path (240)")
+    d.add_argument("--seed", type=int, default=0, help="noise seed")
+    d.set_defaults(func=run_demo)
+
+    r = sub.add_parser("register", help="register a calibrated rig to the table's fiducials",
+                       description="Find the four ArUco fiducials in one image per camera and "
+                                   "solve the cameras' poses in the table frame (LM).")
+    r.add_argument("--calib", required=True, help="stereo calibration JSON")
+    r.add_argument("--left", required=True, help="left image")
+    r.add_argument("--right", required=True, help="right image")
+    r.add_argument("--out", required=True, help="table.json to write")
+    r.set_defaults(func=run_register)
+
+    t = sub.add_parser("track", help="track LED pairs from videos, folders or cameras",
+                       description="Track the three LEDs and the tip; write traj.csv and "
+                                   "optionally stream each pose over a WebSocket.")
+    t.add_argument("--calib", required=True, help="stereo calibration JSON")
+    t.add_argument("--table", help="table.json from 'stereo register' (output in the table "
+                                   "frame; otherwise the left camera's)")
+    t.add_argument("--left", required=True, help="left video, image folder or camera index")
+    t.add_argument("--right", required=True, help="right video, image folder or camera index")
+    t.add_argument("--out", required=True, help="traj.csv to write")
+    t.add_argument("--serve", metavar="HOST:PORT", help="stream poses at ws://HOST:PORT/ws")
+    t.add_argument("--token", help="token clients must present (required off loopback)")
+    t.add_argument("--smooth", choices=("none", "mean", "kalman"), default="none",
+                   help="smoothed tip in smooth_* columns and in the stream (default none)")
+    tip = t.add_mutually_exclusive_group()
+    tip.add_argument("--tip-offset", type=float, default=0.0,
+                     help="D of (7.7): LED centre to tip along T/|T|, calibration units")
+    tip.add_argument("--pivot", help="pivot.json (tip in the holder frame) instead of D")
+    t.add_argument("--fps", type=float, help="recorded input rate: t = frame / fps (default: "
+                                             "wall-clock time)")
+    t.set_defaults(func=run_track)
+
+    s = sub.add_parser("serve", help="stream a recorded traj.csv to the viewer, looping",
+                       description="The pre-recorded trace for training: serve the viewer and "
+                                   "replay traj.csv at its recorded rate.")
+    s.add_argument("--replay", required=True, help="traj.csv to replay")
+    s.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1)")
+    s.add_argument("--port", type=int, default=8765, help="port (8765)")
+    s.add_argument("--token", help="token clients must present (required off loopback)")
+    s.add_argument("--once", action="store_true", help="one pass instead of looping")
+    s.set_defaults(func=run_serve)
+
+
+def _bar(desc):
+    return lambda it: progress.bar(it, total=len(it) if hasattr(it, "__len__") else None,
+                                   desc=desc, unit="pair")
+
+
+def run_demo(args) -> int:
+    from jvtrack.stereo import demo
+
+    if args.frames < 20:
+        raise ValueError(f"--frames must be at least 20, got {args.frames}")
+    out = outputs.check_folder(args.out, DEMO_FILES)
+    m = demo.run_demo(out, frames=args.frames, seed=args.seed,
+                      log=lambda s: print(s, file=sys.stderr), progress=_bar("rendering"))
+    print(f"{m['frames']} pairs: tracked {m['tracked_fraction']:.3f} outside hidden-LED pairs, "
+          f"tip RMS {m['tip_rmse_mm']:.3f} mm, LED RMS {m['led_rmse_mm']:.3f} mm, "
+          f"{m['pairs_per_second']:.0f} pairs/s; hidden-LED pairs {m['hidden_led_frames']}: "
+          f"{m['hidden_failed']} failed, {m['hidden_recovered']} recovered, "
+          f"{m['wrong_tip_ok_frames']} wrong tips reported ok")
+    print(f"wrote {', '.join(DEMO_FILES)} in {out}")
+    return 0
+
+
+def _load_image(path, side):
+    from pathlib import Path
+
+    import cv2
+
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{side} image not found: {path}")
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ValueError(f"{side} image cannot be read: {path}")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def run_register(args) -> int:
+    from jvtrack.stereo import rig, table
+
+    out = outputs.check_file(args.out, option="--out", suffixes=(".json",))
+    stereo_rig = rig.load_rig(args.calib)
+    left, right = _load_image(args.left, "left"), _load_image(args.right, "right")
+    if left.shape != right.shape:
+        raise ValueError(f"left image is {left.shape[1]}x{left.shape[0]} but right is "
+                         f"{right.shape[1]}x{right.shape[0]}")
+    reg = table.register(stereo_rig, left, right)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table.save(out, reg)
+    print(f"registered: reprojection RMS left {reg.left.rms:.3f} px, right {reg.right.rms:.3f} "
+          f"px; against the calibration: {reg.stereo_rotation_deg:.3f} deg, "
+          f"{reg.stereo_translation:.3f} units")
+    print(f"wrote {out}")
+    return 0
+
+
+def _host_port(text):
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ValueError(f"--serve expects HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def run_track(args) -> int:
+    from jvtrack.stereo import messages, pipeline, rig, sources, table, track
+    from jvtrack.stereo import pivot as pivot_mod
+
+    out = outputs.check_file(args.out, option="--out", suffixes=(".csv",))
+    stereo_rig = rig.load_rig(args.calib)
+    m = None if args.table is None else table.load_transform(args.table, stereo_rig)
+    tip_holder = None if args.pivot is None else pivot_mod.load(args.pivot)
+    geom = pipeline.make_geometry(stereo_rig, T_table_left=m, tip_offset=args.tip_offset,
+                                  tip_holder=tip_holder)
+    source = sources.StereoSource(args.left, args.right, image_size=stereo_rig.image_size)
+    server = None
+    try:
+        if args.serve:
+            from jvtrack.server import PoseServer
+
+            host, port = _host_port(args.serve)
+            server = PoseServer(host=host, port=port, token=args.token)
+            print(f"streaming at {server.url}", file=sys.stderr)
+        bar = progress.bar(iter(source), total=source.length, desc="tracking", unit="pair")
+        rows = track.run(bar, geom, smooth=args.smooth, fps=args.fps,
+                         publish=None if server is None else server.publish)
+    finally:
+        source.close()
+        if server is not None:
+            server.close()
+    if not rows:
+        raise ValueError("no stereo pairs were read")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    messages.write_trajectory(out, rows)
+    ok = sum(r["ok"] for r in rows)
+    print(f"tracked {ok} of {len(rows)} pairs; wrote {out}")
+    return 0
+
+
+def run_serve(args) -> int:
+    from jvtrack.server import serve_replay
+
+    serve_replay(args.replay, host=args.host, port=args.port, token=args.token,
+                 loop=not args.once)
+    return 0

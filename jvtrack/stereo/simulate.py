@@ -1,0 +1,378 @@
+"""A simulated stereo rig over an operating table, with exact ground truth (mm throughout).
+
+Scene (table frame of ``table``: origin at the top-left fiducial, Z up):
+- the default rig (``rig.default_rig_geometry``), registered by its left camera's pose;
+- a matte, dim table with four ArUco fiducials (``table.DEFAULT_LAYOUT``, 500 x 300 mm);
+- a virtual arm: a half-cylinder of radius 40 mm lying along X at y = -150 on the table;
+- the scalpel holder (``Holder``): three LEDs (red, green, blue) on a circle of radius 35 mm in
+  its plane, the tip at D = 90 mm along the plane normal T / |T| of (7.5).
+
+Rendering of one short-exposure frame per camera: the table through the lens model
+(distortion included), each LED as an emitting disc (radius 2.5 mm) intersected exactly with
+every pixel's ray (4 x 4 samples per pixel, so the spot's shape follows the viewing angle),
+with a Lambertian-like emission lobe, a core bright enough to saturate, a lens PSF and a glow;
+specular reflections of the LEDs in the table (the mirror images of the discs, dimmer and
+blurred: same-colour distractors); read and shot noise; 8-bit quantization. Registration
+frames use a long exposure (the table bright, as for the paper's hand-clicked fiducials).
+
+Ground truth (``Truth``): every LED and the tip in 3D (table frame) and their projections in
+both cameras (exact ``cv2.projectPoints``), and which LEDs are hidden in which camera.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from jvtrack import sequences
+from jvtrack.stereo import rig as rig_mod
+from jvtrack.stereo import table as table_mod
+
+
+class Holder(NamedTuple):
+    """The LED holder in its own frame: LEDs at z = 0, facing -z; z towards the tip."""
+
+    leds: np.ndarray  # (3, 3) red, green, blue positions, mm
+    tip_offset: float  # D of (7.7): tip = LED centre + D T / |T|, mm
+    led_radius: float  # emitting disc radius, mm
+
+
+def default_holder(radius=35.0, tip_offset=90.0) -> Holder:
+    """Red at 90 deg, green at 210, blue at 330 on a circle: T of (7.5) is +z."""
+    ang = np.radians([90.0, 210.0, 330.0])
+    leds = np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(3)], axis=-1)
+    return Holder(leds=leds, tip_offset=float(tip_offset), led_radius=2.5)
+
+
+LED_RGB = np.array([[1.0, 0.16, 0.10], [0.18, 1.0, 0.30], [0.12, 0.30, 1.0]])  # camera response
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderConfig:
+    """Sensor and light levels (8-bit digital numbers, DN)."""
+
+    table_level: float = 40.0  # a white table surface in a tracking frame, DN
+    registration_level: float = 230.0  # the same in a registration frame, DN
+    led_gain: float = 900.0  # LED core radiance facing the camera, DN (saturates at 255)
+    emission_power: float = 1.5  # lobe ((1 + cos a) / 2) ** p
+    psf_sigma: float = 0.6  # lens blur, px
+    glow: float = 0.35  # glow amplitude relative to the core
+    glow_sigma: float = 2.2  # px
+    reflectance: float = 0.22  # specular reflectance of the table for the LED mirror images
+    reflection_sigma: float = 1.8  # extra blur of the reflections (glossy table), px
+    read_noise: float = 2.0  # DN
+    shot_noise: float = 0.08  # variance per DN of signal
+
+
+class Truth(NamedTuple):
+    """Ground truth of a rendered sequence of T pairs."""
+
+    leds: np.ndarray  # (T, 3, 3) table-frame LED positions, mm
+    tip: np.ndarray  # (T, 3) table-frame tip, mm
+    rotation: np.ndarray  # (T, 3, 3) holder -> table rotation (columns: holder axes)
+    uv: np.ndarray  # (T, 2, 3, 2) LED projections [camera, led, (u, v)], px
+    hidden: np.ndarray  # (T, 2, 3) bool, LED hidden in that camera
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """Rig placement, table and holder."""
+
+    rig: rig_mod.StereoRig
+    poses: tuple  # ((R, t) left, (R, t) right): table -> camera, mm
+    holder: Holder
+    layout: table_mod.FiducialLayout = table_mod.DEFAULT_LAYOUT
+    render: RenderConfig = RenderConfig()
+
+    @property
+    def image_size(self):
+        return self.rig.image_size or (1280, 720)
+
+
+def default_scene() -> Scene:
+    """The shipped rig over the table, its left camera where ``default_rig_geometry`` puts it
+    (the right camera follows from the calibration)."""
+    left, _, _ = rig_mod.default_rig_geometry()
+    rig = rig_mod.default_rig()
+    r_r = rig.R @ left[0]
+    right = (r_r, rig.R @ left[1] + rig.T)
+    return Scene(rig=rig, poses=(left, right), holder=default_holder())
+
+
+def holder_rotation(tilt, azimuth, spin):
+    """Holder -> table rotation: the holder's z (towards the tip) points down (-Z), tilted by
+    ``tilt`` rad towards the azimuth direction, and spun by ``spin`` about its own axis.
+    Broadcasts over equal-shaped arrays; returns (..., 3, 3)."""
+    tilt, azimuth, spin = np.broadcast_arrays(
+        *(np.asarray(a, float) for a in (tilt, azimuth, spin))
+    )
+
+    def rz(a):
+        c, s = np.cos(a), np.sin(a)
+        z, o = np.zeros_like(a), np.ones_like(a)
+        return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1),
+                         np.stack([z, z, o], -1)], -2)
+
+    def ry(a):
+        c, s = np.cos(a), np.sin(a)
+        z, o = np.zeros_like(a), np.ones_like(a)
+        return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1),
+                         np.stack([-s, z, c], -1)], -2)
+
+    flip = np.diag([1.0, -1.0, -1.0])  # holder z -> table -Z
+    return rz(azimuth) @ ry(-tilt) @ flip @ rz(spin)
+
+
+def pose_leds(holder: Holder, rotation, tip):
+    """LED positions (..., 3, 3) in the table frame for holder rotations (..., 3, 3) and tips
+    (..., 3): ``L = tip + R (led - (0, 0, D))``."""
+    local = holder.leds - np.array([0.0, 0.0, holder.tip_offset])
+    return tip[..., None, :] + np.einsum("...ij,kj->...ki", rotation, local)
+
+
+def arm_height(x, y, *, radius=40.0, axis_y=-150.0):
+    """Height (mm) of the virtual arm's surface (a half-cylinder along X) above (x, y)."""
+    d = np.clip(np.abs(np.asarray(y) - axis_y), 0.0, radius)
+    return np.sqrt(radius**2 - d**2) * (np.abs(np.asarray(y) - axis_y) < radius)
+
+
+def tracing_path(n=300, *, fps=30.0):
+    """The tip tracing an oval cut line on the arm (10 s at 30 fps by default), with a tilt
+    that varies between 10 and 30 degrees and a slowly turning holder.
+
+    Returns (rotation (n, 3, 3), tip (n, 3), t (n,) s)."""
+    t = np.arange(n) / fps
+    phase = 2 * np.pi * (t / t[-1] if n > 1 else t) - 0.3 * np.sin(2 * np.pi * t / max(t[-1], 1))
+    x = 250.0 + 70.0 * np.cos(phase)
+    y = -150.0 + 28.0 * np.sin(phase)
+    tip = np.stack([x, y, arm_height(x, y)], axis=-1)
+    tilt = np.radians(20.0 + 10.0 * np.sin(2 * np.pi * t / 4.0))
+    azimuth = np.radians(-90.0) + 0.4 * np.sin(phase)
+    spin = np.radians(10.0) * np.sin(2 * np.pi * t / 6.0)
+    return holder_rotation(tilt, azimuth, spin), tip, t
+
+
+def default_hidden(n):
+    """(n, 2, 3) bool occlusions: red hidden in the left camera (frames 60-63), green in both
+    (150-153), blue in the right (240-243), scaled to shorter sequences."""
+    hidden = np.zeros((n, 2, 3), bool)
+    for start, cams, led in ((0.2, (0,), 0), (0.5, (0, 1), 1), (0.8, (1,), 2)):
+        f = int(start * n)
+        for c in cams:
+            hidden[f:f + 4, c, led] = True
+    return hidden
+
+
+def project(scene: Scene, points_table, cam):
+    """Exact projections (N, 2) px of table points (N, 3) into camera ``cam`` (0 left)."""
+    r, t = scene.poses[cam]
+    k, dist = _k_dist(scene.rig.intrinsics[cam])
+    uv, _ = cv2.projectPoints(np.asarray(points_table, np.float64).reshape(-1, 1, 3),
+                              cv2.Rodrigues(r)[0], t, k, dist)
+    return uv.reshape(-1, 2)
+
+
+def _k_dist(intr):
+    k = np.array([[intr[0], 0, intr[2]], [0, intr[1], intr[3]], [0, 0, 1.0]])
+    return k, np.asarray(intr[4:], np.float64)
+
+
+def truth(scene: Scene, rotation, tip, hidden=None) -> Truth:
+    """Ground truth for holder poses (T, 3, 3), tips (T, 3) and occlusions (T, 2, 3)."""
+    leds = pose_leds(scene.holder, rotation, tip)
+    n = leds.shape[0]
+    uv = np.stack([project(scene, leds.reshape(-1, 3), c).reshape(n, 3, 2) for c in (0, 1)], 1)
+    if hidden is None:
+        hidden = np.zeros((n, 2, 3), bool)
+    return Truth(leds=leds, tip=np.asarray(tip, float), rotation=rotation, uv=uv, hidden=hidden)
+
+
+def _texture(layout: table_mod.FiducialLayout, mm_per_texel=0.5):
+    """Table albedo texture (rows from y = +150 down to -450 mm, columns x = -150..650) with
+    the fiducials: a white 80 mm margin around each black-and-white marker."""
+    x0, y0, w, h = -150.0, 150.0, 800.0, 600.0
+    rng = np.random.default_rng(7)
+    tex = 0.35 + 0.02 * cv2.GaussianBlur(rng.standard_normal((int(h / mm_per_texel),
+                                                              int(w / mm_per_texel))), (0, 0), 6)
+    aruco = cv2.aruco.getPredefinedDictionary(table_mod.ARUCO_DICT)
+    side = int(round(layout.size / mm_per_texel))
+    margin = int(round(10.0 / mm_per_texel))
+    for mid, (cx, cy) in zip(layout.ids, layout.centres):
+        img = cv2.aruco.generateImageMarker(aruco, mid, side).astype(float) / 255.0
+        img = 0.04 + 0.86 * img
+        col = int(round((cx - x0) / mm_per_texel - side / 2))
+        row = int(round((y0 - cy) / mm_per_texel - side / 2))
+        tex[row - margin:row + side + margin, col - margin:col + side + margin] = 0.9
+        tex[row:row + side, col:col + side] = img
+    return tex.astype(np.float32), (x0, y0, mm_per_texel)
+
+
+def _pixel_rays(scene: Scene, cam):
+    """(H, W, 3) table-frame ray directions and the camera centre (3,) for every pixel."""
+    w, h = scene.image_size
+    k, dist = _k_dist(scene.rig.intrinsics[cam])
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    pts = np.stack([u, v], -1).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 20, 1e-10)
+    xy = cv2.undistortPoints(pts, k, dist, None, None, None, crit).reshape(h, w, 2)
+    r, t = scene.poses[cam]
+    rays = np.concatenate([xy, np.ones((h, w, 1))], -1) @ r  # R^T d
+    return rays, -r.T @ t
+
+
+def background(scene: Scene, cam, *, level):
+    """(H, W, 3) float32 DN image of the table seen by camera ``cam`` at an exposure where
+    white paper reads ``level``, with a mild vignetting."""
+    tex, (x0, y0, mm) = _texture(scene.layout)
+    rays, c = _pixel_rays(scene, cam)
+    s = -c[2] / rays[..., 2]
+    x = c[0] + s * rays[..., 0]
+    y = c[1] + s * rays[..., 1]
+    mx = ((x - x0) / mm - 0.5).astype(np.float32)
+    my = ((y0 - y) / mm - 0.5).astype(np.float32)
+    albedo = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    w, h = scene.image_size
+    vv, uu = np.mgrid[0:h, 0:w]
+    r2 = ((uu - w / 2) ** 2 + (vv - h / 2) ** 2) / (w / 2) ** 2
+    img = level * albedo * (1.0 - 0.15 * r2)
+    return np.repeat(img[..., None], 3, -1).astype(np.float32)
+
+
+class Renderer:
+    """Renders stereo pairs of a scene; the static table images are computed once."""
+
+    def __init__(self, scene: Scene, *, seed=0):
+        self.scene = scene
+        self.rng = np.random.default_rng(seed)
+        cfg = scene.render
+        self.tracking_bg = [background(scene, c, level=cfg.table_level) for c in (0, 1)]
+        self._reg_level = cfg.registration_level
+        # Fresh Gaussian noise for 2 x 1280 x 720 x 3 pixels costs more than the rest of a
+        # frame, so each frame's read + shot noise of the static table is the sum of two
+        # randomly shifted fields of a bank (independent draws per frame in effect); the LED
+        # light's extra shot noise is drawn fresh in its patch.
+        w, h = scene.image_size
+        self._bank = self.rng.standard_normal((4, h + 32, w + 32, 3), dtype=np.float32)
+        self._sigma = [
+            np.sqrt((cfg.read_noise**2 + cfg.shot_noise * bg) / 2.0).astype(np.float32)
+            for bg in self.tracking_bg
+        ]
+
+    def registration_pair(self):
+        """(left, right) (H, W, 3) uint8 RGB long-exposure images of the table (no scalpel)."""
+        cfg = self.scene.render
+        out = []
+        for c in (0, 1):
+            img = self.tracking_bg[c] * (self._reg_level / cfg.table_level)
+            sigma = np.sqrt((cfg.read_noise**2 + cfg.shot_noise * img) / 2.0)
+            out.append(self._finish(img, sigma))
+        return tuple(out)
+
+    def pair(self, rotation, tip, hidden=None):
+        """One short-exposure pair for a holder pose (3, 3), tip (3,) and occlusions (2, 3)."""
+        scene, cfg = self.scene, self.scene.render
+        leds = pose_leds(scene.holder, rotation, tip)
+        normal = -rotation[:, 2]  # LEDs face away from the tip
+        mirror = np.diag([1.0, 1.0, -1.0])
+        out = []
+        for c in (0, 1):
+            img = self.tracking_bg[c].copy()
+            r, t = scene.poses[c]
+            for k in range(3):
+                col = LED_RGB[k]
+                # the specular mirror image (seen below the table) whatever hides the LED
+                self._spot(img, c, r @ (mirror @ leds[k]) + t, r @ (mirror @ normal), col,
+                           cfg.reflectance, cfg.reflection_sigma)
+                if hidden is None or not hidden[c, k]:
+                    self._spot(img, c, r @ leds[k] + t, r @ normal, col, 1.0, 0.0)
+            out.append(self._finish(img, self._sigma[c]))
+        return tuple(out)
+
+    def sequence(self, rotations, tips, hidden=None, *, progress=None):
+        """(left (T, H, W, 3), right) uint8 RGB for poses (T, 3, 3) and tips (T, 3)."""
+        n = len(tips)
+        w, h = self.scene.image_size
+        left = sequences.empty_frames((n, h, w, 3))  # aligned: jax reads them in place
+        right = sequences.empty_frames((n, h, w, 3))
+        it = range(n) if progress is None else progress(range(n))
+        for i in it:
+            left[i], right[i] = self.pair(rotations[i], tips[i], None if hidden is None else
+                                          hidden[i])
+        return left, right
+
+    def _spot(self, img, cam, centre, normal, color, scale, extra_sigma):
+        """Add one emitting disc (camera-frame centre (3,), normal (3,)) to img in place."""
+        cfg = self.scene.render
+        intr = self.scene.rig.intrinsics[cam]
+        k, dist = _k_dist(intr)
+        if centre[2] <= 0:
+            return
+        to_cam = -centre / np.linalg.norm(centre)
+        cos_a = float(np.dot(normal, to_cam))
+        lobe = ((1.0 + cos_a) / 2.0) ** cfg.emission_power
+        if scale < 1.0:  # a mirror image: lit by the LED's side emission, a flat lobe
+            lobe = max(lobe, 0.5)
+        amp = cfg.led_gain * lobe * scale
+        x0 = centre[:2] / centre[2]
+        p0 = cv2.projectPoints(centre.reshape(1, 1, 3), np.zeros(3), np.zeros(3), k,
+                               dist)[0].reshape(2)
+        eps = 1e-6
+        jac = np.empty((2, 2))
+        for j in range(2):
+            d = np.zeros(3)
+            d[j] = eps
+            pj = cv2.projectPoints(np.append(x0 + d[:2], 1.0).reshape(1, 1, 3), np.zeros(3),
+                                   np.zeros(3), k, dist)[0].reshape(2)
+            jac[:, j] = (pj - p0) / eps
+        jinv = np.linalg.inv(jac)
+        half = 14 + int(3 * extra_sigma)
+        u0, v0 = int(round(p0[0])), int(round(p0[1]))
+        h, w = img.shape[:2]
+        us, vs = max(u0 - half, 0), max(v0 - half, 0)
+        ue, ve = min(u0 + half + 1, w), min(v0 + half + 1, h)
+        if us >= ue or vs >= ve:
+            return
+        ss = 4
+        sub = (np.arange(ss) + 0.5) / ss - 0.5
+        vv, uu = np.mgrid[vs:ve, us:ue].astype(np.float64)
+        su = (uu[..., None, None] + sub[None, None, None, :]) - p0[0]
+        sv = (vv[..., None, None] + sub[None, None, :, None]) - p0[1]
+        xn = x0[0] + jinv[0, 0] * su + jinv[0, 1] * sv
+        yn = x0[1] + jinv[1, 0] * su + jinv[1, 1] * sv
+        denom = normal[0] * xn + normal[1] * yn + normal[2]
+        s = np.dot(normal, centre) / np.where(np.abs(denom) > 1e-9, denom, 1e-9)
+        dx, dy, dz = s * xn - centre[0], s * yn - centre[1], s - centre[2]
+        inside = (dx * dx + dy * dy + dz * dz) < self.scene.holder.led_radius**2
+        core = inside.mean(axis=(-1, -2)).astype(np.float32)
+        sigma = float(np.hypot(cfg.psf_sigma, extra_sigma))
+        core = cv2.GaussianBlur(core, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+        r2 = (uu - p0[0]) ** 2 + (vv - p0[1]) ** 2
+        gs = np.hypot(cfg.glow_sigma, extra_sigma)
+        light = amp * (core + cfg.glow * np.exp(-r2 / (2 * gs * gs)) * (core.max() > 0))
+        light = light[..., None] * color
+        shot = np.sqrt(cfg.shot_noise * np.minimum(light, 255.0))
+        noise = shot * self.rng.standard_normal(light.shape)
+        img[vs:ve, us:ue] += (light + noise).astype(np.float32)
+
+    def _finish(self, img, sigma):
+        """Add the noise (sigma: (H, W, 3) per field of the bank) and quantize to uint8."""
+        h, w = img.shape[:2]
+        i, j = self.rng.choice(len(self._bank), 2, replace=False)
+        (ya, xa), (yb, xb) = self.rng.integers(0, 33, (2, 2))
+        img += sigma * (self._bank[i, ya:ya + h, xa:xa + w] + self._bank[j, yb:yb + h, xb:xb + w])
+        np.clip(img, 0.0, 254.5, out=img)
+        img += 0.5
+        return img.astype(np.uint8)
+
+
+def pivot_path(n=90, *, pivot=(250.0, -150.0, 0.0)):
+    """A pivot recording: the tip on one point while the holder tilts (8 to 30 degrees) and
+    turns about it. Returns (rotation (n, 3, 3), tip (n, 3))."""
+    s = np.linspace(0.0, 1.0, n)
+    tilt = np.radians(19.0 + 11.0 * np.sin(2 * np.pi * 2 * s))
+    azimuth = 2 * np.pi * s
+    spin = np.radians(15.0) * np.sin(2 * np.pi * s)
+    return holder_rotation(tilt, azimuth, spin), np.tile(np.asarray(pivot, float), (n, 1))
