@@ -12,9 +12,9 @@ import argparse
 import sys
 
 import jvtrack
-from jvtrack.cli import ba, calibrate, tracking
+from jvtrack.cli import ba, calibrate, stereo, tracking
 
-GROUPS = (tracking, calibrate, ba)
+GROUPS = (tracking, calibrate, ba, stereo)
 
 DESCRIPTION = (
     "jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX.\n\n"
