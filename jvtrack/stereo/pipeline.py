@@ -384,42 +384,22 @@ def step(state, left, right, geom, *, config, params):
 step_jit = jax.jit(step, static_argnames="config")
 
 
-@functools.partial(jax.jit, static_argnames="config")
-def track_pairs(lefts, rights, geom, state, valid=None, *, config, params):
-    """Track T pairs with ``lax.scan``: lefts, rights (T, H, W, 3) uint8; valid: optional
-    (T,) bool, pairs where it is False (padding) leave the state unchanged. Returns (state,
-    StereoPose with a leading T axis)."""
-    _check(lefts[0], rights[0])
-    if valid is None:
-        valid = jnp.ones(lefts.shape[0], bool)
-
-    def body(s, inp):
-        i, v = inp
-        new, pose = _step(s, lefts, rights, i, geom, config, params)
-        return jax.tree_util.tree_map(lambda a, b: jnp.where(v, a, b), new, s), pose
-
-    return lax.scan(body, state, (jnp.arange(lefts.shape[0]), valid))
-
-
-def track_sequence(lefts, rights, geom, *, config=None, params=None, chunk=32):
-    """Track frames in memory (numpy (T, H, W, 3) uint8 each) in chunks of ``chunk`` pairs,
-    so that one compiled ``track_pairs`` serves any length (the last chunk is padded).
+def track_sequence(lefts, rights, geom, *, config=None, params=None, state=None):
+    """Track frames in memory (numpy (T, H, W, 3) uint8 each, ideally 64-byte aligned:
+    ``sequences.empty_frames``) pair by pair with ``step_jit``, the one compiled function that
+    the stream tracker uses too (a ``lax.scan`` over the pairs would be a second compilation of
+    the same step for every sequence length, for a saving of about 20 us of dispatch per pair).
     Returns StereoPose of numpy arrays with a leading T axis."""
     config = config or PipelineConfig()
     params = params or default_params()
     n = len(lefts)
     if len(rights) != n:
         raise ValueError(f"left has {n} frames but right has {len(rights)}")
-    state, outs = init_state(), []
-    for start in range(0, n, chunk):
-        a, b = lefts[start:start + chunk], rights[start:start + chunk]
-        m = len(a)
-        if m < chunk:  # pad with the last frame, masked out
-            a = np.concatenate([a, np.repeat(a[-1:], chunk - m, 0)])
-            b = np.concatenate([b, np.repeat(b[-1:], chunk - m, 0)])
-        a = jax.device_put(a, may_alias=True)
-        b = jax.device_put(b, may_alias=True)
-        state, pose = track_pairs(a, b, geom, state, jnp.arange(chunk) < m, config=config,
-                                  params=params)
-        outs.append(jax.tree_util.tree_map(lambda x, m=m: np.asarray(x)[:m], pose))
-    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *outs)
+    state = init_state() if state is None else state
+    outs = []
+    for i in range(n):
+        state, pose = step_jit(state, jax.device_put(lefts[i], may_alias=True),
+                               jax.device_put(rights[i], may_alias=True), geom,
+                               config=config, params=params)
+        outs.append(pose)
+    return jax.tree_util.tree_map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *outs)

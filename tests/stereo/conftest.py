@@ -1,0 +1,49 @@
+"""Shared stereo fixtures: one simulated scene, one registration, one short tracked sequence
+(the pipeline compiles once per test session for 1280 x 720 pairs)."""
+import numpy as np
+import pytest
+
+from jvtrack.stereo import pipeline, simulate, table
+
+
+@pytest.fixture(scope="session")
+def scene():
+    return simulate.default_scene()
+
+
+@pytest.fixture(scope="session")
+def renderer(scene):
+    return simulate.Renderer(scene, seed=3)
+
+
+@pytest.fixture(scope="session")
+def registration(scene, renderer):
+    left, right = renderer.registration_pair()
+    return table.register(scene.rig, left, right, scene.layout)
+
+
+@pytest.fixture(scope="session")
+def true_table_left(scene):
+    r, t = scene.poses[0]
+    m = np.eye(4)
+    m[:3, :3], m[:3, 3] = r.T, -r.T @ t
+    return m
+
+
+@pytest.fixture(scope="session")
+def geom(scene, true_table_left):
+    return pipeline.make_geometry(scene.rig, T_table_left=true_table_left,
+                                  tip_offset=scene.holder.tip_offset)
+
+
+@pytest.fixture(scope="session")
+def tracked(scene, renderer, geom):
+    """24 pairs of the tracing path, the red LED hidden in the left camera at pairs 10-12."""
+    rot, tip, _ = simulate.tracing_path(240)
+    rot, tip = rot[:24], tip[:24]  # the first 0.8 s of the demo's path
+    hidden = np.zeros((24, 2, 3), bool)
+    hidden[10:13, 0, 0] = True
+    truth = simulate.truth(scene, rot, tip, hidden)
+    lefts, rights = renderer.sequence(rot, tip, hidden)
+    pose = pipeline.track_sequence(lefts, rights, geom)
+    return truth, pose, lefts, rights
