@@ -13,6 +13,8 @@ projection and residuals are pure JAX.
 """
 from __future__ import annotations
 
+import bz2
+import gzip
 from pathlib import Path
 from typing import NamedTuple
 
@@ -42,7 +44,8 @@ def load_bal(path) -> BALProblem:
     """Read a BAL problem file.
 
     Args:
-      path: str or Path of an uncompressed BAL text file.
+      path: str or Path of a BAL text file, plain or compressed with bzip2 or gzip (as BAL
+        problems are distributed; told by the file's first bytes, not its name).
     Returns:
       BALProblem with float64 cameras (C, 9), points (P, 3), obs (M, 2) and int32 indices (M,).
     Raises:
@@ -54,7 +57,7 @@ def load_bal(path) -> BALProblem:
     if not path.is_file():
         raise FileNotFoundError(f"BAL file {path} does not exist")
     numbered = [
-        (n, line.split()) for n, line in enumerate(path.read_text().splitlines(), start=1)
+        (n, line.split()) for n, line in enumerate(_read_text(path).splitlines(), start=1)
     ]
     numbered = [(n, tokens) for n, tokens in numbered if tokens]
 
@@ -126,6 +129,20 @@ def load_bal(path) -> BALProblem:
         pt_idx=pt_idx.astype(np.int32),
         obs=obs,
     )
+
+
+def _read_text(path: Path) -> str:
+    """The text of a BAL file, decompressed when it starts with bzip2's or gzip's magic bytes;
+    BALFormatError naming the file when it cannot be decompressed or decoded."""
+    with open(path, "rb") as f:
+        magic = f.read(3)
+    kind, opener = (("bzip2", bz2.open) if magic == b"BZh" else
+                    ("gzip", gzip.open) if magic[:2] == b"\x1f\x8b" else ("text", open))
+    try:
+        with opener(path, "rt", encoding="utf-8") as f:
+            return f.read()
+    except (OSError, EOFError, UnicodeDecodeError) as err:
+        raise BALFormatError(f"{path}: cannot read this {kind} file as BAL text: {err}") from None
 
 
 def bal_project(camera, point):

@@ -2,18 +2,35 @@
 
 MP4 is written with ``cv2.VideoWriter`` (fourcc ``mp4v``), frame by frame; GIF with OpenCV's
 animation encoder (``cv2.imwriteanimation``, OpenCV >= 4.11; checked with 5.1 here), which holds
-the frames in memory until written, so keep GIFs short. No other dependency.
+the frames in memory until written, so keep GIFs short. No other dependency. A legend in the
+top-left corner names the boxes: "tracker" in red, "ground truth" in green.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import cv2
 import numpy as np
 
 PRED_BGR = (0, 0, 255)  # tracked box: red
 GT_BGR = (0, 255, 0)  # ground truth: green
+LEGEND = (("tracker", PRED_BGR), ("ground truth", GT_BGR))
+
+
+def _draw_legend(bgr: np.ndarray, entries) -> None:
+    """A black box in the top-left corner with a color swatch and a name per (name, BGR) entry;
+    text scaled with the frame (about 1/40 of its smaller side)."""
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, max(0.3, min(bgr.shape[:2]) / 600)
+    sizes = [cv2.getTextSize(name, font, scale, 1)[0] for name, _ in entries]
+    line = max(h for _, h in sizes) + 6
+    swatch = line - 4
+    width = 6 + swatch + max(w for w, _ in sizes) + 4
+    cv2.rectangle(bgr, (0, 0), (width, line * len(entries) + 2), (0, 0, 0), -1)
+    for i, (name, color) in enumerate(entries):
+        top = 2 + i * line
+        cv2.rectangle(bgr, (3, top), (3 + swatch, top + swatch), color, -1)
+        cv2.putText(bgr, name, (6 + swatch + 2, top + swatch), font, scale, color, 1, cv2.LINE_AA)
 
 
 def _draw(frame_rgb: np.ndarray, box, gt_box, thickness: int) -> np.ndarray:
@@ -27,6 +44,7 @@ def _draw(frame_rgb: np.ndarray, box, gt_box, thickness: int) -> np.ndarray:
         p0 = (int(round(x)), int(round(y)))
         p1 = (int(round(x + w - 1)), int(round(y + h - 1)))
         cv2.rectangle(bgr, p0, p1, color, thickness)
+    _draw_legend(bgr, LEGEND if gt_box is not None else LEGEND[:1])
     return bgr
 
 
@@ -39,7 +57,8 @@ def write_annotated_video(path, frames: Iterable[np.ndarray], boxes, *, gt=None,
         parent folders are created.
       frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames.
       boxes: (T, 4) float tracked ``[x, y, w, h]``, 0-based px, drawn in red; NaN rows skipped.
-      gt: optional (T, 4) ground truth drawn in green (NaN rows skipped).
+      gt: optional (T, 4) ground truth drawn in green (NaN rows skipped). The legend names
+        "tracker" (red), and "ground truth" (green) when ``gt`` is given.
       fps: frames per second of the output.
       thickness: line width in px.
     Returns:
@@ -74,7 +93,8 @@ def write_annotated_video(path, frames: Iterable[np.ndarray], boxes, *, gt=None,
                     if not writer.isOpened():
                         raise OSError(f"{path}: cannot open an mp4v video writer")
             elif frame.shape[:2] != size:
-                raise ValueError(f"frame {t}: size {frame.shape[:2]} differs from the first frame's {size}")
+                raise ValueError(f"frame {t}: size {frame.shape[:2]} differs from the first "
+                                 f"frame's {size}")
             bgr = _draw(frame, boxes[t], None if gt is None else gt[t], thickness)
             if gif:
                 gif_frames.append(bgr)

@@ -9,12 +9,25 @@ one-line message; :func:`main` prints ``jvtrack <command>: error: <message>`` an
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 import jvtrack
-from jvtrack.cli import ba, calibrate, stereo, tracking
+
+if getattr(jvtrack, "__file__", None) is None:  # not the package: a namespace of folders
+    raise ImportError(
+        f"'import jvtrack' found the folder(s) {', '.join(jvtrack.__path__)}, not the jvtrack "
+        "package: a jvtrack checkout in the current folder shadows the installed package when "
+        "installed with pip install -e; run from inside the checkout or from another folder")
+
+from jvtrack.cli import ba, calibrate, stereo, tracking  # noqa: E402
 
 GROUPS = (tracking, calibrate, ba, stereo)
+
+# Options whose value is a list of numbers that may start with "-" (--box -20,-20,30,30): before
+# Python 3.13 argparse takes such a value for an option unless it is one plain number.
+NUMBER_LIST_OPTIONS = ("--box",)
+_DASH_NUMBER = re.compile(r"-[\d.]")
 
 DESCRIPTION = (
     "jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX.\n\n"
@@ -39,12 +52,31 @@ def main(*, argv=None) -> int:
     argparse exits (status 2, with usage) on malformed arguments; a handler's ValueError or
     OSError becomes one line ``jvtrack <command>: error: <message>`` on stderr and status 2.
     """
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(_join_number_lists(argv))
     try:
         return args.func(args)
     except (ValueError, OSError) as err:
         print(f"jvtrack {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"jvtrack {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _join_number_lists(argv: list[str]) -> list[str]:
+    """``["--box", "-20,-20,30,30"]`` -> ``["--box=-20,-20,30,30"]`` for
+    :data:`NUMBER_LIST_OPTIONS`, so argparse reads the value instead of an unknown option."""
+    out = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in NUMBER_LIST_OPTIONS and i + 1 < len(argv) and _DASH_NUMBER.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 
 
 __all__ = ["GROUPS", "build_parser", "main"]

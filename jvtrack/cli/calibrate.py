@@ -11,17 +11,23 @@ Output fields are a contract (relied on by users and tests):
   [--plot PNG] [--yaml F.yml]`` writes ``{"rms", "left": {"K", "dist", "rms"}, "right": {...},
   "R", "T"}`` (plus ``"E"``, ``"F"``, ``"image_size"``, ``"views"``, ``"failed"``,
   ``"covariance"``, ``"converged"``); R, T map left-camera to right-camera coordinates as
-  cv2.stereoCalibrate. ``--plot`` draws per-view reprojection errors; ``--yaml`` writes OpenCV
+  cv2.stereoCalibrate. ``--plot`` draws per-view reprojection errors (views named by their image
+  files; any type matplotlib writes: .png, .pdf, .svg, ...); ``--yaml`` writes OpenCV
   FileStorage YAML (K1, D1, K2, D2, R, T, E, F, R1, R2, P1, P2, Q, image_width, image_height,
   rms) through cv2.FileStorage.
 
-Bad input raises ValueError with the problem (the jvtrack CLI prints it and exits with 2).
+Bad input raises ValueError with the problem (the jvtrack CLI prints it and exits with 2);
+the output paths are checked before the images are read. Images where the board is not found
+are reported (how many, and which), with a warning when they are most of them.
 """
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+from jvtrack.cli import outputs, progress
 
 _PARAMETERS = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]
 
@@ -51,8 +57,9 @@ def register(subparsers) -> None:
     s.add_argument("--left", nargs="+", default=[], help="left-camera chessboard images")
     s.add_argument("--right", nargs="+", default=[], help="right-camera chessboard images")
     _board_args(s)
-    s.add_argument("--plot", help="PNG file for a per-view reprojection-error bar plot")
-    s.add_argument("--yaml", help="also write OpenCV FileStorage YAML to this file")
+    s.add_argument("--plot", help="image file (.png, .pdf, .svg, ...) for a bar plot of each "
+                                  "view's reprojection error, views named by their files")
+    s.add_argument("--yaml", help="also write OpenCV FileStorage YAML to this file (.yml, .yaml)")
     s.set_defaults(func=run_stereo)
 
 
@@ -90,19 +97,44 @@ def _too_few(what, found, failed):
     )
 
 
+def _detect(paths, board, side=""):
+    """chessboard.detect with a progress bar counting images."""
+    from jvtrack.calibration import chessboard
+
+    desc = f"finding the {board.cols}x{board.rows} board" + (f" ({side})" if side else "")
+    with progress.bar(list(map(str, paths)), desc=desc, unit="image") as images:
+        return chessboard.detect(images, board)
+
+
+def _report_rejected(what, total, kept, failed, board):
+    """Print how many views were used and which were rejected (the board not found in them);
+    warn on stderr when most were."""
+    names = ", ".join(Path(f).name for f in failed)
+    print(f"{what}: {kept} of {total} views used"
+          + (f"; rejected {total - kept}, the {board.cols}x{board.rows} board not found in: "
+             f"{names}" if total > kept else ""))
+    if total - kept > total / 2:
+        print(f"jvtrack calibrate: warning: the {board.cols}x{board.rows} board was not found in "
+              f"{total - kept} of {total} views; check --board (inner corners COLSxROWS, one less "
+              "than the squares per row and column)", file=sys.stderr)
+
+
 def run_mono(args) -> int:
     """Handler of ``calibrate mono``; returns 0, raises ValueError on bad input."""
     from jvtrack.calibration import chessboard, mono
 
     board = chessboard.parse_board(args.board, square=args.square)
+    out_path = outputs.check_file(args.out)
     if not args.images:
         raise ValueError("calibrate mono: no images given")
-    det = chessboard.detect(args.images, board)
+    det = _detect(args.images, board)
     if len(det.found) < mono.MIN_VIEWS:
         raise _too_few("calibrate mono", len(det.found), det.failed)
-    result = mono.calibrate_views(
-        board.object_points(), det.corners, det.image_size, names=det.found
-    )
+    _report_rejected("mono", len(args.images), len(det.found), det.failed, board)
+    with progress.ticking(f"calibrating ({len(det.found)} views, Levenberg-Marquardt)"):
+        result = mono.calibrate_views(
+            board.object_points(), det.corners, det.image_size, names=det.found
+        )
     k, dist = _to_opencv(result.intrinsics)
     views = [
         {"image": name, "rms": float(e), "rvec": r.tolist(), "tvec": t.tolist()}
@@ -118,7 +150,7 @@ def run_mono(args) -> int:
         "failed": det.failed,
         "converged": bool(result.converged),
     }
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    _write_json(out_path, out)
     print(f"mono: {len(det.found)} views, RMS {out['rms']:.4f} px, fx {k[0, 0]:.2f} "
           f"fy {k[1, 1]:.2f} cx {k[0, 2]:.2f} cy {k[1, 2]:.2f}; wrote {args.out}")
     return 0
@@ -127,7 +159,6 @@ def run_mono(args) -> int:
 def _pairs(left, right, board):
     """Detect in both lists; keep pairs found in both. Returns (corners_l, corners_r, names,
     failed, image_size)."""
-    from jvtrack.calibration import chessboard
 
     if not left or not right:
         raise ValueError("calibrate stereo: give image files with both --left and --right")
@@ -136,7 +167,7 @@ def _pairs(left, right, board):
             f"calibrate stereo: --left has {len(left)} images but --right has {len(right)}; "
             "they pair up by position"
         )
-    det_l, det_r = chessboard.detect(left, board), chessboard.detect(right, board)
+    det_l, det_r = _detect(left, board, "left"), _detect(right, board, "right")
     if det_l.image_size != det_r.image_size:
         raise ValueError(
             f"calibrate stereo: left images are {det_l.image_size} but right images are "
@@ -149,6 +180,8 @@ def _pairs(left, right, board):
     failed = det_l.failed + det_r.failed
     if len(keep) < 3:
         raise _too_few("calibrate stereo (pairs with the board in both images)", len(keep), failed)
+    _report_rejected("stereo (pairs with the board in both images)", len(left), len(keep), failed,
+                     board)
     cl = np.stack([det_l.corners[index_l[a]] for a, _ in keep])
     cr = np.stack([det_r.corners[index_r[b]] for _, b in keep])
     return cl, cr, keep, failed, det_l.image_size
@@ -162,8 +195,14 @@ def run_stereo(args) -> int:
     from jvtrack.calibration import chessboard, epipolar, stereo
 
     board = chessboard.parse_board(args.board, square=args.square)
+    out_path = outputs.check_file(args.out)
+    if args.plot:
+        outputs.check_file(args.plot, option="--plot", suffixes=outputs.plot_suffixes())
+    if args.yaml:
+        outputs.check_file(args.yaml, option="--yaml", suffixes=(".yml", ".yaml"))
     cl, cr, pairs, failed, size = _pairs(args.left, args.right, board)
-    result = stereo.calibrate_views(board.object_points(), cl, cr, size)
+    with progress.ticking(f"calibrating the pair ({len(pairs)} views, Levenberg-Marquardt)"):
+        result = stereo.calibrate_views(board.object_points(), cl, cr, size)
     kl, dl = _to_opencv(result.intrinsics_left)
     kr, dr = _to_opencv(result.intrinsics_right)
     with jax.enable_x64(True):
@@ -196,9 +235,11 @@ def run_stereo(args) -> int:
         },
         "converged": bool(result.converged),
     }
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    _write_json(out_path, out)
     if args.plot:
-        _plot_views(args.plot, result.per_view_rms, result.rms)
+        labels = [f"{Path(a).stem}\n{Path(b).stem}" for a, b in pairs]
+        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+        views_figure(labels, result.per_view_rms, result.rms).savefig(args.plot, dpi=100)
     if args.yaml:
         _write_yaml(args.yaml, kl, dl, kr, dr, result, e, f, rect, size)
     baseline = float(np.linalg.norm(result.T))
@@ -207,27 +248,36 @@ def run_stereo(args) -> int:
     return 0
 
 
-def _plot_views(path, per_view_rms, rms):
-    """Bar plot of each view's left and right RMS reprojection error (px) as a PNG."""
+def _write_json(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2) + "\n")
+
+
+def views_figure(labels, per_view_rms, rms):
+    """A matplotlib Figure: each view's left and right RMS reprojection error (px) as bars.
+
+    Args:
+      labels: V tick labels naming the views (their image files).
+      per_view_rms: (V, 2) float left and right RMS per view, px; rms: () overall RMS, px.
+    """
     # A bare Figure renders with the Agg canvas and leaves pyplot's backend (notebooks) alone.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     errs = np.asarray(per_view_rms)
     x = np.arange(errs.shape[0])
-    fig = Figure(figsize=(max(4.0, 0.5 * len(x) + 2.0), 3.5))
+    fig = Figure(figsize=(max(4.0, 0.6 * len(x) + 2.0), 4.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.bar(x - 0.2, errs[:, 0], width=0.4, label="left")
     ax.bar(x + 0.2, errs[:, 1], width=0.4, label="right")
     ax.axhline(float(rms), color="k", linestyle="--", linewidth=1,
                label=f"overall {float(rms):.3f}")
-    ax.set_xlabel("view")
     ax.set_ylabel("RMS reprojection error (px)")
-    ax.set_xticks(x)
+    ax.set_xticks(x, list(labels), rotation=90, fontsize=7)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    return fig
 
 
 def _write_yaml(path, kl, dl, kr, dr, result, e, f, rect, size):

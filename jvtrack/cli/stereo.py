@@ -92,7 +92,7 @@ def run_demo(args) -> int:
 
     if args.frames < 20:
         raise ValueError(f"--frames must be at least 20, got {args.frames}")
-    out = outputs.check_folder(args.out, DEMO_FILES)
+    out = outputs.check_folder(args.out, names=DEMO_FILES)
     m = demo.run_demo(out, frames=args.frames, seed=args.seed,
                       log=lambda s: print(s, file=sys.stderr), progress=_bar("rendering"))
     print(f"{m['frames']} pairs: tracked {m['tracked_fraction']:.3f} outside hidden-LED pairs, "

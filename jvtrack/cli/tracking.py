@@ -4,14 +4,20 @@ Output files (a contract): ``demo`` writes ``demo.mp4``, ``boxes.txt`` and the r
 :func:`jvtrack.report.write_report` (``success.png``, ``precision.png``, ``metrics.json``,
 ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` (OTB text, 1-based) and
 ``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence and the report;
-``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``.
+``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output path is checked
+before the work starts, and files are written only once the work is done.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import numpy as np
 
+from jvtrack.cli import outputs, progress
 from jvtrack.trackers import METHODS
+
+REPORT_FILES = ("success.png", "precision.png", "metrics.md", "metrics.json")
+SWEEP_FILES = ("sweep.md", "sweep.json", "sweep.png")
+VIDEO_BOXES = ("The video shows the tracker's box in red and the ground truth in green, named "
+               "in a legend in its top-left corner.")
 
 
 def register(subparsers) -> None:
@@ -19,7 +25,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "demo", help="track the embedded synthetic sequence and write a report",
         description="Run a tracker on the built-in synthetic sequence (no data needed) and "
-                    "write an annotated video, precision/success plots and metrics into --out.")
+                    "write an annotated video (demo.mp4), precision/success plots and metrics "
+                    "into --out. " + VIDEO_BOXES)
     p.add_argument("--out", default="jvtrack-demo", help="output folder (default: jvtrack-demo)")
     _add_method(p)
     p.set_defaults(func=run_demo)
@@ -27,10 +34,13 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "track", help="track a target in a video or image folder",
         description="Track from SOURCE (a video file, a folder of images, or an OTB/VOT "
-                    "sequence folder) and write the boxes in OTB text format (1-based).")
+                    "sequence folder) and write the boxes in OTB text format (1-based) and an "
+                    "annotated video. " + VIDEO_BOXES + " (The ground truth is drawn when "
+                    "SOURCE is a sequence folder tracked from its own first box.)")
     p.add_argument("source", help="video file, image folder or sequence folder")
-    p.add_argument("--box", help="first-frame box x,y,w,h (0-based px); "
-                                 "default: the sequence's ground truth")
+    p.add_argument("--box", help="first-frame box x,y,w,h (0-based px; negative values are fine, "
+                                 "as in --box -20,-20,30,30); default: the sequence's ground "
+                                 "truth")
     p.add_argument("--out", default="jvtrack-track", help="output folder")
     p.add_argument("--no-video", dest="video", action="store_false",
                    help="skip the annotated video")
@@ -67,13 +77,11 @@ def run_demo(args) -> int:
     """Handler of ``demo``."""
     from jvtrack import api, evaluation, report, sequences, synthetic, video
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = outputs.check_folder(args.out, names=REPORT_FILES + ("demo.mp4", "boxes.txt"))
     seq = synthetic.make_sequence()
     t, h, w = seq.frames.shape[:3]
     print(f"synthetic sequence: {t} frames of {w}x{h}")
-    verdict = api.trackability(seq.frames[0], seq.boxes[0], method=args.method)
-    print(f"track-ability at init: {verdict}")
+    _print_trackability(seq.frames, seq.boxes, args.method)
     timed = api.track_timed(seq.frames, seq.boxes[0], method=args.method)
     metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
     result = report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics, timed.fps)
@@ -87,25 +95,43 @@ def run_demo(args) -> int:
     return 0
 
 
+def _print_trackability(frames, boxes, method) -> None:
+    """The first frame's track-ability, and the lowest along the ground truth: the score rates
+    one frame (how distinct the target is there), so it cannot foresee a later stretch where the
+    target is hard to tell from its surroundings."""
+    from jvtrack import api
+
+    first = api.trackability(frames[0], boxes[0], method=method)
+    scores = [api.trackability(f, b, method=method) for f, b in zip(frames[1:], boxes[1:])]
+    low = int(np.argmin([float(s.split()[0]) for s in scores]))
+    print(f"track-ability at init: {first} (a prediction from frame 0 alone); lowest along the "
+          f"ground truth: {scores[low]} at frame {low + 1}")
+
+
 def run_track(args) -> int:
     """Handler of ``track``."""
     from jvtrack import api, sequences, video
 
+    outputs.check_folder(args.out)
     seq = sequences.load_sequence(args.source, box=args.box)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    name = f"{seq.name}_{args.method}"
+    written = (f"{name}.txt", f"{name}.mp4") if args.video else (f"{name}.txt",)
+    out = outputs.check_folder(args.out, names=written)
     box = seq.boxes[0]
     first = next(sequences.iter_frames(seq))
     print(f"track-ability at init: {api.trackability(first, box, method=args.method)}")
-    n = len(seq.frame_paths) or None
-    frames = _progress(sequences.iter_frames(seq), total=n, desc=f"{seq.name} ({args.method})")
+    frames = progress.bar(sequences.iter_frames(seq), total=seq.num_frames,
+                          desc=f"tracking {seq.name} ({args.method})", unit="frame")
     kept = []
-    boxes = api.track(_keep(frames, kept) if args.video else frames, box, method=args.method)
-    sequences.write_boxes(out / f"{seq.name}_{args.method}.txt", boxes)
-    print(f"tracked {len(boxes)} frames; wrote {out / f'{seq.name}_{args.method}.txt'}")
+    with frames:
+        boxes = api.track(_keep(frames, kept) if args.video else frames, box, method=args.method)
+    sequences.write_boxes(out / f"{name}.txt", boxes)
+    print(f"tracked {len(boxes)} frames; wrote {out / f'{name}.txt'}")
     if args.video:
-        path = out / f"{seq.name}_{args.method}.mp4"
-        video.write_annotated_video(path, kept, boxes)
+        gt = seq.boxes if np.isfinite(seq.boxes[1:]).any() else None  # a folder's ground truth
+        path = out / f"{name}.mp4"
+        with progress.bar(kept, desc=f"writing {path.name}", unit="frame") as written:
+            video.write_annotated_video(path, written, boxes, gt=gt)
         print(f"wrote {path}")
     return 0
 
@@ -116,50 +142,64 @@ def _keep(frames, kept):
         yield f
 
 
-def _progress(iterable, *, total=None, desc=""):
-    from tqdm import tqdm
-
-    return tqdm(iterable, total=total, desc=desc, unit="frame", leave=False, file=sys.stderr)
-
-
 def run_eval(args) -> int:
     """Handler of ``eval``."""
     from jvtrack import api, evaluation, report, sequences
 
+    outputs.check_folder(args.out)
     seqs = sequences.find_sequences(args.dirs)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    names = [f"{seq.name}_{args.method}.txt" for seq in seqs]
+    out = outputs.check_folder(args.out, names=REPORT_FILES + tuple(names))
     results = []
-    for seq in _progress(seqs, desc=f"eval {args.method}"):
+    for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"):
         frames = sequences.load_frames(seq)
         timed = api.track_timed(frames, seq.boxes[0], method=args.method)
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
-        sequences.write_boxes(out / f"{seq.name}_{args.method}.txt", timed.boxes)
+    for name, result in zip(names, results):
+        sequences.write_boxes(out / name, result.boxes)
     report.write_report(out, {args.method: results})
     print(report.markdown_table({args.method: results}))
     print(f"wrote {out}")
     return 0
 
 
+def parse_params(items) -> dict[str, list[float]]:
+    """``--param NAME=v1,v2,...`` values as ``{NAME: [v1, v2, ...]}``.
+
+    Raises:
+      ValueError: an item without a name or with a value that is not a number.
+    """
+    grid = {}
+    for item in items:
+        name, sep, values = item.partition("=")
+        try:
+            grid[name] = [float(v) for v in values.split(",")]
+        except ValueError:
+            raise ValueError(f"--param {item!r}: expected NAME=v1,v2,... with numbers") from None
+        if not name or not sep:
+            raise ValueError(f"--param {item!r}: expected NAME=v1,v2,...")
+    return grid
+
+
 def run_sweep(args) -> int:
     """Handler of ``sweep``: the sequences under ``dirs``, the ``--param`` grid, the table
     printed and written with :func:`jvtrack.sweeps.write_sweep`."""
     from jvtrack import sequences, sweeps
+    from jvtrack.trackers import get_tracker
 
-    grid = {}
-    for item in args.param:
-        name, _, values = item.partition("=")
-        try:
-            grid[name] = [float(v) for v in values.split(",")]
-        except ValueError:
-            raise SystemExit(f"--param {item!r}: expected NAME=v1,v2,... with numbers") from None
-        if not name or not grid[name]:
-            raise SystemExit(f"--param {item!r}: expected NAME=v1,v2,...")
+    grid = parse_params(args.param)
+    _, settings = sweeps.param_grid(get_tracker(args.method).default_params(), grid)
+    out = outputs.check_folder(args.out, names=SWEEP_FILES)
     seqs = sequences.find_sequences(args.dirs)
-    result = sweeps.sweep(seqs, args.method, grid)
-    paths = sweeps.write_sweep(result, Path(args.out))
+    loaded = [(seq.name, sequences.load_frames(seq), seq.boxes)
+              for seq in progress.bar(seqs, desc="loading", unit="sequence")]
+    frames = sum(len(boxes) for _, _, boxes in loaded)
+    with progress.ticking(f"sweep: {len(settings)} settings x {len(loaded)} sequences "
+                          f"({len(settings) * frames} frames), compiling and tracking"):
+        result = sweeps.sweep(loaded, args.method, grid)
+    paths = sweeps.write_sweep(result, out)
     print(sweeps.markdown_table(result))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
     return 0

@@ -25,3 +25,10 @@ def run_cli(capsys):
         return Ran(status, out, err)
 
     return run
+
+
+@pytest.fixture
+def bars_at_once(monkeypatch):
+    """Progress bars shown from their start (they wait half a second otherwise), so a test can
+    read them on stderr."""
+    monkeypatch.setattr(cli.progress, "DELAY", 0.0)

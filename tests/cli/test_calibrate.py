@@ -2,6 +2,7 @@
 the per-view plot, and every bad-input case."""
 import glob
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -53,7 +54,7 @@ def test_mono_on_shared_set_writes_contract(tmp_path):
     assert np.array(d["covariance"]["matrix"]).shape == (9, 9)
 
 
-def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path):
+def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path, capsys):
     left, right = _shared("left"), _shared("right")
     out, plot, yml = tmp_path / "stereo.json", tmp_path / "views.png", tmp_path / "stereo.yml"
     argv = ["calibrate", "stereo", "--left", *left, "--right", *right, "--board", "9x6",
@@ -65,6 +66,8 @@ def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path):
         assert {"K", "dist", "rms"} <= set(d[side])
     assert 0.43 < d["rms"] < 0.46 and -3.4 < d["T"][0] < -3.3
     assert cv2.imread(str(plot)) is not None
+    printed = capsys.readouterr().out
+    assert "stereo (pairs with the board in both images): 13 of 13 views used" in printed
     fs = cv2.FileStorage(str(yml), cv2.FILE_STORAGE_READ)
     np.testing.assert_allclose(fs.getNode("K1").mat(), d["left"]["K"], rtol=1e-12)
     np.testing.assert_allclose(fs.getNode("T").mat().ravel(), d["T"], rtol=1e-12)
@@ -118,3 +121,55 @@ def test_degenerate_parallel_boards_are_reported(tmp_path):
               for i in range(13)]
     with pytest.raises(ValueError, match="degenerate views.*parallel"):
         _run(["calibrate", "mono", *images, "--out", str(tmp_path / "x.json")])
+
+
+def _user_error(ran, *needles):
+    assert ran.status == 2 and "Traceback" not in ran.err, ran.err
+    line, = ran.err.strip().splitlines()
+    assert line.startswith("jvtrack calibrate: error: "), line
+    for needle in needles:
+        assert needle in line, (needle, line)
+
+
+def test_outputs_are_checked_before_the_images(tmp_path, run_cli):
+    missing = str(tmp_path / "missing.png")  # would be the error if the images came first
+    (tmp_path / "dir.json").mkdir()
+    _user_error(run_cli("calibrate", "mono", missing, "--out", tmp_path / "dir.json"),
+                "--out", "is a folder")
+    stereo = ["calibrate", "stereo", "--left", missing, "--right", missing]
+    _user_error(run_cli(*stereo, "--out", tmp_path / "dir.json"), "--out", "is a folder")
+    _user_error(run_cli(*stereo, "--out", tmp_path / "s.json", "--plot", tmp_path / "e.txt"),
+                "--plot", "e.txt", "unsupported file type ('.txt')", ".png")
+    _user_error(run_cli(*stereo, "--out", tmp_path / "s.json", "--yaml", tmp_path / "s.txt"),
+                "--yaml", "unsupported file type ('.txt')", ".yml")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.json"]
+
+
+def test_rejected_views_are_counted_named_and_warned_about(tmp_path, run_cli, bars_at_once):
+    images = _shared("left")[:3]
+    for i in range(4):
+        path = tmp_path / f"blank{i}.png"
+        cv2.imwrite(str(path), np.full((480, 640), 128, np.uint8))
+        images.append(str(path))
+    out = tmp_path / "sub" / "mono.json"
+    ran = run_cli("calibrate", "mono", *images, "--out", out)
+    assert ran.status == 0, ran.err
+    assert "mono: 3 of 7 views used; rejected 4, the 9x6 board not found in: blank0.png, " \
+           "blank1.png, blank2.png, blank3.png" in ran.out
+    assert "warning: the 9x6 board was not found in 4 of 7 views; check --board" in ran.err
+    assert re.search(r"finding the 9x6 board: 100%.*7/7 .*image", ran.err)
+    assert len(json.loads(out.read_text())["failed"]) == 4
+
+
+def test_most_views_found_no_warning(tmp_path, run_cli):
+    images = _shared("left")[:4]
+    ran = run_cli("calibrate", "mono", *images, "--out", tmp_path / "mono.json")
+    assert ran.status == 0, ran.err
+    assert "mono: 4 of 4 views used\n" in ran.out and "warning" not in ran.err
+
+
+def test_stereo_plot_names_views_by_file():
+    fig = cli.calibrate.views_figure(["left01\nright01", "left02\nright02"],
+                                     [[0.4, 0.5], [0.3, 0.6]], 0.45)
+    labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    assert labels == ["left01\nright01", "left02\nright02"]
