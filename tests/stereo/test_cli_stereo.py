@@ -1,0 +1,121 @@
+"""``jvtrack stereo register | track | serve``: the file contracts and one-line errors."""
+import csv
+import json
+import socket
+
+import cv2
+import numpy as np
+import pytest
+
+from jvtrack.cli import main
+from jvtrack.stereo import messages, rig, simulate
+
+
+def _write(folder, frames):
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, scene, renderer):
+    root = tmp_path_factory.mktemp("stereo_cli")
+    calib = root / "stereo.json"
+    calib.write_text(json.dumps(rig.rig_to_dict(scene.rig)))
+    reg_l, reg_r = renderer.registration_pair()
+    _write(root / "reg", [reg_l, reg_r])
+    rot, tips, _ = simulate.tracing_path(240)
+    truth = simulate.truth(scene, rot[:6], tips[:6])
+    lefts, rights = renderer.sequence(rot[:6], tips[:6])
+    _write(root / "L", lefts)
+    _write(root / "R", rights)
+    return root, calib, truth
+
+
+def _error(capsys, argv):
+    assert main(argv=argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("jvtrack stereo: error:"), err
+    assert "Traceback" not in err[0]
+    return err[0]
+
+
+def test_register_then_track(files, capsys):
+    root, calib, truth = files
+    table = root / "table.json"
+    assert main(argv=["stereo", "register", "--calib", str(calib), "--left",
+                      str(root / "reg" / "0000.png"), "--right", str(root / "reg" / "0001.png"),
+                      "--out", str(table)]) == 0
+    reg = json.loads(table.read_text())
+    assert reg["left"]["rms_px"] < 0.5 and len(reg["left"]["residuals_px"]) == 16
+    out = root / "out" / "traj.csv"
+    assert main(argv=["stereo", "track", "--calib", str(calib), "--table", str(table),
+                      "--left", str(root / "L"), "--right", str(root / "R"), "--out", str(out),
+                      "--tip-offset", "90", "--smooth", "kalman", "--fps", "30"]) == 0
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    header = list(rows[0])
+    assert tuple(header[:18]) == messages.COLUMNS
+    assert header[18:] == ["t", "smooth_x", "smooth_y", "smooth_z"]
+    assert len(rows) == 6 and all(r["ok"] == "1" for r in rows)
+    tip = np.array([[float(r[f"tip_{a}"]) for a in "xyz"] for r in rows])
+    assert np.linalg.norm(tip - truth.tip, axis=-1).max() < 1.0
+    red = np.array([[float(r[f"red_{a}"]) for a in "xyz"] for r in rows])
+    assert np.linalg.norm(red - truth.leds[:, 0], axis=-1).max() < 0.5
+    assert float(rows[3]["t"]) == pytest.approx(0.1)
+    msgs = messages.read_trajectory(out)
+    assert msgs[0]["tip"] == pytest.approx([float(rows[0][c]) for c in messages.SMOOTH_COLUMNS])
+
+
+def test_track_bad_inputs(files, capsys, tmp_path):
+    root, calib, _ = files
+    out = str(tmp_path / "t.csv")
+    base = ["stereo", "track", "--calib", str(calib), "--out", out]
+    mono = tmp_path / "mono.json"
+    mono.write_text(json.dumps({"rms": 0.3, "K": np.eye(3).tolist(), "dist": [0] * 5,
+                                "image_size": [1280, 720]}))
+    msg = _error(capsys, ["stereo", "track", "--calib", str(mono), "--left", str(root / "L"),
+                          "--right", str(root / "R"), "--out", out])
+    assert "not a stereo calibration" in msg
+    short = _write(tmp_path / "short", [cv2.cvtColor(cv2.imread(str(p)), cv2.COLOR_BGR2RGB)
+                                        for p in sorted((root / "R").iterdir())[:5]])
+    assert "6 frames but right has 5" in _error(
+        capsys, base + ["--left", str(root / "L"), "--right", str(short)])
+    small = _write(tmp_path / "small", [np.zeros((360, 640, 3), np.uint8)] * 6)
+    assert "640x360" in _error(capsys, base + ["--left", str(root / "L"), "--right",
+                                               str(small)])
+    bad = tmp_path / "bad.mp4"
+    bad.write_text("not a video")
+    assert "bad.mp4" in _error(capsys, base + ["--left", str(bad), "--right", str(root / "R")])
+    other = tmp_path / "other.json"
+    d = json.loads(calib.read_text())
+    d["T"] = [t * 1.01 for t in d["T"]]
+    other.write_text(json.dumps(d))
+    table = tmp_path / "table.json"
+    assert main(argv=["stereo", "register", "--calib", str(calib), "--left",
+                      str(root / "reg" / "0000.png"), "--right", str(root / "reg" / "0001.png"),
+                      "--out", str(table)]) == 0
+    capsys.readouterr()
+    assert "another calibration" in _error(
+        capsys, ["stereo", "track", "--calib", str(other), "--table", str(table), "--left",
+                 str(root / "L"), "--right", str(root / "R"), "--out", out])
+    assert "not found" in _error(capsys, ["stereo", "register", "--calib", str(calib),
+                                          "--left", str(tmp_path / "x.png"), "--right",
+                                          str(tmp_path / "y.png"), "--out", str(table)])
+
+
+def test_busy_port(files, capsys, tmp_path):
+    pytest.importorskip("jvtrack.server")
+    root, calib, _ = files
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        msg = _error(capsys, ["stereo", "track", "--calib", str(calib), "--left",
+                              str(root / "L"), "--right", str(root / "R"), "--out",
+                              str(tmp_path / "t.csv"), "--serve", f"127.0.0.1:{port}"])
+        assert "busy" in msg
+        msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
+                              "--port", str(port)])
+        assert "not found" in msg
