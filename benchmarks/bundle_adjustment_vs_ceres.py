@@ -1,14 +1,19 @@
-"""Bundle adjustment on BAL ladybug_49_7776: jvtrack against SciPy's sparse least_squares.
+"""Bundle adjustment on BAL ladybug-49-7776: jvtrack against Ceres and SciPy, in one run.
 
-Both run in this one process on the same problem. SciPy is set up as its bundle-adjustment
-cookbook does: ``least_squares(method="trf", jac_sparsity=<camera/point pattern>,
-x_scale="jac", ftol=1e-4)`` on a vectorized numpy residual. jvtrack runs ``bundle_adjust`` with its
-defaults; its compile time is reported apart from its solve time. The jvtrack result is also
-re-scored with the numpy residual, so both costs come from the same function.
+    JAX_PLATFORMS=cpu python benchmarks/bundle_adjustment_vs_ceres.py [--problem F] [--no-scipy]
+        [--dense] [--full]
 
-Targets (issue 3): jvtrack final cost <= 1.01 * 1.3409e4 and jvtrack solve >= 3x faster than SciPy.
+Like with like: COLMAP's cost (Ceres' peer here, ``bundle_adjustment_peers.py``) is zero for a
+point behind its camera, so every solver runs on the problem without the points behind a camera
+that observes them (ladybug: 10 points, 31 observations) and every final cost is the same numpy
+BAL residual of the returned cameras and points. ``--full`` also runs jvtrack on the full
+problem (its own cost). Times are wall clock (and CPU time: this machine is shared) of the solve
+alone; jvtrack's compile is reported apart. Ceres runs LM with SPARSE_SCHUR and with
+ITERATIVE_SCHUR + SCHUR_JACOBI, one thread, function tolerance 1e-6 (as jvtrack's default);
+SciPy ``least_squares`` with ftol 1e-6.
 
-    JAX_PLATFORMS=cpu python benchmarks/bundle_adjustment_vs_scipy.py [--maxiter 20]
+Targets (issue 14): jvtrack solve <= 2x Ceres SPARSE_SCHUR, final cost within 0.5% of Ceres',
+compile <= 5 s.
 """
 from __future__ import annotations
 
@@ -16,86 +21,84 @@ import argparse
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
-import scipy.sparse
-from scipy.optimize import least_squares
+from bundle_adjustment_peers import bal_cost, front_subset, solve_ceres, solve_scipy
 
 from jvtrack.calibration.bal import load_bal
-from jvtrack.calibration.bundle import timed_bundle_adjust
+from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust, timed_bundle_adjust
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 PROBLEM = DATA / "bal" / "ladybug_49_7776" / "problem-49-7776-pre.txt"
-REFERENCE_COST = 1.3409e4  # SciPy least_squares on this problem (DESIGN.md section 5)
 
 
-def numpy_residuals(cameras, points, cam_idx, pt_idx, obs):
-    """(M, 2) BAL residuals in numpy (Rodrigues formula, one row per observation)."""
-    cams, pts = cameras[cam_idx], points[pt_idx]
-    rvec = cams[:, :3]
-    theta = np.linalg.norm(rvec, axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        axis = np.where(theta > 0, rvec / theta, 0.0)
-    cos, sin = np.cos(theta), np.sin(theta)
-    dot = np.sum(pts * axis, axis=1, keepdims=True)
-    p_cam = cos * pts + sin * np.cross(axis, pts) + (1 - cos) * dot * axis + cams[:, 3:6]
-    p = -p_cam[:, :2] / p_cam[:, 2:3]
-    r2 = np.sum(p * p, axis=1, keepdims=True)
-    return cams[:, 6:7] * (1 + cams[:, 7:8] * r2 + cams[:, 8:9] * r2 ** 2) * p - obs
-
-
-def jacobian_sparsity(num_cameras, num_points, cam_idx, pt_idx):
-    """(2M, 9C + 3P) 0/1 pattern: each residual row depends on its camera and its point."""
-    m = len(cam_idx)
-    rows = np.repeat(np.arange(2 * m), 12)
-    cam_cols = cam_idx[:, None] * 9 + np.arange(9)
-    pt_cols = 9 * num_cameras + pt_idx[:, None] * 3 + np.arange(3)
-    cols = np.repeat(np.hstack([cam_cols, pt_cols]), 2, axis=0).ravel()
-    shape = (2 * m, 9 * num_cameras + 3 * num_points)
-    return scipy.sparse.csr_matrix((np.ones(rows.size, np.int8), (rows, cols)), shape=shape)
+def run_jvtrack(problem, **options):
+    """jvtrack's solve, a dict like the peers': compiled ahead of time (compile_seconds), then
+    the compiled solve timed (seconds, cpu_seconds) on a second call, so that the CPU time is
+    the solve's alone."""
+    result, compile_s, _ = timed_bundle_adjust(*problem, **options)
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = jax.block_until_ready(bundle_adjust(*problem, **options))
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    return dict(cameras=np.asarray(result.cameras), points=np.asarray(result.points),
+                seconds=wall, compile_seconds=compile_s, cpu_seconds=cpu,
+                iterations=int(result.iterations), own_cost=float(result.final_cost),
+                termination=TERMINATIONS[int(result.termination)])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problem", default=str(PROBLEM), help="BAL file (default: ladybug)")
-    parser.add_argument("--maxiter", type=int, default=20, help="jvtrack LM iteration cap")
+    parser.add_argument("--no-scipy", action="store_true", help="skip SciPy (minutes)")
+    parser.add_argument("--dense", action="store_true",
+                        help="also jvtrack with linear_solver='dense' (exact Schur + Cholesky)")
+    parser.add_argument("--full", action="store_true",
+                        help="also jvtrack on the full problem (behind-camera points kept)")
     args = parser.parse_args()
-    prob = load_bal(args.problem)
-    num_cameras, num_points = len(prob.cameras), len(prob.points)
-    print(f"{args.problem}: {num_cameras} cameras, {num_points} points, "
-          f"{len(prob.obs)} observations")
+    full = load_bal(args.problem)
+    problem, dropped = front_subset(full)
+    print(f"{args.problem}: {len(full.cameras)} cameras, {len(full.points)} points, "
+          f"{len(full.obs)} observations; like-with-like problem without {dropped} points "
+          f"behind a camera: {len(problem.points)} points, {len(problem.obs)} observations")
+    print(f"initial BAL cost {bal_cost(problem.cameras, problem.points, problem):.6e}")
+    print(f"\n{'solver':24s} {'steps':>5s} {'final BAL cost':>15s} {'/ceres':>8s} "
+          f"{'solve s':>8s} {'cpu s':>7s} {'solve/ceres':>11s} {'compile s':>9s}", flush=True)
 
-    result, compile_s, jv_solve_s = timed_bundle_adjust(*prob, maxiter=args.maxiter)
-    jv_cost = float(result.final_cost)
-    jv_rescored = 0.5 * np.sum(numpy_residuals(
-        np.asarray(result.cameras), np.asarray(result.points), prob.cam_idx, prob.pt_idx,
-        prob.obs) ** 2)
-
-    def fun(x):
-        split = 9 * num_cameras
-        return numpy_residuals(x[:split].reshape(-1, 9), x[split:].reshape(-1, 3),
-                               prob.cam_idx, prob.pt_idx, prob.obs).ravel()
-
-    x0 = np.hstack([prob.cameras.ravel(), prob.points.ravel()])
-    sparsity = jacobian_sparsity(num_cameras, num_points, prob.cam_idx, prob.pt_idx)
-    start = time.perf_counter()
-    sp = least_squares(fun, x0, jac_sparsity=sparsity, x_scale="jac", ftol=1e-4, method="trf")
-    sp_solve_s = time.perf_counter() - start
-
-    print(f"initial cost            {float(result.initial_cost):.6e} "
-          f"(numpy: {0.5 * np.sum(fun(x0) ** 2):.6e})")
-    print(f"jvtrack final cost      {jv_cost:.6e} (numpy re-score {jv_rescored:.6e}), "
-          f"{int(result.iterations)} LM iterations, "
-          f"ratio to reference {jv_cost / REFERENCE_COST:.4f}")
-    print(f"scipy   final cost      {sp.cost:.6e}, {sp.nfev} evaluations, "
-          f"ratio to reference {sp.cost / REFERENCE_COST:.4f}")
-    print(f"jvtrack compile         {compile_s:.2f} s (not in the solve time)")
-    print(f"jvtrack solve           {jv_solve_s:.2f} s")
-    print(f"scipy   solve           {sp_solve_s:.2f} s")
-    print(f"speed-up (scipy / jvtrack solve) {sp_solve_s / jv_solve_s:.1f}x")
-    cost_ok = jv_cost <= 1.01 * REFERENCE_COST
-    speed_ok = sp_solve_s >= 3 * jv_solve_s
-    print(f"targets: cost <= 1.01 x reference: {'met' if cost_ok else 'MISSED'}; "
-          f">= 3x faster than scipy: {'met' if speed_ok else 'MISSED'}")
+    solvers = [("ceres SPARSE_SCHUR", lambda: solve_ceres(problem, linear_solver="SPARSE_SCHUR")),
+               ("jvtrack", lambda: run_jvtrack(problem)),
+               ("ceres ITERATIVE_SCHUR",
+                lambda: solve_ceres(problem, linear_solver="ITERATIVE_SCHUR"))]
+    if args.dense:
+        solvers.append(("jvtrack dense", lambda: run_jvtrack(problem, linear_solver="dense")))
+    if not args.no_scipy:
+        solvers.append(("scipy least_squares", lambda: solve_scipy(problem)))
+    runs = {}
+    for name, solve in solvers:  # each row printed when done: a time limit keeps the rest
+        run = runs[name] = solve()
+        ceres = runs["ceres SPARSE_SCHUR"]
+        cost = bal_cost(run["cameras"], run["points"], problem)
+        ceres_cost = bal_cost(ceres["cameras"], ceres["points"], problem)
+        compile_s = run.get("compile_seconds")
+        print(f"{name:24s} {run['iterations']:5d} {cost:15.6e} {cost / ceres_cost:8.5f} "
+              f"{run['seconds']:8.2f} {run['cpu_seconds']:7.2f} "
+              f"{run['seconds'] / ceres['seconds']:11.2f} "
+              f"{'' if compile_s is None else f'{compile_s:9.2f}'}", flush=True)
+    jv, ceres = runs["jvtrack"], runs["ceres SPARSE_SCHUR"]
+    if "scipy least_squares" in runs:
+        print(f"speed-up over scipy: {runs['scipy least_squares']['seconds'] / jv['seconds']:.1f}x")
+    cost_ratio = (bal_cost(jv["cameras"], jv["points"], problem)
+                  / bal_cost(ceres["cameras"], ceres["points"], problem))
+    time_ratio = jv["seconds"] / ceres["seconds"]
+    print(f"targets: solve <= 2x ceres SPARSE_SCHUR: {time_ratio:.2f}x "
+          f"{'met' if time_ratio <= 2 else 'MISSED'}; cost within 0.5% of ceres: "
+          f"{cost_ratio:.5f} {'met' if abs(cost_ratio - 1) <= 5e-3 else 'MISSED'}; "
+          f"compile <= 5 s: {jv['compile_seconds']:.2f} s "
+          f"{'met' if jv['compile_seconds'] <= 5 else 'MISSED'}", flush=True)
+    if args.full:
+        whole = run_jvtrack(full)
+        print(f"jvtrack on the full problem: {whole['iterations']} steps, final cost "
+              f"{whole['own_cost']:.6e} ({whole['termination']}), solve "
+              f"{whole['seconds']:.2f} s, compile {whole['compile_seconds']:.2f} s")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ import gzip
 from pathlib import Path
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -111,13 +110,13 @@ def load_bal(path) -> BALProblem:
                                          f"point values: {tokens[expected]!r}")
     try:
         values = np.array(tokens, dtype=np.float64)
-    except ValueError:
+    except ValueError as error:
         for tok, line_no in zip(tokens, token_lines):
             try:
                 float(tok)
             except ValueError:
                 fail(int(line_no), f"parameter value {tok!r} is not a number")
-        raise BALFormatError(f"{path}: unparsable parameter values")
+        raise BALFormatError(f"{path}: unparsable parameter values") from error
     bad = ~np.isfinite(values)
     if bad.any():
         fail(int(token_lines[np.argmax(bad)]), "non-finite parameter value")
@@ -155,12 +154,13 @@ def bal_project(camera, point):
       (..., 2) image points in pixels (BAL frame: origin at the image center, y up).
     """
     rotation = rodrigues_to_matrix(camera[:3])
-    return _distort_project(point @ rotation.T + camera[3:6], camera[6], camera[7], camera[8])
+    return distort_project(point @ rotation.T + camera[3:6], camera[6], camera[7], camera[8])
 
 
-def _distort_project(p_cam, f, k1, k2):
-    """BAL projection of camera-frame points (..., 3) to pixels (..., 2); f, k1, k2 broadcast
-    against the leading axes (...)."""
+def distort_project(p_cam, f, k1, k2):
+    """BAL projection of camera-frame points ``P`` (..., 3) to pixels (..., 2):
+    ``f (1 + k1 |p|^2 + k2 |p|^4) p`` with ``p = -P[:2] / P[2]``; f, k1, k2 broadcast against
+    the leading axes (...)."""
     p = -p_cam[..., :2] / p_cam[..., 2:3]
     r2 = jnp.sum(p * p, axis=-1)
     return (f * (1.0 + k1 * r2 + k2 * r2 * r2))[..., None] * p
@@ -179,5 +179,6 @@ def bal_residuals(cameras, points, cam_idx, pt_idx, obs):
     """
     rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3), once per camera
     cams = cameras[cam_idx]
-    p_cam = jnp.einsum("mij,mj->mi", rotations[cam_idx], points[pt_idx]) + cams[:, 3:6]
-    return _distort_project(p_cam, cams[:, 6], cams[:, 7], cams[:, 8]) - obs
+    # R X as multiply + sum (XLA:CPU runs a batched 3x3 dot_general several times slower)
+    p_cam = jnp.sum(rotations[cam_idx] * points[pt_idx][:, None, :], axis=-1) + cams[:, 3:6]
+    return distort_project(p_cam, cams[:, 6], cams[:, 7], cams[:, 8]) - obs

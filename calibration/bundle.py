@@ -1,35 +1,44 @@
-"""Bundle adjustment of BAL cameras and points, solved with jaxopt's Levenberg-Marquardt.
+"""Bundle adjustment of BAL cameras and points: Levenberg-Marquardt with an exact Schur step.
 
 The problem: minimize ``0.5 * sum(residuals ** 2)`` (or the robust cost below) over every camera
-``(C, 9)`` and point ``(P, 3)`` of a BAL problem (camera model in ``bal.py``). It goes through the
-project's one LM wrapper (``lm.solve``, jaxopt) with a matrix-free, structured linear solve:
+``(C, 9)`` and point ``(P, 3)`` of a BAL problem (camera model in ``bal.py``). The solver is
+Ceres' trust-region Levenberg-Marquardt, written as one ``lax.while_loop``:
 
-* The parameter vector is ``z``, a column-scaled copy of ``x = [cameras.ravel(),
-  points.ravel()]``: ``x = x0 + s * z`` with ``s_i = 1 / ||J_i||`` at ``x0`` (the Jacobian column
-  norms, from 12 forward products with the probes below), the idea of SciPy's ``x_scale="jac"``.
-  jaxopt damps with ``mu * I``; in scaled coordinates that is Marquardt's ``mu * diag(J^T J)`` at
-  ``x0``, so a focal length (~400 px) and ``k2`` (~1e-13) are damped alike. Held parameters get
-  ``s_i = 0`` (exactly fixed, zero Jacobian column), and so do parameters no observation touches.
-* jaxopt hands the linear solver only ``matvec(v) = J^T J v`` (at the current, traced
-  parameters), ``b``, ``ridge`` and ``init``. Each residual depends on one camera and one point,
-  so the 9 camera columns of J can be probed together, and the 3 point columns too: 12 products
-  ``matvec(probe)`` give every 9x9 camera block ``U_c`` and 3x3 point block ``V_p`` of ``J^T J``
-  exactly. The solver eliminates the points (Schur complement ``S = U - W V^-1 W^T``, ``W`` the
-  camera-point coupling) and solves the reduced camera system by preconditioned conjugate
-  gradients, applying ``S`` implicitly as two ``matvec``s (``W^T x = matvec([x, 0])``,
-  ``W y = matvec([0, y])``), preconditioned by the camera blocks ``(U_c + ridge I)^-1``; the
-  points follow by back-substitution (``W^T x`` is accumulated in the CG loop). CG stops at the
-  relative residual ``min(cg_tol, sqrt(||b||))`` (a forcing sequence: cheap inexact steps far
-  from the optimum, superlinear convergence near it) or after ``cg_maxiter`` iterations, and
-  always starts from zero (jaxopt's ``init`` is the negated previous step; it is ignored).
-  Nothing is materialized beyond the blocks: memory is O(n), no (n, n) matrix, no dense
-  Jacobian. XLA hoists the linearization out of the CG loop, so an in-loop product costs about a
-  third of a standalone ``matvec`` (measured on ladybug).
-* The same probes give the diagonal of ``J^T J`` for jaxopt's initial damping
-  (``lm.solve(jtj_diag=...)``); jaxopt's own would take n products and an (n, n) identity.
-* Why not a hand-written LM loop with an explicit per-observation Jacobian: jaxopt's loop works
-  here, the structured solve fits its ``solver`` hook, and on ladybug it is far below SciPy's
-  time (benchmarks/bundle_adjustment_vs_scipy.py), so the project keeps its one LM.
+* Linearization: each observation's residual depends on one camera and one point, so the
+  Jacobian is per-observation blocks ``(M, 2, 9)`` and ``(M, 2, 3)`` from a vmapped
+  ``jax.jacfwd`` (12 tangents, one pass over the observations), Jacobi-scaled by
+  ``1 / (1 + ||J_i||)`` at the start (Ceres' ``jacobi_scaling``). Fixed parameters get scale 0.
+* Step: ``(J^T J + D / radius) dz = -J^T r``, ``D = clip(diag(J^T J), 1e-6, 1e32)``, solved by
+  eliminating the points (``schur.py``): a dense Cholesky of the reduced camera system
+  (``linear_solver="dense"``, Ceres' DENSE_SCHUR: exact) or PCG on it with Schur-Jacobi
+  preconditioning (``"pcg"``, Ceres' ITERATIVE_SCHUR); ``"auto"`` takes dense up to
+  ``DENSE_MAX_CAMERAS`` cameras and ``DENSE_MAX_PAIRS_PER_OBSERVATION`` pairs of observations of
+  one point per observation, PCG beyond.
+* Trust region (Ceres' defaults): initial radius 1e4; a step is accepted when the cost drops by
+  more than 1e-3 of the model's predicted drop (relative decrease ``rho``); then
+  ``radius /= max(1/3, 1 - (2 rho - 1)^3)`` and the Jacobian is recomputed; on rejection
+  ``radius /= nu``, ``nu *= 2`` and the same linearization is solved again.
+* Stopping (Ceres' rules and defaults): ``|cost change| <= function_tolerance * cost`` (1e-6),
+  ``max |J^T r| <= gradient_tolerance`` (1e-10, unscaled parameters), ``||step|| <=
+  parameter_tolerance * (||x|| + parameter_tolerance)`` (1e-8), or ``maxiter`` steps (50,
+  accepted or not). Tolerances are traced arguments: changing them does not recompile.
+
+Why not jaxopt's LM (measured on ladybug-49, 31,843 observations, this 2-core CPU, under load
+from other jobs; ``python benchmarks/bundle_adjustment_profile.py``): jaxopt hands its linear
+solver only ``v -> J^T J v``. One such product (linearize + transpose of the gather/scatter
+residual) took 119 ms, against 10 ms for the residual itself; recovering the 9x9 and 3x3 blocks
+took 12 products (1.24 s) and one Schur-PCG solve 2.1 s, and the compiled whole needed 93 s.
+With the Jacobian blocks explicit, the whole step (linearize, form and factor S, back-substitute)
+costs tens of milliseconds (the profile prints the numbers). jaxopt's loop also damps with
+``mu * I`` and re-evaluates the residual and gradient on both branches of its gain-ratio test.
+jaxopt stays for the gradients: ``jaxopt.implicit_diff.custom_root`` differentiates the optimum
+through its optimality condition (below).
+
+Gradients (reverse mode: ``jax.grad``, ``jax.vjp``) reach ``obs``, ``f_scale`` and the initial
+values of fixed parameters, by implicit differentiation of ``grad cost(x*) = 0`` on the free
+parameters (``_implicit_solve``: a dense Hessian solve for small problems, CG beyond). They
+need a problem without gauge freedom (hold enough cameras fixed): otherwise the Hessian is
+singular.
 
 Robust losses (SciPy's ``least_squares`` definitions, applied to each residual component): with
 ``z = (f / f_scale) ** 2`` the cost is ``0.5 * f_scale**2 * sum(rho(z))``, ``rho(z) = z``
@@ -48,11 +57,25 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jaxopt import implicit_diff, linear_solve
 
-from jvtrack.calibration import lm
-from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals
+from jvtrack.calibration import schur
+from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals, distort_project
+from jvtrack.calibration.rotation import rodrigues_to_matrix
 
 LOSSES = ("linear", "huber", "cauchy")
+LINEAR_SOLVERS = ("auto", "dense", "pcg")
+TERMINATIONS = ("running", "function_tolerance", "gradient_tolerance", "parameter_tolerance",
+                "max_iterations", "no_progress")
+# "auto" takes the dense solve up to 1,800 camera unknowns and 2 pairs of observations of one
+# point per observation: forming S costs 81 multiply-adds x 3 per pair, so on long tracks PCG is
+# cheaper (ladybug, 3.9 pairs per observation: dense step 0.76 s, PCG step 0.11 s of CPU)
+DENSE_MAX_CAMERAS = 200
+DENSE_MAX_PAIRS_PER_OBSERVATION = 2.0
+MIN_RELATIVE_DECREASE = 1e-3  # Ceres' min_relative_decrease
+INITIAL_RADIUS, MAX_RADIUS, MIN_RADIUS = 1e4, 1e16, 1e-32  # Ceres' trust region defaults
+MIN_DIAGONAL, MAX_DIAGONAL = 1e-6, 1e32  # Ceres' min_lm_diagonal, max_lm_diagonal
+IMPLICIT_DENSE_MAX = 3000  # gradients: dense Hessian solve up to this many unknowns
 
 
 class BundleResult(NamedTuple):
@@ -60,9 +83,10 @@ class BundleResult(NamedTuple):
     points: jax.Array  # (P, 3) float64 adjusted points
     initial_cost: jax.Array  # () float64 cost at the input (robust cost when a loss is set)
     final_cost: jax.Array  # () float64 cost at the result
-    iterations: jax.Array  # () int LM iterations run
-    gradient_norm: jax.Array  # () ||J^T r|| in column-scaled coordinates (pixels) at the result
-    converged: jax.Array  # () bool gradient_norm <= tol within maxiter, costs finite
+    iterations: jax.Array  # () int LM steps tried (accepted or rejected, as Ceres counts)
+    gradient_norm: jax.Array  # () max |J^T r| over the free parameters at the result
+    converged: jax.Array  # () bool a tolerance was met (not maxiter, not lack of progress)
+    termination: jax.Array  # () int index into TERMINATIONS
 
 
 def _rho_over_z(z, loss_code):
@@ -111,148 +135,219 @@ def _robust(f, f_scale, loss_code):
     return f * jnp.sqrt(_rho_over_z((f / f_scale) ** 2, loss_code))
 
 
-def _residuals(z, x0, scale, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
-    """Flat (2M,) robust residuals of the scaled parameters z (n,); x = x0 + scale * z."""
-    x = x0 + scale * z
+def _split(x, num_cameras):
     split = CAMERA_SIZE * num_cameras
-    cameras = x[:split].reshape(num_cameras, CAMERA_SIZE)
-    points = x[split:].reshape(-1, POINT_SIZE)
-    raw = bal_residuals(cameras, points, cam_idx, pt_idx, obs).reshape(-1)
-    return _robust(raw, f_scale, loss_code)
+    return x[:split].reshape(num_cameras, CAMERA_SIZE), x[split:].reshape(-1, POINT_SIZE)
 
 
-def _probes(n, *, num_cameras):
-    """(12, n) 0/1 probes: probe k < 9 sets component k of every camera, probes 9..11 component
-    k - 9 of every point. Cameras never share a residual, nor do points: the columns of J in
-    one probe touch disjoint residuals."""
-    split = CAMERA_SIZE * num_cameras
-    i = jnp.arange(n)
-    component = jnp.where(i < split, i % CAMERA_SIZE, CAMERA_SIZE + (i - split) % POINT_SIZE)
-    probes = component[None, :] == jnp.arange(CAMERA_SIZE + POINT_SIZE)[:, None]
-    return probes.astype(jnp.result_type(float))
+def _cost(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
+    cameras, points = _split(x, num_cameras)
+    raw = bal_residuals(cameras, points, cam_idx, pt_idx, obs)
+    return 0.5 * jnp.sum(_robust(raw, f_scale, loss_code) ** 2)
 
 
-def _probe_blocks(matvec, n, *, num_cameras):
-    """Camera blocks (C, 9, 9) and point blocks (P, 3, 3) of the block-structured ``J^T J``.
+def _robust_slope(f, f_scale, loss_code):
+    """d/df of the robust residual ``f * sqrt(rho(z) / z)``, elementwise (same shape as f)."""
+    def one(value):
+        return _robust(value, f_scale, loss_code)
+    return jax.vmap(jax.grad(one))(f.reshape(-1)).reshape(f.shape)
 
-    ``matvec``: v (n,) -> J^T J v. The camera part of ``matvec(probe k)`` is column k of every
-    camera block ``U_c`` (see ``_probes``); likewise for the point blocks ``V_p``.
+
+def _linearize(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
+    """Robust residuals (M, 2) and their per-observation Jacobian blocks (M, 2, 9), (M, 2, 3).
+
+    By the chain rule through the camera-frame point ``P = R X + t``: ``dR/dr`` once per camera
+    (``jax.jacfwd`` of the Rodrigues formula), the projection's derivative in ``P`` and
+    ``(f, k1, k2)`` per observation (``jax.jacfwd``, 6 tangents, elementwise code), the loss's
+    slope last; the products of the small blocks as multiply + sum (``schur.mat_mat``).
     """
-    split = CAMERA_SIZE * num_cameras
-    out = jax.vmap(matvec)(_probes(n, num_cameras=num_cameras))  # (12, n)
-    u = out[:CAMERA_SIZE, :split].reshape(CAMERA_SIZE, num_cameras, CAMERA_SIZE)
-    v = out[CAMERA_SIZE:, split:].reshape(POINT_SIZE, -1, POINT_SIZE)
-    return jnp.transpose(u, (1, 2, 0)), jnp.transpose(v, (1, 2, 0))  # [c, row, probe]
+    cameras, points = _split(x, num_cameras)
+    rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3)
+    d_rotations = jax.jacfwd(rodrigues_to_matrix)(cameras[:, :3])  # (C, 3, 3, C, 3)
+    d_rotations = jnp.einsum("cijck->cijk", d_rotations)  # (C, 3, 3, 3): dR_ij / dr_k
+    rot, point, cams = rotations[cam_idx], points[pt_idx], cameras[cam_idx]
+    p_cam = jnp.sum(rot * point[:, None, :], axis=-1) + cams[:, 3:6]
+    dp_dr = jnp.sum(d_rotations[cam_idx] * point[:, None, :, None], axis=2)  # (M, 3, 3)
+
+    def project(p, intrinsics):
+        return distort_project(p, intrinsics[0], intrinsics[1], intrinsics[2])
+
+    d_proj_dp, d_proj_di = jax.vmap(jax.jacfwd(project, argnums=(0, 1)))(p_cam, cams[:, 6:])
+    raw = jax.vmap(project)(p_cam, cams[:, 6:]) - obs
+    slope = _robust_slope(raw, f_scale, loss_code)[:, :, None]
+    jc = jnp.concatenate([schur.mat_mat(d_proj_dp, dp_dr), d_proj_dp, d_proj_di], axis=-1)
+    jp = schur.mat_mat(d_proj_dp, rot)
+    return _robust(raw, f_scale, loss_code), slope * jc, slope * jp
 
 
-def _column_norms_sq(linear_residuals, n, cam_idx, pt_idx, *, num_cameras):
-    """Squared column norms of J (n,), from 12 forward products J @ probe.
+class _Linearization(NamedTuple):
+    jc: jax.Array  # (M, 2, 9) scaled camera blocks
+    jp: jax.Array  # (M, 2, 3) scaled point blocks
+    blocks: schur.NormalBlocks
+    scale_c: jax.Array  # (C, 9) Jacobi scaling (0: held), from the first linearization
+    scale_p: jax.Array  # (P, 3)
 
-    ``linear_residuals``: v (n,) -> J v (2M,). Row pair m of ``J @ probe k`` holds the single
-    column entry of observation m's camera (k < 9) or point, so summing squares per camera or
-    point gives the column norms.
+
+class _State(NamedTuple):
+    x: jax.Array  # (n,) parameters
+    cost: jax.Array
+    lin: _Linearization  # at x unless stale
+    stale: jax.Array  # x moved since lin was computed
+    radius: jax.Array
+    nu: jax.Array  # Ceres' decrease factor
+    iteration: jax.Array
+    status: jax.Array  # index into TERMINATIONS
+
+
+def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *,
+        num_cameras, maxiter, linear_solver, pcg_maxiter):
+    """The LM loop (module docstring). Returns (x (n,), aux: iterations, status, max |g|).
+
+    One ``lax.while_loop``; each trip relinearizes if the last step was accepted (one
+    ``lax.cond``, the only place the Jacobian is computed, so it is compiled once), checks the
+    gradient, then tries one step. The loop runs once more after a stop to relinearize, so the
+    gradient is that of the result.
     """
-    products = jax.vmap(linear_residuals)(_probes(n, num_cameras=num_cameras))  # (12, 2M)
-    per_obs = jnp.sum(products.reshape(products.shape[0], -1, 2) ** 2, axis=-1).T  # (M, 12)
-    cams = jax.ops.segment_sum(per_obs[:, :CAMERA_SIZE], cam_idx, num_segments=num_cameras)
-    points = jax.ops.segment_sum(per_obs[:, CAMERA_SIZE:], pt_idx,
-                                 num_segments=(n - CAMERA_SIZE * num_cameras) // POINT_SIZE)
-    return jnp.concatenate([cams.reshape(-1), points.reshape(-1)])
-
-
-def _jtj_diagonal(matvec, n, *, num_cameras):
-    """diag(J^T J) (n,) from the 12 block probes."""
-    u, v = _probe_blocks(matvec, n, num_cameras=num_cameras)
-    return jnp.concatenate([jnp.diagonal(u, axis1=1, axis2=2).reshape(-1),
-                            jnp.diagonal(v, axis1=1, axis2=2).reshape(-1)])
-
-
-def _schur_solve(matvec, b, ridge, init=None, *, num_cameras, cg_maxiter, cg_tol):
-    """Solve ``(J^T J + ridge I) x = b`` by eliminating the points (see the module docstring).
-
-    The callable jaxopt's LM calls as ``solver(matvec, b, ridge=..., init=...)``; ``init`` is
-    ignored (CG starts at zero, so each step is a descent direction).
-    """
-    del init
-    n = b.shape[0]
-    split = CAMERA_SIZE * num_cameras
-    u, v = _probe_blocks(matvec, n, num_cameras=num_cameras)
-    u_inv = jnp.linalg.inv(u + ridge * jnp.eye(CAMERA_SIZE, dtype=b.dtype))
-    v_inv = jnp.linalg.inv(v + ridge * jnp.eye(POINT_SIZE, dtype=b.dtype))
-    zero_cams = jnp.zeros(split, b.dtype)
-    zero_points = jnp.zeros(n - split, b.dtype)
-
-    def points_solve(y):  # (V + ridge I)^-1 y over the point part
-        return jnp.einsum("pij,pj->pi", v_inv, y.reshape(-1, POINT_SIZE)).reshape(-1)
-
-    def precondition(r):
-        return jnp.einsum("cij,cj->ci", u_inv, r.reshape(num_cameras, CAMERA_SIZE)).reshape(-1)
-
-    b_cams, b_points = b[:split], b[split:]
-    rhs = b_cams - matvec(jnp.concatenate([zero_cams, points_solve(b_points)]))[:split]
-    # forcing sequence min(cg_tol, sqrt(||g||)) (Nocedal & Wright, Algorithm 7.1): inexact steps
-    # far from the optimum, superlinear convergence near it
-    stop = jnp.minimum(cg_tol, jnp.sqrt(jnp.linalg.norm(b))) * jnp.linalg.norm(rhs)
-
-    def keep_going(carry):
-        k, r = carry[0], carry[2]
-        return (k < cg_maxiter) & (jnp.linalg.norm(r) > stop)
-
-    def cg_step(carry):
-        k, x, r, p, rz, wt_x = carry
-        first = matvec(jnp.concatenate([p, zero_points]))  # [U p, W^T p]
-        coupled = matvec(jnp.concatenate([zero_cams, points_solve(first[split:])]))[:split]
-        sp = first[:split] + ridge * p - coupled  # S p, S = U + ridge I - W (V + ridge I)^-1 W^T
-        alpha = rz / (p @ sp)
-        r = r - alpha * sp
-        z = precondition(r)
-        rz_next = r @ z
-        # W^T x is accumulated alongside x, so the back-substitution needs no further product
-        return (k + 1, x + alpha * p, r, z + (rz_next / rz) * p, rz_next,
-                wt_x + alpha * first[split:])
-
-    z0 = precondition(rhs)
-    _, x_cams, _, _, _, wt_x = jax.lax.while_loop(
-        keep_going, cg_step, (jnp.asarray(0), jnp.zeros_like(rhs), rhs, z0, rhs @ z0,
-                              jnp.zeros_like(b_points)))
-    return jnp.concatenate([x_cams, points_solve(b_points - wt_x)])
-
-
-@functools.partial(jax.jit, static_argnames=("maxiter", "tol", "damping", "cg_maxiter", "cg_tol"))
-def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_points, f_scale,
-                   loss_code, *, maxiter, tol, damping, cg_maxiter, cg_tol):
-    num_cameras = cameras.shape[0]
-    residual_fn = functools.partial(_residuals, num_cameras=num_cameras)
-    x0 = jnp.concatenate([cameras.reshape(-1), points.reshape(-1)])
-    n = x0.shape[0]
-    ones, zeros = jnp.ones_like(x0), jnp.zeros_like(x0)
+    num_points = (x0.shape[0] - CAMERA_SIZE * num_cameras) // POINT_SIZE
+    ftol, gtol, ptol, pcg_tol = tolerances
     data = (cam_idx, pt_idx, obs, f_scale, loss_code)
-    _, linearized = jax.linearize(lambda z: residual_fn(z, x0, ones, *data), zeros)
-    column_sq = _column_norms_sq(linearized, n, cam_idx, pt_idx, num_cameras=num_cameras)
-    free = jnp.concatenate([free_cameras.reshape(-1), free_points.reshape(-1)])
-    observed = column_sq > 0
-    scale = jnp.where(free & observed, jax.lax.rsqrt(jnp.where(observed, column_sq, 1.0)), 0.0)
+    free_c, free_p = _split(free, num_cameras)
+    m = obs.shape[0]
 
-    initial = residual_fn(zeros, x0, scale, *data)
-    result = lm.solve(
-        residual_fn, zeros, x0, scale, *data,
-        maxiter=maxiter, tol=tol, damping=damping, stop_criterion="grad-l2-norm",
-        solver=functools.partial(_schur_solve, num_cameras=num_cameras,
-                                 cg_maxiter=cg_maxiter, cg_tol=cg_tol),
-        materialize_jac=False,
-        jtj_diag=functools.partial(_jtj_diagonal, n=n, num_cameras=num_cameras),
-        implicit_solve="cg",
-    )
-    x = x0 + scale * result.params
-    split = CAMERA_SIZE * num_cameras
+    def relinearize(state):
+        r, jc, jp = _linearize(state.x, *data, num_cameras=num_cameras)
+        first = state.iteration == 0
+        sq_c = jax.ops.segment_sum(jnp.sum(jc ** 2, axis=1), cam_idx, num_segments=num_cameras)
+        sq_p = jax.ops.segment_sum(jnp.sum(jp ** 2, axis=1), pt_idx, num_segments=num_points)
+        scale_c = jnp.where(first, jnp.where(free_c, 1.0 / (1.0 + jnp.sqrt(sq_c)), 0.0),
+                            state.lin.scale_c)
+        scale_p = jnp.where(first, jnp.where(free_p, 1.0 / (1.0 + jnp.sqrt(sq_p)), 0.0),
+                            state.lin.scale_p)
+        jc, jp = jc * scale_c[cam_idx][:, None, :], jp * scale_p[pt_idx][:, None, :]
+        blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
+                                     num_points=num_points)
+        return _Linearization(jc, jp, blocks, scale_c, scale_p)
+
+    def gradient_max(lin):  # max |J^T r| in the unscaled parameters, free ones only
+        def unscaled(g, s):
+            return jnp.where(s > 0, g / jnp.where(s > 0, s, 1.0), 0.0)
+        return jnp.maximum(jnp.max(jnp.abs(unscaled(lin.blocks.g_cameras, lin.scale_c))),
+                           jnp.max(jnp.abs(unscaled(lin.blocks.g_points, lin.scale_p)),
+                                   initial=0.0))
+
+    def try_step(state):
+        lin = state.lin
+        diag_c = jnp.clip(jnp.diagonal(lin.blocks.u, axis1=1, axis2=2), MIN_DIAGONAL,
+                          MAX_DIAGONAL) / state.radius
+        diag_p = jnp.clip(jnp.diagonal(lin.blocks.v, axis1=1, axis2=2), MIN_DIAGONAL,
+                          MAX_DIAGONAL) / state.radius
+        if linear_solver == "dense":
+            dc, dp = schur.dense_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
+                                      pt_idx, pairs)
+        else:
+            dc, dp, _ = schur.pcg_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
+                                       pt_idx, maxiter=pcg_maxiter, tol=pcg_tol)
+        dx = jnp.concatenate([(lin.scale_c * dc).reshape(-1), (lin.scale_p * dp).reshape(-1)])
+        candidate = state.x + dx
+        new_cost = _cost(candidate, *data, num_cameras=num_cameras)
+        j_step = schur.mat_vec(lin.jc, dc[cam_idx]) + schur.mat_vec(lin.jp, dp[pt_idx])
+        model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
+                       + 0.5 * jnp.sum(j_step ** 2))
+        finite = jnp.isfinite(new_cost) & jnp.isfinite(model_drop) & jnp.all(jnp.isfinite(dx))
+        drop = state.cost - new_cost
+        rho = drop / jnp.where(model_drop > 0, model_drop, 1.0)
+        accepted = finite & (model_drop > 0) & (rho > MIN_RELATIVE_DECREASE)
+        radius = jnp.where(
+            accepted,
+            jnp.minimum(state.radius / jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3),
+                        MAX_RADIUS),
+            state.radius / state.nu)
+        iteration = state.iteration + 1
+        status = jnp.select(
+            [finite & (jnp.abs(drop) <= ftol * state.cost),
+             finite & (jnp.linalg.norm(dx) <= ptol * (jnp.linalg.norm(state.x) + ptol)),
+             radius < MIN_RADIUS,
+             iteration >= maxiter],
+            [1, 3, 5, 4], 0)
+        return state._replace(
+            x=jnp.where(accepted, candidate, state.x),
+            cost=jnp.where(accepted, new_cost, state.cost),
+            stale=accepted, radius=radius, nu=jnp.where(accepted, 2.0, 2.0 * state.nu),
+            iteration=iteration, status=status)
+
+    def body(state):
+        lin = jax.lax.cond(state.stale, relinearize, lambda s: s.lin, state)
+        state = state._replace(lin=lin, stale=jnp.asarray(False),
+                               status=jnp.where((state.status == 0) & (gradient_max(lin) <= gtol),
+                                                2, state.status))
+        return jax.lax.cond(state.status == 0, try_step, lambda s: s, state)
+
+    dtype = x0.dtype
+    zeros_lin = _Linearization(
+        jnp.zeros((m, 2, CAMERA_SIZE), dtype), jnp.zeros((m, 2, POINT_SIZE), dtype),
+        schur.NormalBlocks(jnp.zeros((num_cameras, CAMERA_SIZE, CAMERA_SIZE), dtype),
+                           jnp.zeros((num_points, POINT_SIZE, POINT_SIZE), dtype),
+                           jnp.zeros((num_cameras, CAMERA_SIZE), dtype),
+                           jnp.zeros((num_points, POINT_SIZE), dtype)),
+        jnp.zeros((num_cameras, CAMERA_SIZE), dtype), jnp.zeros((num_points, POINT_SIZE), dtype))
+    state = _State(x0, _cost(x0, *data, num_cameras=num_cameras), zeros_lin, jnp.asarray(True),
+                   jnp.asarray(INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
+                   jnp.asarray(0))
+    state = jax.lax.while_loop(lambda s: (s.status == 0) | s.stale, body, state)
+    return state.x, (state.iteration, state.status, gradient_max(state.lin))
+
+
+def _implicit_solve(matvec, b):
+    """The linear solve of implicit differentiation, ``A u = b`` with ``A`` the Hessian of the
+    cost on the free parameters (identity on the held ones). Dense LU up to
+    ``IMPLICIT_DENSE_MAX`` unknowns: the Hessian mixes focal lengths (~500 px) with ``k2``
+    (~1e-2) and unpreconditioned CG does not converge on it; CG beyond (large problems, then
+    only as accurate as CG gets)."""
+    n = b.shape[0]
+    if n <= IMPLICIT_DENSE_MAX:
+        return jnp.linalg.solve(jax.vmap(matvec)(jnp.eye(n, dtype=b.dtype)).T, b)
+    return linear_solve.solve_cg(matvec, b, maxiter=10 * n)
+
+
+@functools.partial(jax.jit, static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
+def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_points, f_scale,
+                   loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
+    num_cameras = cameras.shape[0]
+    anchor = jnp.concatenate([cameras.reshape(-1), points.reshape(-1)])
+    free = jnp.concatenate([free_cameras.reshape(-1), free_points.reshape(-1)])
+    options = dict(num_cameras=num_cameras, maxiter=maxiter, linear_solver=linear_solver,
+                   pcg_maxiter=pcg_maxiter)
+
+    def optimality(x, anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs,
+                   tolerances):
+        held = jnp.where(free, x, anchor)
+        g = jax.grad(_cost)(held, cam_idx, pt_idx, obs, f_scale, loss_code,
+                            num_cameras=num_cameras)
+        return jnp.where(free, g, x - anchor)
+
+    @implicit_diff.custom_root(optimality, has_aux=True, solve=_implicit_solve)
+    def solve(init, anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances):
+        x0 = jnp.where(free, init, anchor)
+        return _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances,
+                   **options)
+
+    x, (iterations, status, gradient) = solve(
+        jax.lax.stop_gradient(anchor), anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free,
+        pairs, tolerances)
+    # the costs outside the solve, so that they carry gradients
+    data = (cam_idx, pt_idx, obs, f_scale, loss_code)
+    initial_cost = _cost(anchor, *data, num_cameras=num_cameras)
+    final_cost = _cost(x, *data, num_cameras=num_cameras)
+    out_cameras, out_points = _split(x, num_cameras)
     return BundleResult(
-        cameras=x[:split].reshape(cameras.shape),
-        points=x[split:].reshape(points.shape),
-        initial_cost=0.5 * jnp.sum(initial ** 2),
-        final_cost=result.cost,
-        iterations=result.iterations,
-        gradient_norm=result.gradient_norm,
-        converged=result.converged,
+        cameras=out_cameras,
+        points=out_points,
+        initial_cost=initial_cost,
+        final_cost=final_cost,
+        iterations=iterations,
+        gradient_norm=gradient,
+        converged=(status >= 1) & (status <= 3) & jnp.isfinite(final_cost),
+        termination=status,
     )
 
 
@@ -294,36 +389,92 @@ def _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
             jnp.asarray(f_scale, jnp.float64), loss_code)
 
 
+def _solver_choice(linear_solver, num_cameras, cam_idx, pt_idx, num_points):
+    """The linear solver ("dense" or "pcg") and the host-side pairs (None for "pcg")."""
+    if linear_solver not in LINEAR_SOLVERS:
+        raise ValueError(f"linear_solver must be one of {LINEAR_SOLVERS}, got {linear_solver!r}")
+    if linear_solver == "pcg" or (linear_solver == "auto" and num_cameras > DENSE_MAX_CAMERAS):
+        return "pcg", None
+    counts = np.bincount(np.asarray(pt_idx), minlength=num_points).astype(np.int64)
+    pair_count = int(np.sum(counts * (counts + 1) // 2))
+    if linear_solver == "auto" and pair_count > DENSE_MAX_PAIRS_PER_OBSERVATION * len(pt_idx):
+        return "pcg", None
+    pairs = schur.observation_pairs(cam_idx, pt_idx, num_cameras=num_cameras,
+                                    num_points=num_points)
+    return "dense", schur.Pairs(*(jnp.asarray(a) for a in pairs))
+
+
+def _tolerances(function_tolerance, gradient_tolerance, parameter_tolerance, pcg_tolerance):
+    for name, value in (("function_tolerance", function_tolerance),
+                        ("gradient_tolerance", gradient_tolerance),
+                        ("parameter_tolerance", parameter_tolerance),
+                        ("pcg_tolerance", pcg_tolerance)):
+        if not value >= 0:
+            raise ValueError(f"{name} must be non-negative, got {value}")
+    return jnp.asarray([function_tolerance, gradient_tolerance, parameter_tolerance,
+                        pcg_tolerance], jnp.float64)
+
+
+def _arguments(cameras, points, cam_idx, pt_idx, obs, *, loss, f_scale, fixed_cameras,
+               fixed_points, maxiter, function_tolerance, gradient_tolerance,
+               parameter_tolerance, linear_solver, pcg_maxiter, pcg_tolerance):
+    """(jitted positional args, static options) of ``_bundle_adjust``; needs x64 on."""
+    if maxiter < 1:
+        raise ValueError(f"maxiter must be at least 1, got {maxiter}")
+    args = _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
+                    f_scale, loss)
+    solver, pairs = _solver_choice(linear_solver, args[0].shape[0], cam_idx, pt_idx,
+                                   args[1].shape[0])
+    tolerances = _tolerances(function_tolerance, gradient_tolerance, parameter_tolerance,
+                             pcg_tolerance)
+    static = dict(maxiter=int(maxiter), linear_solver=solver, pcg_maxiter=int(pcg_maxiter))
+    return args + (pairs, tolerances), static
+
+
 def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_scale=1.0,
-                  fixed_cameras=None, fixed_points=None, maxiter=20, tol=1e-6, damping=1e-4,
-                  cg_maxiter=50, cg_tol=0.1) -> BundleResult:
+                  fixed_cameras=None, fixed_points=None, maxiter=50, function_tolerance=1e-6,
+                  gradient_tolerance=1e-10, parameter_tolerance=1e-8, linear_solver="auto",
+                  pcg_maxiter=100, pcg_tolerance=1e-2) -> BundleResult:
     """Bundle adjustment of BAL cameras and points (float64; jitted; see the module docstring).
 
     Args:
       cameras: (C, 9) float [rodrigues (3), t (3), f (px), k1, k2] initial cameras.
       points: (P, 3) float initial world points.
-      cam_idx, pt_idx: (M,) int camera and point of each observation.
+      cam_idx, pt_idx: (M,) int camera and point of each observation (concrete: the dense
+        solver lists the observation pairs on the host).
       obs: (M, 2) float observed image points, pixels (BAL frame).
       loss: "linear", "huber" or "cauchy" (SciPy's definitions, per residual component).
       f_scale: inlier scale of the robust loss, pixels (> 0; unused for "linear").
       fixed_cameras: None, (C,) bool (whole cameras) or (C, 9) bool (single parameters) to hold
         at their initial values (exactly).
       fixed_points: None, (P,) bool or (P, 3) bool, likewise.
-      maxiter: LM iteration cap; tol: stop when the column-scaled gradient norm ``||J^T r||``
-        (pixels) is at most tol; damping: initial LM damping relative to the largest diagonal
-        of J^T J (1 after column scaling).
-      cg_maxiter, cg_tol: iteration cap and relative residual of the reduced camera solve.
+      maxiter: cap on LM steps, accepted or rejected (Ceres' max_num_iterations, 50).
+      function_tolerance: stop when ``|cost change| <= function_tolerance * cost`` (Ceres, 1e-6).
+      gradient_tolerance: stop when ``max |J^T r| <= gradient_tolerance`` (Ceres, 1e-10).
+      parameter_tolerance: stop when ``||step|| <= parameter_tolerance * (||x|| +
+        parameter_tolerance)`` (Ceres, 1e-8).
+      linear_solver: "dense" (Cholesky of the reduced camera system), "pcg" (conjugate
+        gradients on it, for large problems) or "auto" (module docstring).
+      pcg_maxiter, pcg_tolerance: CG iteration cap and relative residual ("pcg" only).
     Returns:
       BundleResult (float64 arrays) with the cost ``0.5 * sum(residuals ** 2)`` (robust: the
       SciPy cost ``0.5 * f_scale**2 * sum(rho)``) before and after.
     Raises:
-      ValueError for wrong shapes, indices out of range, an unknown loss or f_scale <= 0.
+      ValueError for wrong shapes, indices out of range, an unknown loss or linear solver,
+      f_scale <= 0, maxiter < 1 or a negative tolerance.
+
+    The compiled solve depends on (C, P, M), the padded pair count (dense), the loss being
+    robust or not (no: the loss is an array) and the static options maxiter, linear_solver and
+    pcg_maxiter; tolerances, f_scale and the data do not recompile it.
     """
+    options = dict(loss=loss, f_scale=f_scale, fixed_cameras=fixed_cameras,
+                   fixed_points=fixed_points, maxiter=maxiter,
+                   function_tolerance=function_tolerance, gradient_tolerance=gradient_tolerance,
+                   parameter_tolerance=parameter_tolerance, linear_solver=linear_solver,
+                   pcg_maxiter=pcg_maxiter, pcg_tolerance=pcg_tolerance)
     with jax.enable_x64(True):
-        args = _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
-                        f_scale, loss)
-        return _bundle_adjust(*args, maxiter=maxiter, tol=tol, damping=damping,
-                              cg_maxiter=cg_maxiter, cg_tol=cg_tol)
+        args, static = _arguments(cameras, points, cam_idx, pt_idx, obs, **options)
+        return _bundle_adjust(*args, **static)
 
 
 def timed_bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, log=None, **options):
@@ -337,19 +488,18 @@ def timed_bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, log=None, **op
     """
     bound = inspect.signature(bundle_adjust).bind(cameras, points, cam_idx, pt_idx, obs, **options)
     bound.apply_defaults()
-    a = bound.arguments
-    static = {name: a[name] for name in ("maxiter", "tol", "damping", "cg_maxiter",
-                                         "cg_tol")}
+    named = {k: v for k, v in bound.arguments.items()
+             if k not in ("cameras", "points", "cam_idx", "pt_idx", "obs")}
     with jax.enable_x64(True):
-        args = _prepare(cameras, points, cam_idx, pt_idx, obs, a["fixed_cameras"],
-                        a["fixed_points"], a["f_scale"], a["loss"])
+        args, static = _arguments(cameras, points, cam_idx, pt_idx, obs, **named)
         log = log or (lambda message: None)
-        log(f"compiling bundle adjustment ({len(np.asarray(obs))} observations)...")
+        log(f"compiling bundle adjustment ({len(np.asarray(obs))} observations, "
+            f"{static['linear_solver']} Schur solve)...")
         start = time.perf_counter()
         compiled = _bundle_adjust.lower(*args, **static).compile()
         compile_seconds = time.perf_counter() - start
         log(f"compiled in {compile_seconds:.1f} s; solving (at most {static['maxiter']} "
-            f"LM iterations)...")
+            f"LM steps)...")
         start = time.perf_counter()
         result = jax.block_until_ready(compiled(*args))
         return result, compile_seconds, time.perf_counter() - start

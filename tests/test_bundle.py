@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from jvtrack.calibration import bundle
+from jvtrack.calibration import bundle, schur
 from jvtrack.calibration.bal import bal_project, bal_residuals, load_bal
 from jvtrack.calibration.bundle import bundle_adjust, robust_residuals, robust_rho
 
@@ -143,7 +143,7 @@ def _robust_values(z, f):
     """rho(z), the rewritten-residual cost, the SciPy-form cost and its gradient, per loss."""
     values = {}
     for loss in bundle.LOSSES:
-        def cost(g):
+        def cost(g, loss=loss):
             return 0.5 * jnp.sum(robust_residuals(g, 2.0, loss=loss) ** 2)
         values[loss] = (robust_rho(z, loss=loss), cost(f),
                         0.5 * 4.0 * jnp.sum(robust_rho((f / 2.0) ** 2, loss=loss)),
@@ -166,29 +166,40 @@ def test_robust_rho_definitions_and_gradients():
 
 
 @jax.jit
-def _structured_and_dense(jac, b, ridge, cam_idx, pt_idx):
-    jtj = jac.T @ jac
-    got = bundle._schur_solve(lambda v: jtj @ v, b, ridge, None, num_cameras=3, cg_maxiter=200,
-                              cg_tol=1e-12)
-    want = jnp.linalg.solve(jtj + ridge * jnp.eye(b.size), b)
-    diagonal = bundle._jtj_diagonal(lambda v: jtj @ v, b.size, num_cameras=3)
-    column_sq = bundle._column_norms_sq(lambda v: jac @ v, b.size, cam_idx, pt_idx, num_cameras=3)
-    return got, want, diagonal, column_sq, jnp.diag(jtj)
+def _schur_steps(jc, jp, r, diag_c, diag_p, cam_idx, pt_idx, pairs):
+    blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=3, num_points=7)
+    dense = schur.dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs)
+    pcg = schur.pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, maxiter=200,
+                         tol=1e-14)
+    return blocks, dense, pcg
 
 
-def test_structured_solve_matches_dense_solve():
-    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+def test_schur_steps_match_dense_solve():
+    """Both Schur steps solve (J^T J + D) d = -J^T r exactly as a dense solve of the full system
+    (random Jacobian blocks on the synthetic problem's structure)."""
+    _, _, cam_idx, pt_idx, obs = _synthetic()
+    rng = np.random.default_rng(5)
+    m = len(obs)
+    jc, jp, r = rng.normal(size=(m, 2, 9)), rng.normal(size=(m, 2, 3)), rng.normal(size=(m, 2))
+    jac = np.zeros((2 * m, 27 + 21))
+    for k, (c, p) in enumerate(zip(cam_idx, pt_idx)):
+        jac[2 * k:2 * k + 2, 9 * c:9 * c + 9] = jc[k]
+        jac[2 * k:2 * k + 2, 27 + 3 * p:27 + 3 * p + 3] = jp[k]
+    damping = rng.uniform(0.1, 1.0, 48)
+    want = np.linalg.solve(jac.T @ jac + np.diag(damping), -jac.T @ r.ravel())
+    pairs = schur.observation_pairs(cam_idx, pt_idx, num_cameras=3, num_points=7)
+    assert len(pairs.first) == 64 and np.sum(pairs.weight > 0) == 19 + sum(
+        n * (n - 1) // 2 for n in np.bincount(pt_idx))
     with jax.enable_x64(True):
-        x = np.hstack([cameras.ravel(), points.ravel()])
-        jac = np.asarray(jax.jit(jax.jacfwd(lambda x: bal_residuals(
-            x[:27].reshape(3, 9), x[27:].reshape(7, 3), cam_idx, pt_idx, obs + 1.0).ravel()))(x))
-        jac = jac / np.linalg.norm(jac, axis=0) * np.linspace(0.5, 2.0, x.size)
-        b = np.random.default_rng(5).normal(size=x.shape)
-        got, want, diagonal, column_sq, dense_diag = _structured_and_dense(
-            jac, b, 1e-3, cam_idx, pt_idx)
-    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(diagonal, dense_diag, rtol=1e-12)
-    np.testing.assert_allclose(column_sq, dense_diag, rtol=1e-12)
+        blocks, (dc, dp), (pc, pp, iterations) = _schur_steps(
+            jc, jp, r, damping[:27].reshape(3, 9), damping[27:].reshape(7, 3), cam_idx, pt_idx,
+            pairs)
+    jtj = jac.T @ jac
+    np.testing.assert_allclose(blocks.u[1], jtj[9:18, 9:18], rtol=1e-12)
+    np.testing.assert_allclose(blocks.v[4], jtj[27 + 12:27 + 15, 27 + 12:27 + 15], rtol=1e-12)
+    np.testing.assert_allclose(np.hstack([np.ravel(dc), np.ravel(dp)]), want, rtol=1e-9)
+    np.testing.assert_allclose(np.hstack([np.ravel(pc), np.ravel(pp)]), want, rtol=1e-8)
+    assert 0 < int(iterations) <= 27  # CG converges in at most n steps (27 camera unknowns)
 
 
 def test_same_shapes_compile_once(dubrovnik):

@@ -1,0 +1,109 @@
+"""Synthetic BAL problems: a random street-like scene seen by a row of BAL cameras.
+
+The cameras stand on a line (spacing 1 along world x, small random rotations and heights) and
+look along world +y; each point lies in front of a run of consecutive cameras (its track, 2 to
+6 long, 4 on average, as ladybug's 4.1) and is observed by all of them. So the reduced camera
+system is banded, as in a real sequence, and the problem grows linearly with the cameras.
+Observations get Gaussian pixel noise, a small fraction of them a gross error (outliers), and
+the initial values are the true ones perturbed. numpy only (host-side data generation).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from jvtrack.calibration.bal import BALProblem
+
+# ladybug-49-7776: 49 cameras, 7,776 points, 31,843 observations
+LADYBUG_CAMERAS, LADYBUG_POINTS = 49, 7776
+
+
+class SyntheticBAL(NamedTuple):
+    problem: BALProblem  # perturbed initial cameras and points, noisy observations
+    cameras: np.ndarray  # (C, 9) true cameras
+    points: np.ndarray  # (P, 3) true points
+    outliers: np.ndarray  # (M,) bool observations given a gross error
+
+
+def rotation_matrices(rvec):
+    """(N, 3) Rodrigues vectors -> (N, 3, 3) rotation matrices (numpy)."""
+    theta = np.linalg.norm(rvec, axis=-1)[:, None, None]
+    axis = rvec / np.maximum(theta[:, :, 0], 1e-300)
+    k = np.zeros(rvec.shape[:1] + (3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k = k - np.swapaxes(k, 1, 2)
+    return np.eye(3) + np.sin(theta) * k + (1.0 - np.cos(theta)) * (k @ k)
+
+
+def _matrix_to_rodrigues(r):
+    """(N, 3, 3) rotations (angles < pi) -> (N, 3) Rodrigues vectors (numpy)."""
+    angle = np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    axis = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]],
+                    axis=-1)
+    scale = np.where(angle > 1e-12, angle / np.maximum(2.0 * np.sin(angle), 1e-300), 0.5)
+    return axis * scale[:, None]
+
+
+def project(cameras, points, cam_idx, pt_idx):
+    """BAL projection (bal.py's model) of every observation, numpy: (M, 2) pixels."""
+    cams = cameras[cam_idx]
+    p_cam = (np.einsum("mij,mj->mi", rotation_matrices(cams[:, :3]), points[pt_idx])
+             + cams[:, 3:6])
+    p = -p_cam[:, :2] / p_cam[:, 2:3]
+    r2 = np.sum(p * p, axis=1, keepdims=True)
+    return cams[:, 6:7] * (1.0 + cams[:, 7:8] * r2 + cams[:, 8:9] * r2 ** 2) * p
+
+
+def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-3,
+                  outlier_px=30.0, seed=0) -> SyntheticBAL:
+    """A random BAL problem (module docstring).
+
+    Args:
+      num_cameras: C >= 6 cameras; num_points: P points.
+      noise_px: standard deviation of the pixel noise; outlier_fraction: fraction of the
+        observations displaced by a uniform error of up to ``outlier_px`` pixels per axis.
+      seed: numpy random seed.
+    Returns:
+      SyntheticBAL: the problem (float64 cameras (C, 9) [rodrigues, t, f, k1, k2], points
+      (P, 3), int32 cam_idx, pt_idx (M,), obs (M, 2)) starting from perturbed values, the true
+      cameras and points, and the outlier mask. M is about 4 P.
+    Raises:
+      ValueError for fewer than 6 cameras or no points.
+    """
+    if num_cameras < 6 or num_points < 1:
+        raise ValueError(f"need at least 6 cameras and 1 point, got {num_cameras}, {num_points}")
+    rng = np.random.default_rng(seed)
+    # camera k at (k, small height, 0), looking along +y: camera -z = world +y
+    base = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    tilt = rotation_matrices(rng.normal(0.0, 0.02, (num_cameras, 3)))
+    rotations = tilt @ base
+    centers = np.stack([np.arange(num_cameras, dtype=float), np.zeros(num_cameras),
+                        rng.normal(0.0, 0.05, num_cameras)], axis=-1)
+    cameras = np.concatenate([
+        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
+        rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
+        rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
+
+    length = rng.integers(2, 7, num_points)  # track lengths 2..6
+    first = rng.integers(0, num_cameras - length + 1)
+    middle = first + 0.5 * (length - 1)
+    depth = rng.uniform(4.0, 12.0, num_points)
+    points = np.stack([middle + rng.uniform(-0.3, 0.3, num_points) * depth / 4.0, depth,
+                       rng.uniform(-0.4, 0.4, num_points) * depth], axis=-1)
+    pt_idx = np.repeat(np.arange(num_points), length)
+    cam_idx = np.repeat(first, length) + (np.arange(len(pt_idx))
+                                          - np.repeat(np.cumsum(length) - length, length))
+    obs = project(cameras, points, cam_idx, pt_idx) + rng.normal(0.0, noise_px, (len(pt_idx), 2))
+    outliers = rng.random(len(pt_idx)) < outlier_fraction
+    obs[outliers] += rng.uniform(-outlier_px, outlier_px, (int(outliers.sum()), 2))
+
+    start_cameras = cameras.copy()
+    start_cameras[:, :3] = _matrix_to_rodrigues(
+        rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations)
+    start_cameras[:, 3:6] += rng.normal(0.0, 0.02, (num_cameras, 3))
+    start_cameras[:, 6] *= 1.0 + rng.normal(0.0, 0.01, num_cameras)
+    start_points = points + rng.normal(0.0, 0.02, points.shape) * depth[:, None] / 4.0
+    problem = BALProblem(start_cameras, start_points, cam_idx.astype(np.int32),
+                         pt_idx.astype(np.int32), obs)
+    return SyntheticBAL(problem, cameras, points, outliers)

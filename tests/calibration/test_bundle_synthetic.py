@@ -1,0 +1,47 @@
+"""Bundle adjustment on synthetic BAL problems (no shared data): both Schur solvers reach the
+optimum (a cost at or below that of the true scene), at the noise level."""
+import numpy as np
+import pytest
+
+from jvtrack.calibration import bal_synthetic
+from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return bal_synthetic.synthetic_bal(8, 150, noise_px=0.5, outlier_fraction=0.0, seed=1)
+
+
+def _cost(cameras, points, problem):
+    residual = bal_synthetic.project(cameras, points, problem.cam_idx, problem.pt_idx)
+    return 0.5 * np.sum((residual - problem.obs) ** 2)
+
+
+def test_generator_shapes_and_truth(scene):
+    problem = scene.problem
+    m = len(problem.obs)
+    assert problem.cameras.shape == (8, 9) and problem.points.shape == (150, 3)
+    assert 2 * 150 <= m <= 6 * 150 and problem.cam_idx.shape == problem.pt_idx.shape == (m,)
+    # every observation is of a point in front of its camera, noise 0.5 px around the truth
+    truth = bal_synthetic.project(scene.cameras, scene.points, problem.cam_idx, problem.pt_idx)
+    assert np.std(problem.obs - truth) == pytest.approx(0.5, rel=0.1)
+    assert _cost(problem.cameras, problem.points, problem) > 10 * _cost(
+        scene.cameras, scene.points, problem)
+    with pytest.raises(ValueError, match="at least 6 cameras"):
+        bal_synthetic.synthetic_bal(5, 10)
+
+
+@pytest.mark.parametrize("solver", ["dense", "pcg"])
+def test_solvers_reach_the_optimum(scene, solver):
+    problem = scene.problem
+    result = bundle_adjust(*problem, linear_solver=solver, pcg_tolerance=1e-6)
+    final = _cost(np.asarray(result.cameras), np.asarray(result.points), problem)
+    assert final == pytest.approx(float(result.final_cost), rel=1e-9)
+    # the true scene is one candidate: the least-squares optimum is at most its cost
+    assert final <= _cost(scene.cameras, scene.points, problem) * (1 + 1e-6)
+    assert bool(result.converged)
+    assert TERMINATIONS[int(result.termination)] in ("function_tolerance", "gradient_tolerance",
+                                                     "parameter_tolerance")
+    # noise-level optimum: 0.5 sigma^2 (2M - n + 7) for 2M residuals, n unknowns, a 7-dof gauge
+    m, n = len(problem.obs), problem.cameras.size + problem.points.size
+    assert final == pytest.approx(0.5 * 0.5 ** 2 * (2 * m - n + 7), rel=0.15)
