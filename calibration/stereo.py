@@ -58,7 +58,8 @@ def unpack(x):
     """Inverse of ``pack``."""
     n = camera.INTRINSICS_SIZE
     poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
-    return x[:n], x[n : 2 * n], x[2 * n : 2 * n + 3], x[2 * n + 3 : _N_CAMERA], poses[:, :3], poses[:, 3:]
+    return (x[:n], x[n : 2 * n], x[2 * n : 2 * n + 3], x[2 * n + 3 : _N_CAMERA], poses[:, :3],
+            poses[:, 3:])
 
 
 def _project_right(intrinsics, rvec, tvec, rvecs, tvecs, object_points):
@@ -142,8 +143,10 @@ def calibrate(object_points, corners_left, corners_right, image_size, *, maxiter
     image_size: (2,) [width, height] px (both cameras). Returns StereoCalibration.
     """
     _check_shapes(corners_left, corners_right)
-    left = mono.calibrate(object_points, corners_left, image_size, maxiter=maxiter)
-    right = mono.calibrate(object_points, corners_right, image_size, maxiter=maxiter)
+    # both mono calibrations as one vmapped solve: traced and compiled once, not twice
+    both = jax.vmap(functools.partial(mono.calibrate, maxiter=maxiter), in_axes=(None, 0, None))(
+        object_points, jnp.stack([corners_left, corners_right]), image_size)
+    left, right = (jax.tree_util.tree_map(lambda a, i=i: a[i], both) for i in (0, 1))
     x0 = _initial_parameters(left, right)
     degenerate = left.degenerate | right.degenerate
     return refine(x0, object_points, corners_left, corners_right, degenerate, maxiter=maxiter)
