@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jvtrack.stereo import messages, pipeline, pivot, reasons, report, simulate, smoothing
+from jvtrack.stereo import messages, pipeline, pivot, reasons, report, simulate, smoothing, track
 from jvtrack.stereo import table as table_mod
 
 WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth is wrong
@@ -24,14 +24,8 @@ WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth i
 
 def _rows(pose, t, smoothed):
     for i in range(len(t)):
-        row = {"frame": i, "ok": bool(pose.ok[i]), "reason": reasons.name(pose.reason[i]),
-               "t": float(t[i])}
-        for name, vec in (("tip", pose.tip[i]), ("dir", pose.direction[i])):
-            row.update({f"{name}_{a}": float(v) for a, v in zip("xyz", vec)})
-        for k, color in enumerate(messages.COLORS):
-            row.update({f"{color}_{a}": float(v) for a, v in zip("xyz", pose.leds[i, k])})
-        row.update({c: float(v) for c, v in zip(messages.SMOOTH_COLUMNS, smoothed[i])})
-        yield row
+        yield track.pose_row(i, t[i], pose.ok[i], pose.reason[i], pose.tip[i],
+                             pose.direction[i], pose.leds[i], smoothed[i])
 
 
 def _rms(x):

@@ -18,9 +18,9 @@ by two windows counts once (same root pixel).
 
 Stereo: same-colour blobs of the two images are matched when their symmetric epipolar distance
 (``calibration.epipolar``, undistorted pixels) is below ``epipolar_tol`` px, and triangulated
-(``calibration.triangulation.linear``, DLT on undistorted normalized coordinates; with
-``PipelineConfig.refine`` the three chosen points are refined by LM on the reprojection
-error, ``triangulation.triangulate``). Post-processing as the text says: points too far from
+(``calibration.triangulation.linear``, DLT on undistorted normalized coordinates: it agrees
+with cv2.triangulatePoints to 0.02 mm in the tests, and an LM refinement per point would be a
+loop per pair). Post-processing as the text says: points too far from
 the table (height outside [height_min, height_max] in the table frame; without a table,
 depth outside [near, far] in the left camera) are removed, then points farther than
 ``max_spread`` from the candidates' average (a coordinate-wise median, robust to the outliers
@@ -61,7 +61,6 @@ class PipelineConfig:
     acquire_windows: int = 8  # windows placed at (re-)acquisition
     blur_radius: int = 3  # Gaussian filter taps each side
     max_pairs: int = 12  # stereo candidate pairs kept after the epipolar test
-    refine: bool = False  # LM-refine the three chosen points (triangulation.triangulate)
 
 
 class PipelineParams(NamedTuple):
@@ -273,11 +272,6 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
     count = jnp.sum(of_color, axis=1)
     pick = jnp.argmax(of_color, axis=1)
     leds = pts[pick]
-    if cfg.refine:
-        uv = jnp.stack([cl.xy[il[pick]], cr.xy[ir[pick]]])
-        rv = jnp.stack([jnp.zeros(3, jnp.float32), _rodrigues(geom.R)])
-        tri = triangulation.triangulate(uv, geom.intrinsics, rv, trans)
-        leds = tri.points @ geom.T_out_left[:3, :3].T + geom.T_out_left[:3, 3]
     sides = jnp.linalg.norm(leds - jnp.roll(leds, -1, axis=0), axis=-1)
     normal_len = jnp.linalg.norm(tip_mod.normal(leds))
     degenerate = normal_len <= 1e-3 * jnp.sum(sides) ** 2
@@ -303,12 +297,6 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
         uv=jnp.where(ok, uv_out, nan),
         acquired=jnp.bool_(acquired),
     ), sides
-
-
-def _rodrigues(r):
-    from jvtrack.calibration import rotation
-
-    return rotation.matrix_to_rodrigues(r)
 
 
 def _detect(lefts, rights, i, geom, state, cfg, params, *, acquire):

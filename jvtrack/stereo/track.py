@@ -22,6 +22,19 @@ _mean_step = jax.jit(smoothing.mean_update)
 _kalman_step = jax.jit(smoothing.kalman_update)
 
 
+def pose_row(frame, t, ok, reason, tip, direction, leds, smoothed=None) -> dict:
+    """A traj.csv row (``messages.write_trajectory``) from one pose: leds (3, 3) red, green,
+    blue; smoothed (3,) or None (no smooth_* columns)."""
+    row = {"frame": int(frame), "ok": bool(ok), "reason": reasons.name(reason), "t": float(t)}
+    for name, vec in (("tip", tip), ("dir", direction)):
+        row.update({f"{name}_{a}": float(v) for a, v in zip("xyz", vec)})
+    for k, color in enumerate(messages.COLORS):
+        row.update({f"{color}_{a}": float(v) for a, v in zip("xyz", leds[k])})
+    if smoothed is not None:
+        row.update({c: float(v) for c, v in zip(messages.SMOOTH_COLUMNS, smoothed)})
+    return row
+
+
 class StreamTracker:
     """Online tracker: ``row, message = tracker(left, right, t)`` per pair."""
 
@@ -42,21 +55,16 @@ class StreamTracker:
             config=self.config, params=self.params,
         )
         pose = jax.tree_util.tree_map(np.asarray, pose)
-        row = {"frame": self.frame, "ok": bool(pose.ok), "reason": reasons.name(pose.reason),
-               "t": float(t)}
-        for name, vec in (("tip", pose.tip), ("dir", pose.direction)):
-            row.update({f"{name}_{a}": float(v) for a, v in zip("xyz", vec)})
-        for k, color in enumerate(messages.COLORS):
-            row.update({f"{color}_{a}": float(v) for a, v in zip("xyz", pose.leds[k])})
-        tip = pose.tip
+        tip, smoothed = pose.tip, None
         if self.smooth != "none":
             if self.smooth == "mean":
                 self.sstate, sm = _mean_step(self.sstate, jnp.asarray(pose.tip), pose.ok)
             else:
                 self.sstate, sm = _kalman_step(self.sstate, jnp.asarray(pose.tip), pose.ok,
                                                self.kparams)
-            tip = np.asarray(sm)
-            row.update({c: float(v) for c, v in zip(messages.SMOOTH_COLUMNS, tip)})
+            tip = smoothed = np.asarray(sm)
+        row = pose_row(self.frame, t, pose.ok, pose.reason, pose.tip, pose.direction,
+                       pose.leds, smoothed)
         leds = {c: pose.leds[k] for k, c in enumerate(messages.COLORS)}
         msg = messages.pose_message(self.frame, t, pose.ok, row["reason"], tip,
                                     pose.direction, leds)
