@@ -98,14 +98,26 @@ def run_demo(args) -> int:
 def _print_trackability(frames, boxes, method) -> None:
     """The first frame's track-ability, and the lowest along the ground truth: the score rates
     one frame (how distinct the target is there), so it cannot foresee a later stretch where the
-    target is hard to tell from its surroundings."""
-    from jvtrack import api
+    target is hard to tell from its surroundings. Every frame is scored in one jitted, vmapped
+    call of the tracker's ``trackability``."""
+    import functools
 
-    first = api.trackability(frames[0], boxes[0], method=method)
-    scores = [api.trackability(f, b, method=method) for f, b in zip(frames[1:], boxes[1:])]
-    low = int(np.argmin([float(s.split()[0]) for s in scores]))
-    print(f"track-ability at init: {first} (a prediction from frame 0 alone); lowest along the "
-          f"ground truth: {scores[low]} at frame {low + 1}")
+    import jax
+    import jax.numpy as jnp
+
+    from jvtrack.trackers import get_tracker
+    from jvtrack.trackers.trackability import describe
+
+    tracker = get_tracker(method)
+    weights = tracker.load_weights() if tracker.load_weights is not None else None
+    score = functools.partial(tracker.trackability, config=tracker.default_config,
+                              params=tracker.default_params(), weights=weights)
+    every = jax.jit(jax.vmap(score, in_axes=(0, 0, None)))(
+        frames, jnp.asarray(boxes, jnp.float32), jnp.asarray(frames.shape[1:3], jnp.int32))
+    low = int(np.argmin(np.asarray(every.score)[1:])) + 1
+    at = lambda t: describe(jax.tree.map(lambda a: a[t], every))
+    print(f"track-ability at init: {at(0)} (a prediction from frame 0 alone); lowest along the "
+          f"ground truth: {at(low)} at frame {low}")
 
 
 def run_track(args) -> int:
@@ -130,8 +142,8 @@ def run_track(args) -> int:
     if args.video:
         gt = seq.boxes if np.isfinite(seq.boxes[1:]).any() else None  # a folder's ground truth
         path = out / f"{name}.mp4"
-        with progress.bar(kept, desc=f"writing {path.name}", unit="frame") as written:
-            video.write_annotated_video(path, written, boxes, gt=gt)
+        with progress.bar(kept, desc=f"writing {path.name}", unit="frame") as annotated:
+            video.write_annotated_video(path, annotated, boxes, gt=gt)
         print(f"wrote {path}")
     return 0
 
