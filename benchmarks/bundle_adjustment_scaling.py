@@ -8,7 +8,9 @@ Problems: ``jvtrack.calibration.bal_synthetic.synthetic_bal(49 s, 7776 s)`` (a r
 cameras over a random scene, tracks of 2 to 6 cameras, about 4 s x 7,776 observations),
 0.5 px noise, 0.1% outliers of up to 30 px, perturbed initial values; the same seed for both
 solvers. Each solve runs in its own child process (this script with ``--child``), so that its
-peak resident memory (ru_maxrss, minus the resident size just before the solve) is its own.
+peak resident memory (ru_maxrss, minus the resident size just before the solve; for jvtrack
+after the compile, whose own peak can still dominate at small sizes, so jvtrack's XLA buffer
+total, arguments + outputs + temporaries from ``memory_analysis``, is printed too) is its own.
 jvtrack runs ``bundle_adjust`` with its defaults (``linear_solver="auto"``: PCG at these
 sizes), Ceres LM with ITERATIVE_SCHUR + SCHUR_JACOBI and with SPARSE_SCHUR, one thread; both
 with function tolerance 1e-6 and the same iteration cap. Costs: the numpy BAL cost of each
@@ -41,15 +43,32 @@ def child(solver, scale, seed, maxiter):
     """Solve one problem in this process; print one JSON line."""
     scene = _problem(scale, seed)
     problem = scene.problem
-    before = rss_mb()
+    before = rss_mb()  # jvtrack: reset after its compile
     if solver == "jvtrack":
-        from jvtrack.calibration.bundle import TERMINATIONS, timed_bundle_adjust
+        import jax
 
-        cpu = time.process_time()
-        result, compile_s, solve_s = timed_bundle_adjust(*problem, maxiter=maxiter)
-        out = dict(seconds=solve_s, compile_seconds=compile_s,
-                   cpu_seconds=time.process_time() - cpu, iterations=int(result.iterations),
-                   termination=TERMINATIONS[int(result.termination)])
+        from jvtrack.calibration import bundle
+
+        options = dict(loss="linear", f_scale=1.0, fixed_cameras=None, fixed_points=None,
+                       maxiter=maxiter, function_tolerance=1e-6, gradient_tolerance=1e-10,
+                       parameter_tolerance=1e-8, linear_solver="auto", pcg_maxiter=100,
+                       pcg_tolerance=1e-2)  # bundle_adjust's defaults, maxiter as given
+        with jax.enable_x64(True):
+            args, static = bundle._arguments(*problem, **options)
+            start = time.perf_counter()
+            compiled = bundle._bundle_adjust.lower(*args, **static).compile()
+            compile_s = time.perf_counter() - start
+            memory = compiled.memory_analysis()
+            before = rss_mb()
+            wall, cpu = time.perf_counter(), time.process_time()
+            result = jax.block_until_ready(compiled(*args))
+            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        out = dict(seconds=wall, compile_seconds=compile_s, cpu_seconds=cpu,
+                   iterations=int(result.iterations),
+                   termination=bundle.TERMINATIONS[int(result.termination)],
+                   linear_solver=static["linear_solver"],
+                   xla_mb=(memory.argument_size_in_bytes + memory.output_size_in_bytes
+                           + memory.temp_size_in_bytes) / 2 ** 20)
         cameras, points = np.asarray(result.cameras), np.asarray(result.points)
     else:
         run = solve_ceres(problem, linear_solver=solver.split()[1], max_iterations=maxiter)
@@ -78,6 +97,9 @@ def plot(rows, path):
                           key=lambda r: r["observations"])
             axes.loglog([r["observations"] for r in mine], [max(r[key], 1e-3) for r in mine],
                         "o-", label=solver)
+            if key == "solve_mb" and solver == "jvtrack":
+                axes.loglog([r["observations"] for r in mine], [r["xla_mb"] for r in mine],
+                            "o--", label="jvtrack, XLA buffers")
         axes.set_xlabel("observations")
         axes.set_ylabel(label)
         axes.grid(True, which="both", alpha=0.3)
@@ -99,8 +121,8 @@ def main() -> None:
         return
     rows = []
     print(f"{'scale':>5s} {'obs':>9s} {'solver':22s} {'steps':>5s} {'cost/truth':>10s} "
-          f"{'solve s':>8s} {'cpu s':>8s} {'compile s':>9s} {'solve MiB':>9s} {'/ceres IS':>9s} "
-          f"{'/ceres SS':>9s}", flush=True)
+          f"{'solve s':>8s} {'cpu s':>8s} {'compile s':>9s} {'solve MiB':>9s} {'XLA MiB':>8s} "
+          f"{'/ceres IS':>9s} {'/ceres SS':>9s} {'cpu/ceres SS':>12s}", flush=True)
     for scale in (int(s) for s in args.scales.split(",")):
         here = {}
         for solver in SOLVERS:
@@ -116,10 +138,14 @@ def main() -> None:
             ratio = {s: (r["seconds"] / here[s]["seconds"] if s in here else float("nan"))
                      for s in SOLVERS[1:]}
             compile_s = f"{r['compile_seconds']:9.2f}" if "compile_seconds" in r else " " * 9
+            xla = f"{r['xla_mb']:8.1f}" if "xla_mb" in r else " " * 8
+            cpu_ratio = (r["cpu_seconds"] / here[SOLVERS[2]]["cpu_seconds"]
+                         if SOLVERS[2] in here else float("nan"))
             print(f"{scale:5d} {r['observations']:9d} {solver:22s} {r['iterations']:5d} "
                   f"{r['cost'] / r['truth_cost']:10.5f} {r['seconds']:8.2f} "
-                  f"{r['cpu_seconds']:8.2f} {compile_s} {r['solve_mb']:9.1f} "
-                  f"{ratio[SOLVERS[1]]:9.2f} {ratio[SOLVERS[2]]:9.2f}", flush=True)
+                  f"{r['cpu_seconds']:8.2f} {compile_s} {r['solve_mb']:9.1f} {xla} "
+                  f"{ratio[SOLVERS[1]]:9.2f} {ratio[SOLVERS[2]]:9.2f} {cpu_ratio:12.2f}",
+                  flush=True)
     plot(rows, args.plot)
     print(f"plot: {args.plot}")
 
