@@ -314,7 +314,12 @@ def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_poi
                    loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
     num_cameras = cameras.shape[0]
     anchor = jnp.concatenate([cameras.reshape(-1), points.reshape(-1)])
-    free = jnp.concatenate([free_cameras.reshape(-1), free_points.reshape(-1)])
+    # a camera or point no observation touches is held (its Hessian rows would be zero)
+    seen_c = jax.ops.segment_sum(jnp.ones_like(cam_idx), cam_idx, num_segments=num_cameras) > 0
+    seen_p = jax.ops.segment_sum(jnp.ones_like(pt_idx), pt_idx,
+                                 num_segments=points.shape[0]) > 0
+    free = jnp.concatenate([(free_cameras & seen_c[:, None]).reshape(-1),
+                            (free_points & seen_p[:, None]).reshape(-1)])
     options = dict(num_cameras=num_cameras, maxiter=maxiter, linear_solver=linear_solver,
                    pcg_maxiter=pcg_maxiter)
 
