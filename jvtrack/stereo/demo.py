@@ -69,7 +69,7 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     log(f"registration: {reg.left.rms:.3f} / {reg.right.rms:.3f} px rms, left camera centre "
         f"{reg_err:.2f} mm from the truth")
 
-    prot, ptip = simulate.pivot_path(90)
+    prot, ptip = simulate.pivot_path(min(90, frames))
     pl, pr = renderer.sequence(prot, ptip, progress=progress)
     geom0 = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left)
     ppose, _, _ = track_timed(pl, pr, geom0, repeats=0)

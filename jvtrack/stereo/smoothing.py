@@ -121,6 +121,7 @@ def delay(smoothed, truth, *, max_lag=30):
     where both exist, at integer L in 0..max_lag, refined by a parabola through the minimum
     and its neighbours. numpy, for reports."""
     s, g = np.asarray(smoothed, float), np.asarray(truth, float)
+    max_lag = max(0, min(max_lag, len(s) - 2))
     costs = []
     for lag in range(max_lag + 1):
         a, b = s[lag:], g[: len(g) - lag]

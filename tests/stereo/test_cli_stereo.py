@@ -119,3 +119,39 @@ def test_busy_port(files, capsys, tmp_path):
         msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
                               "--port", str(port)])
         assert "not found" in msg
+
+
+def test_stream_messages_follow_the_rows(tracked, geom):
+    from jvtrack.stereo import track
+
+    _, _, lefts, rights = tracked
+    sent = []
+    rows = track.run(zip(lefts[8:14], rights[8:14]), geom, smooth="mean", publish=sent.append,
+                     fps=30.0)
+    assert [m["frame"] for m in sent] == list(range(6))
+    for row, msg in zip(rows, sent):
+        assert msg["ok"] == row["ok"]
+        if row["ok"]:
+            assert msg["tip"] == pytest.approx([row[c] for c in messages.SMOOTH_COLUMNS])
+            assert msg["leds"]["blue"] == pytest.approx([row[f"blue_{a}"] for a in "xyz"])
+        else:  # pairs 10-12 of the fixture hide the red LED in the left camera
+            assert msg["tip"] is None and msg["reason"] == "missing"
+    assert [r["ok"] for r in rows] == [True, True, False, False, False, True]
+
+
+def test_demo_contract(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(argv=["stereo", "demo", "--out", str(out), "--frames", "20"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("frames", "tracked_fraction", "tip_rmse_mm", "led_rmse_mm", "pairs_per_second"):
+        assert key in m
+    assert m["frames"] == 20 and m["tracked_fraction"] == 1.0
+    assert m["tip_rmse_mm"] < 0.6 and m["wrong_tip_ok_frames"] == 0
+    for name in ("trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4", "table.json",
+                 "pivot.json"):
+        assert (out / name).stat().st_size > 0
+    cap = cv2.VideoCapture(str(out / "stereo.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 20
+    assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 1280  # both cameras at half size
+    cap.release()
+    assert "20 pairs" in capsys.readouterr().out
