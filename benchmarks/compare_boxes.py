@@ -63,8 +63,12 @@ def compare(before: Path, after: Path) -> bool:
             a = np.load(after / method / f"{name}.npy")
             same = b.shape == a.shape and np.array_equal(b, a)
             same_count += same
-            diff = "identical" if same else (
-                f"differ (max {np.nanmax(np.abs(b - a)):.3g} px)" if b.shape == a.shape else "shape")
+            if same:
+                diff = "identical"
+            elif b.shape == a.shape:
+                diff = f"differ (max {np.nanmax(np.abs(b - a)):.3g} px)"
+            else:
+                diff = f"shapes differ {b.shape} {a.shape}"
             print(f"  {name:20s} {auc_b[method][name]:7.4f} {auc_a[method][name]:7.4f}  {diff}")
         mean_b = np.mean([auc_b[method][n] for n in names])
         mean_a = np.mean([auc_a[method][n] for n in names])

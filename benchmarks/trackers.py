@@ -59,10 +59,11 @@ def vmapped_fps(method, seqs, frames):
     tracker = get_tracker(method)
     batch, _, lengths, hws = sweeps.pad_batch(frames, [s.boxes for s in seqs])
     args = (tracker, jnp.asarray(batch), jnp.asarray(np.stack([s.boxes[0] for s in seqs]), jnp.float32),
-            tracker.default_params(), jnp.asarray(lengths), jnp.asarray(hws))
-    jax.block_until_ready(driver.track_batch(*args, cfg=tracker.default_cfg))
+            jnp.asarray(lengths), jnp.asarray(hws))
+    options = dict(config=tracker.default_config, params=tracker.default_params())
+    jax.block_until_ready(driver.track_batch(*args, **options))
     start = time.perf_counter()
-    jax.block_until_ready(driver.track_batch(*args, cfg=tracker.default_cfg))
+    jax.block_until_ready(driver.track_batch(*args, **options))
     return sum(len(f) - 1 for f in frames) / (time.perf_counter() - start)
 
 

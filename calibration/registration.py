@@ -82,7 +82,7 @@ def _initial_pose(world_points, xy):
 
 
 @functools.partial(jax.jit, static_argnames=("maxiter",))
-def register_camera(world_points, image_points, intrinsics, init=None, *, maxiter=50):
+def register_camera(world_points, image_points, intrinsics, *, init=None, maxiter=50):
     """Camera pose in the world frame from ground control points.
 
     world_points: (N, 3) float64 world coordinates (N >= 4); image_points: (N, 2) observed

@@ -51,7 +51,7 @@ def reprojection_residuals(point, uv, intrinsics, rvecs, tvecs, visible):
 
 
 @functools.partial(jax.jit, static_argnames=("maxiter",))
-def triangulate(uv, intrinsics, rvecs, tvecs, visible=None, *, maxiter=20):
+def triangulate(uv, intrinsics, rvecs, tvecs, *, visible=None, maxiter=20):
     """Triangulate N points observed in V >= 2 calibrated views.
 
     uv: (V, N, 2) observed pixels; intrinsics: (V, 9); rvecs, tvecs: (V, 3) OpenCV poses;

@@ -1,10 +1,11 @@
 """jvtrack: visual object tracking and stereo 3D tracking in pure, jit-compiled JAX.
 
-``jvtrack.track`` tracks one sequence, ``jvtrack.track_many`` several side by side, and
-``jvtrack.sweep`` runs a grid of tracker parameters over sequences in one compiled call.
+``jvtrack.track`` tracks one sequence (``jvtrack.track_outputs``: with the per-frame score,
+lost flag and status), ``jvtrack.track_many`` several side by side, and ``jvtrack.sweep`` runs a
+grid of tracker parameters over sequences in one compiled call.
 """
-from jvtrack.api import track, track_many
+from jvtrack.api import track, track_many, track_outputs
 from jvtrack.sweeps import sweep
 
-__all__ = ["sweep", "track", "track_many"]
+__all__ = ["sweep", "track", "track_many", "track_outputs"]
 __version__ = "0.1.0"

@@ -37,13 +37,18 @@ def _check_frames(frames: np.ndarray, *, what: str = "frames") -> np.ndarray:
     return frames
 
 
-def _setup(method, config, params):
+def _setup(method, config, params, weights):
+    """The tracker of ``method`` and its options, each defaulted when None."""
     tracker = get_tracker(method)
-    cfg = tracker.default_cfg if config is None else config
-    return tracker, cfg, tracker.default_params() if params is None else params
+    config = tracker.default_config if config is None else config
+    params = tracker.default_params() if params is None else params
+    if weights is None and tracker.load_weights is not None:
+        weights = tracker.load_weights()
+    return tracker, dict(config=config, params=params, weights=weights)
 
 
-def track(frames, box, method: str = "color", config=None, params=None) -> np.ndarray:
+def track(frames, box, *, method: str = "color", config=None, params=None,
+          weights=None) -> np.ndarray:
     """Track a target through a sequence.
 
     Args:
@@ -56,42 +61,78 @@ def track(frames, box, method: str = "color", config=None, params=None) -> np.nd
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).
       params: the tracker's numeric parameters pytree (default: its defaults).
+      weights: the tracker's network weights pytree (default: its ``load_weights()``; None for
+        trackers without weights).
     Returns:
       (T, 4) float32 numpy boxes; the first row is ``box``. A second call with the same shapes
-      reuses the compiled function.
+      reuses the compiled function. :func:`track_outputs` returns the other per-frame outputs too.
     """
-    tracker, cfg, params = _setup(method, config, params)
+    return track_outputs(frames, box, method=method, config=config, params=params,
+                         weights=weights).box
+
+
+def track_outputs(frames, box, *, method: str = "color", config=None, params=None, weights=None):
+    """:func:`track`, returning every per-frame output of the tracker, not only the boxes.
+
+    Args: as :func:`track`.
+    Returns:
+      the tracker's output NamedTuple (e.g. :class:`jvtrack.trackers.color.ColorOutput`) of
+      numpy arrays with a leading axis of T frames: ``box`` (T, 4) float32 (exactly
+      :func:`track`'s boxes), ``score`` (T,) float32 (the performance measure, Lambda),
+      ``lost`` (T,) bool, ``status`` (T,) int32 (``jvtrack.trackers.driver.TRACKED``,
+      ``PARTIAL`` or ``LOST``), and the tracker's other fields. Row 0 is the initialization:
+      the given box, score 1 (the model compared with itself), not lost, status TRACKED, every
+      other field 0 (:func:`jvtrack.trackers.driver.initial_output`). One compiled call, as
+      :func:`track`.
+    """
+    tracker, options = _setup(method, config, params, weights)
     if not isinstance(frames, np.ndarray):
-        return _track_stream(iter(frames), box, tracker, cfg, params)
+        return _track_stream(iter(frames), box, tracker, options)
     frames = _check_frames(frames)
     box = check_box(box, frames.shape[1:3])
-    if frames.shape[0] == 1:
-        return box[None]
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    if frames.shape[0] == 1:
+        return _first_row(tracker, frames[0], box, hw, options)
     # in place when 64-byte aligned (sequences.empty_frames); the call blocks until done with it
     frames = jax.device_put(frames, may_alias=True)
-    outs = driver.track_sequence(tracker, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=cfg)
-    return np.concatenate([box[None], np.asarray(outs.box)])
+    outs = driver.track_sequence(tracker, frames, box, jnp.int32(frames.shape[0]), hw, **options)
+    return _with_first_row(box, outs)
 
 
-def trackability(frame, box, method: str = "color", config=None, params=None) -> str:
+def _first_row(tracker, frame, box, image_hw, options):
+    """Outputs of a one-frame sequence: frame 0's row only (leading axis 1)."""
+    state = jax.eval_shape(lambda: tracker.init(frame, box, image_hw, **options))
+    _, out = jax.eval_shape(lambda s: tracker.step(s, frame, image_hw, **options), state)
+    return jax.tree.map(lambda x: np.asarray(x)[None], driver.initial_output(out, box))
+
+
+def _with_first_row(box, outs):
+    """Numpy outputs over frames 0..T-1 from the driver's outputs over frames 1..T-1."""
+    first = driver.initial_output(jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype),
+                                               outs), box)
+    return jax.tree.map(lambda f, o: np.concatenate([np.asarray(f)[None], np.asarray(o)]), first,
+                        outs)
+
+
+def trackability(frame, box, *, method: str = "color", config=None, params=None,
+                 weights=None) -> str:
     """The track-ability check of ``method`` on a first frame (H, W, 3) uint8 RGB and box
     ``[x, y, w, h]``, in words: ``"0.532 (tracked)"`` (thresholds 0.5 and 0.2, eq. 4.4)."""
-    tracker, cfg, params = _setup(method, config, params)
+    tracker, options = _setup(method, config, params, weights)
     frame = _check_frames(np.asarray(frame)[None], what="frame")[0]
     box = check_box(box, frame.shape[:2])
     hw = jnp.asarray(frame.shape[:2], jnp.int32)
-    return describe(tracker.trackability(frame, box, hw, cfg, params))
+    return describe(tracker.trackability(frame, box, hw, **options))
 
 
-def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUNK) -> np.ndarray:
+def _track_stream(frames: Iterable, box, tracker, options, chunk: int = CHUNK):
     first = next(frames, None)
     if first is None:
         raise ValueError("frames holds no frames")
     first = _check_frames(np.asarray(first)[None], what="frame 0")[0]
     box = check_box(box, first.shape[:2])
     hw = jnp.asarray(first.shape[:2], jnp.int32)
-    carry = driver.init_state(tracker, first, box, params, hw, cfg=cfg)
+    carry = driver.init_state(tracker, first, box, hw, **options)
     # Each chunk goes to a fresh buffer and its result stays on the device until the end: the
     # dispatch is asynchronous, so the next chunk is decoded while this one is tracked.
     chunks = []
@@ -101,8 +142,8 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
         n = 0
         for frame in frames:
             if frame.shape != first.shape or frame.dtype != np.uint8:
-                raise ValueError(f"frame {1 + chunk * len(chunks) + n} is {frame.dtype} {frame.shape}; "
-                                 f"expected uint8 {first.shape} like frame 0")
+                raise ValueError(f"frame {1 + chunk * len(chunks) + n} is {frame.dtype} "
+                                 f"{frame.shape}; expected uint8 {first.shape} like frame 0")
             buffer[n] = frame
             n += 1
             if n == chunk:
@@ -112,13 +153,17 @@ def _track_stream(frames: Iterable, box, tracker, cfg, params, chunk: int = CHUN
             buffer[n:] = 0
             # used in place: each chunk has its own buffer, never written again
             chunk_frames = jax.device_put(buffer, may_alias=True)
-            carry, outs = driver.track_chunk(tracker, carry, chunk_frames, jnp.int32(n), params, hw, cfg=cfg)
-            chunks.append((outs.box, n))
-    boxes = [box[None]] + [np.asarray(b)[:n] for b, n in chunks]
-    return np.concatenate(boxes).astype(np.float32)
+            carry, outs = driver.track_chunk(tracker, carry, chunk_frames, jnp.int32(n), hw,
+                                             **options)
+            chunks.append((outs, n))
+    if not chunks:
+        return _first_row(tracker, first, box, hw, options)
+    outs = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x)[:n] for x, (_, n) in
+                                                    zip(xs, chunks)]), *[o for o, _ in chunks])
+    return _with_first_row(box, outs)
 
 
-def thread_count(workers: int | None = None) -> int:
+def thread_count(*, workers: int | None = None) -> int:
     """``workers`` threads, checked to be >= 1, or by default the usable cores + 1: one thread
     more than cores keeps every core busy while a thread is in Python between compiled calls
     (measured, six shared sequences on 2 cores: 3 threads 1.8x the aggregate FPS of one by one,
@@ -131,8 +176,8 @@ def thread_count(workers: int | None = None) -> int:
     return workers
 
 
-def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", config=None,
-               params=None, *, workers: int | None = None) -> list[np.ndarray]:
+def track_many(frames_list: Sequence[np.ndarray], boxes, *, method: str = "color", config=None,
+               params=None, weights=None, workers: int | None = None) -> list[np.ndarray]:
     """Track several sequences at once, for throughput.
 
     Each sequence is tracked by :func:`track` in one of ``workers`` threads, longest first: jax
@@ -143,7 +188,7 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", 
     Args:
       frames_list: B arrays (T_i, H_i, W_i, 3) uint8 RGB.
       boxes: (B, 4) first-frame boxes ``[x, y, w, h]``.
-      method, config, params: as for :func:`track` (params shared by all sequences).
+      method, config, params, weights: as for :func:`track` (shared by all sequences).
       workers: threads (default: the usable cores + 1).
     Returns:
       B numpy arrays (T_i, 4) float32, each starting with its given box.
@@ -152,15 +197,16 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, method: str = "color", 
         raise ValueError("track_many needs at least one sequence")
     if len(boxes) != len(frames_list):
         raise ValueError(f"{len(frames_list)} sequences but {len(boxes)} boxes")
-    workers = thread_count(workers)
+    workers = thread_count(workers=workers)
     for i, f in enumerate(frames_list):
         _check_frames(f, what=f"sequence {i} frames")
     first = [check_box(b, f.shape[1:3], what=f"box of sequence {i}")
              for i, (b, f) in enumerate(zip(boxes, frames_list))]
-    tracker, cfg, params = _setup(method, config, params)
+    _, options = _setup(method, config, params, weights)
     longest_first = sorted(range(len(frames_list)), key=lambda i: -len(frames_list[i]))
     with concurrent.futures.ThreadPoolExecutor(min(workers, len(frames_list))) as pool:
-        futures = {i: pool.submit(track, frames_list[i], first[i], method, cfg, params) for i in longest_first}
+        futures = {i: pool.submit(track, frames_list[i], first[i], method=method, **options)
+                   for i in longest_first}
         return [futures[i].result() for i in range(len(frames_list))]
 
 
@@ -177,20 +223,21 @@ class Timed(NamedTuple):
         return (len(self.boxes) - 1) / max(self.track_s, 1e-9)
 
 
-def track_timed(frames: np.ndarray, box, method: str = "color", config=None, params=None, *,
-                repeats: int = 1) -> Timed:
+def track_timed(frames: np.ndarray, box, *, method: str = "color", config=None, params=None,
+                weights=None, repeats: int = 1) -> Timed:
     """:func:`track` on in-memory frames, once to compile (when the shape is new), then
     ``repeats`` times timed as tracking only (the median is reported). All calls give the same
     boxes."""
     if repeats < 1:
         raise ValueError(f"track_timed: repeats must be >= 1, got {repeats}")
+    _, options = _setup(method, config, params, weights)
     start = time.perf_counter()
-    track(frames, box, method, config, params)
+    track(frames, box, method=method, **options)
     first = time.perf_counter() - start
     seconds = []
     for _ in range(repeats):
         start = time.perf_counter()
-        boxes = track(frames, box, method, config, params)
+        boxes = track(frames, box, method=method, **options)
         seconds.append(time.perf_counter() - start)
     median = float(np.median(seconds))
     return Timed(boxes, max(first - median, 0.0), median)

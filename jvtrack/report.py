@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -123,11 +124,18 @@ def markdown_table(results: dict[str, Sequence[SequenceResult]]) -> str:
     return "\n\n".join(parts) + "\n"
 
 
-def _plot(path: Path, x, curves: dict[str, tuple[np.ndarray, float]], *, xlabel, ylabel, title, xlim, legend) -> Path:
-    # A bare Figure renders with the Agg canvas and leaves pyplot's backend (notebooks) alone.
+def figure(*, figsize=(5.5, 4.5), dpi: int = 100):
+    """A bare :class:`matplotlib.figure.Figure` (``figsize`` inches): ``savefig`` renders it with
+    the Agg canvas, so pyplot's backend (a notebook's) is left alone. The one way this package
+    plots."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(5.5, 4.5), dpi=100)
+    return Figure(figsize=figsize, dpi=dpi)
+
+
+def _plot(path: Path, x, curves: dict[str, tuple[np.ndarray, float]], *, xlabel, ylabel, title,
+          xlim, legend) -> Path:
+    fig = figure()
     ax = fig.add_subplot()
     for label, (curve, score) in sorted(curves.items(), key=lambda kv: -kv[1][1]):
         ax.plot(x, curve, linewidth=2, label=f"{label} [{score:.3f}]")

@@ -15,14 +15,16 @@ import concurrent.futures
 import functools
 import itertools
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack import evaluation, sequences as sequences_io
+from jvtrack import evaluation, report
+from jvtrack import sequences as sequences_io
 from jvtrack.api import thread_count
 from jvtrack.trackers import driver, get_tracker
 
@@ -45,11 +47,11 @@ class SweepResult(NamedTuple):
         return self.auc.mean(axis=1)
 
 
-def param_grid(base, grid: dict[str, Sequence[float]]):
-    """Every combination of ``grid``'s values on top of ``base``, stacked.
+def param_grid(params, grid: dict[str, Sequence[float]]):
+    """Every combination of ``grid``'s values on top of ``params``, stacked.
 
     Args:
-      base: a params NamedTuple of () float arrays (the tracker's defaults).
+      params: a params NamedTuple of () float arrays (e.g. the tracker's defaults).
       grid: {field name: values}; the last name varies fastest.
     Returns:
       ``(stacked, settings)``: the params pytree with a leading ``(P,)`` axis on every field,
@@ -57,12 +59,13 @@ def param_grid(base, grid: dict[str, Sequence[float]]):
     Raises:
       ValueError: an unknown field name or an empty value list.
     """
-    fields = getattr(base, "_fields", None)
+    fields = getattr(params, "_fields", None)
     if fields is None:
-        raise ValueError(f"params must be a NamedTuple of arrays, got {type(base).__name__}")
+        raise ValueError(f"params must be a NamedTuple of arrays, got {type(params).__name__}")
     for name, values in grid.items():
         if name not in fields:
-            raise ValueError(f"unknown parameter {name!r} of {type(base).__name__}; choose from {', '.join(fields)}")
+            raise ValueError(f"unknown parameter {name!r} of {type(params).__name__}; "
+                             f"choose from {', '.join(fields)}")
         if len(values) == 0:
             raise ValueError(f"parameter {name!r}: no values given")
     names = list(grid)
@@ -70,17 +73,18 @@ def param_grid(base, grid: dict[str, Sequence[float]]):
     settings = tuple(dict(zip(names, c)) for c in combos)
     stacked = {}
     for field in fields:
-        default = jnp.asarray(getattr(base, field))
+        default = jnp.asarray(getattr(params, field))
+        shape = (len(settings),) + default.shape
         if field in grid:
             column = [s[field] for s in settings]
-            stacked[field] = jnp.asarray(column, default.dtype).reshape((len(settings),) + default.shape)
+            stacked[field] = jnp.asarray(column, default.dtype).reshape(shape)
         else:
-            stacked[field] = jnp.broadcast_to(default, (len(settings),) + default.shape)
-    return type(base)(**stacked), settings
+            stacked[field] = jnp.broadcast_to(default, shape)
+    return type(params)(**stacked), settings
 
 
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def sweep_batch(tracker, frames, boxes, gts, lengths, image_hws, params, *, cfg):
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def sweep_batch(tracker, frames, boxes, gts, lengths, image_hws, *, config, params, weights=None):
     """Track a padded batch under every setting and evaluate it, in one call.
 
     Args:
@@ -89,13 +93,15 @@ def sweep_batch(tracker, frames, boxes, gts, lengths, image_hws, params, *, cfg)
       boxes: (B, 4) float32 first-frame boxes.
       gts: (B, T, 4) float32 ground truth, NaN rows on padding frames.
       lengths: (B,) int32 real frame counts; image_hws: (B, 2) int32 real ``[h, w]``.
-      params: the tracker's params pytree with a leading (P,) axis.
-      cfg: the tracker's static configuration.
+      config: the tracker's static configuration.
+      params: the tracker's params pytree with a leading (P,) axis (vmapped).
+      weights: the tracker's weights pytree (or None), shared by every setting (not vmapped).
     Returns:
       :class:`jvtrack.evaluation.SequenceMetrics` with leading axes (P, B).
     """
     def one(p):
-        out = driver.track_batch(tracker, frames, boxes, p, lengths, image_hws, cfg=cfg)
+        out = driver.track_batch(tracker, frames, boxes, lengths, image_hws, config=config,
+                                 params=p, weights=weights)
         pred = jnp.concatenate([boxes[:, None, :], out.box], axis=1)
         return evaluation.batch_metrics(pred, gts)
 
@@ -142,8 +148,8 @@ def pad_batch(frame_list, box_list):
     return frames, gts, lengths, hws
 
 
-def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base_params=None,
-          batch_bytes: int = BATCH_BYTES, workers: int | None = None) -> SweepResult:
+def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, config=None, params=None,
+          weights=None, batch_bytes: int = BATCH_BYTES, workers: int | None = None) -> SweepResult:
     """AUC of every combination of parameter values on every sequence.
 
     Args:
@@ -152,8 +158,9 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
         first box; NaN rows are not evaluated).
       method: tracker name (``"color"``, ``"vote"``).
       grid: {params field: values} (see :func:`param_grid`); ``{}`` runs the defaults once.
-      cfg: static tracker configuration (default: the tracker's default).
-      base_params: params the grid starts from (default: the tracker's defaults).
+      config: static tracker configuration (default: the tracker's default).
+      params: params the grid starts from (default: the tracker's defaults).
+      weights: the tracker's weights (default: its ``load_weights()``, or None), not swept.
       batch_bytes: most padded frame bytes per compiled call.
       workers: groups run at once in threads (default: the usable cores + 1; each holds its
         padded frames, up to ``batch_bytes``).
@@ -161,9 +168,11 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
       :class:`SweepResult`.
     """
     tracker = get_tracker(method)
-    cfg = tracker.default_cfg if cfg is None else cfg
-    base = tracker.default_params() if base_params is None else base_params
-    stacked, settings = param_grid(base, grid)
+    config = tracker.default_config if config is None else config
+    params = tracker.default_params() if params is None else params
+    if weights is None and tracker.load_weights is not None:
+        weights = tracker.load_weights()
+    stacked, settings = param_grid(params, grid)
     items = []
     for s in seqs:
         if isinstance(s, sequences_io.Sequence):
@@ -174,14 +183,17 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, cfg=None, base
     if not items:
         raise ValueError("sweep: no sequences given")
     for name, frames, boxes in items:
-        if frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0] or frames.shape[0] < 2:
-            raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes {boxes.shape} do not "
-                             "match (need (T, H, W, 3) and (T, 4), T >= 2)")
-    workers = thread_count(workers)
+        if (frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0]
+                or frames.shape[0] < 2):
+            raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes "
+                             f"{boxes.shape} do not match (need (T, H, W, 3) and (T, 4), T >= 2)")
+    workers = thread_count(workers=workers)
 
     def run(group):
-        frames, gts, lengths, hws = pad_batch([items[i][1] for i in group], [items[i][2] for i in group])
-        metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws, stacked, cfg=cfg)
+        frames, gts, lengths, hws = pad_batch([items[i][1] for i in group],
+                                              [items[i][2] for i in group])
+        metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws,
+                              config=config, params=stacked, weights=weights)
         return np.asarray(metrics.auc), np.asarray(metrics.precision20)
 
     auc = np.zeros((len(settings), len(items)))
@@ -204,7 +216,8 @@ def markdown_table(result: SweepResult) -> str:
     best = int(np.argmax(result.mean_auc))
     for p, setting in enumerate(result.settings):
         mean = f"{result.mean_auc[p]:.3f}"
-        cells = [_setting_label(setting), *(f"{a:.3f}" for a in result.auc[p]), f"**{mean}**" if p == best else mean]
+        cells = [_setting_label(setting), *(f"{a:.3f}" for a in result.auc[p]),
+                 f"**{mean}**" if p == best else mean]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -215,11 +228,6 @@ def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
     Returns:
       {"markdown", "json", "plot"}: the paths written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"markdown": out / "sweep.md", "json": out / "sweep.json", "plot": out / "sweep.png"}
@@ -232,12 +240,14 @@ def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
         "precision20": result.precision20.tolist(),
         "mean_auc": result.mean_auc.tolist(),
     }, indent=1))
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(result.settings) + 3), 4.5))
+    fig = report.figure(figsize=(max(6.0, 0.45 * len(result.settings) + 3), 4.5))
+    ax = fig.add_subplot()
     x = np.arange(len(result.settings))
     for b, name in enumerate(result.names):
         ax.plot(x, result.auc[:, b], "o-", alpha=0.45, lw=1, label=name)
     ax.plot(x, result.mean_auc, "ks-", lw=2.5, label="mean")
-    ax.set_xticks(x, [_setting_label(s) for s in result.settings], rotation=60, ha="right", fontsize=7)
+    ax.set_xticks(x, [_setting_label(s) for s in result.settings], rotation=60, ha="right",
+                  fontsize=7)
     ax.set_ylabel("AUC (OPE success)")
     ax.set_ylim(0, 1)
     ax.set_title(f"{result.method}: AUC per setting")
@@ -245,7 +255,6 @@ def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(paths["plot"], dpi=110)
-    plt.close(fig)
     return paths
 
 

@@ -1,4 +1,4 @@
-"""Gaussian kernels, separable Gaussian blur and centred Gaussian weight windows."""
+"""Gaussian kernels, separable filtering and blur, and centred Gaussian weight windows."""
 from __future__ import annotations
 
 import jax.numpy as jnp
@@ -36,12 +36,30 @@ def gaussian_blur(x, *, sigma, radius=None):
         radius = int(-(-4.0 * float(sigma) // 1))
     if radius >= min(x.shape[:2]):
         raise ValueError(f"blur radius {radius} must be smaller than the image size {x.shape[:2]}")
-    taps = gaussian_kernel1d(sigma, radius=radius)
+    return separable_filter(x, gaussian_kernel1d(sigma, radius=radius), border="reflect")
+
+
+def separable_filter(x, taps, *, border):
+    """Correlate ``x`` with ``taps`` along rows, then along columns (same output size).
+
+    Args:
+      x: (H, W) or (H, W, C) float.
+      taps: (2r + 1,) float, centred (may be traced; r static through its shape).
+      border: static; ``"reflect"`` (``BORDER_REFLECT_101``, as OpenCV's filters) or
+        ``"constant"`` (zeros outside).
+    Returns:
+      x.shape float32.
+    """
+    if border not in ("reflect", "constant"):
+        raise ValueError("separable_filter: border must be 'reflect' or 'constant', "
+                         f"got {border!r}")
+    x = jnp.asarray(x, jnp.float32)
+    radius = (taps.shape[0] - 1) // 2
     h, w = x.shape[:2]
     extra = ((0, 0),) * (x.ndim - 2)
-    p = jnp.pad(x, ((radius, radius), (0, 0)) + extra, mode="reflect")
+    p = jnp.pad(x, ((radius, radius), (0, 0)) + extra, mode=border)
     x = sum(taps[k] * p[k:k + h] for k in range(2 * radius + 1))
-    p = jnp.pad(x, ((0, 0), (radius, radius)) + extra, mode="reflect")
+    p = jnp.pad(x, ((0, 0), (radius, radius)) + extra, mode=border)
     return sum(taps[k] * p[:, k:k + w] for k in range(2 * radius + 1))
 
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from jvtrack.kernels.filters import gaussian_kernel1d
+from jvtrack.kernels.filters import gaussian_kernel1d, separable_filter
 
 
 class VotePeak(NamedTuple):
@@ -67,12 +67,7 @@ def gaussian_scores(votes, *, sigma, radius: int):
     votes = jnp.asarray(votes, jnp.float32)
     if votes.ndim != 2:
         raise ValueError(f"gaussian_scores: votes must be (H, W), got {votes.shape}")
-    h, w = votes.shape
-    taps = gaussian_kernel1d(sigma, radius=radius)
-    p = jnp.pad(votes, ((radius, radius), (0, 0)))
-    x = sum(taps[k] * p[k:k + h] for k in range(2 * radius + 1))
-    p = jnp.pad(x, ((0, 0), (radius, radius)))
-    return sum(taps[k] * p[:, k:k + w] for k in range(2 * radius + 1))
+    return separable_filter(votes, gaussian_kernel1d(sigma, radius=radius), border="constant")
 
 
 def peak(scores) -> VotePeak:

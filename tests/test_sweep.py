@@ -1,7 +1,10 @@
 """Vmapped parameter sweeps give the numbers of the individual runs, for both trackers."""
 import json
+from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+import matplotlib
 import numpy as np
 import pytest
 
@@ -27,7 +30,8 @@ def _individual(method, seqs, setting):
         padded = np.zeros((10,) + frames.shape[1:], np.uint8)
         padded[:n] = frames
         hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        out = driver.track_sequence(tracker, padded, boxes[0], params, jnp.int32(n), hw, cfg=tracker.default_cfg)
+        out = driver.track_sequence(tracker, padded, boxes[0], jnp.int32(n), hw,
+                                    config=tracker.default_config, params=params)
         pred = np.concatenate([boxes[:1], np.asarray(out.box)[:n - 1]])
         aucs.append(float(evaluation.sequence_metrics(pred, boxes).auc))
     return aucs
@@ -78,10 +82,52 @@ def test_groups_bound_padding():
     assert [0] in groups  # the long small sequence is not padded to the large frames
 
 
-def test_write_sweep(tmp_path):
+class ToyParams(NamedTuple):
+    shift: jax.Array
+
+
+class ToyOut(NamedTuple):
+    box: jax.Array
+    score: jax.Array
+    lost: jax.Array
+    status: jax.Array
+
+
+def _toy_step(box, frame, image_hw, *, config, params, weights):
+    box = box + jnp.stack([params.shift * jnp.sum(weights), 0.0, 0.0, 0.0])
+    return box, ToyOut(box, jnp.float32(1), jnp.bool_(False), jnp.int32(driver.TRACKED))
+
+
+TOY = driver.Tracker(name="toy", init=lambda f, b, hw, **_: b, step=_toy_step, default_config=None,
+                     default_params=lambda: ToyParams(jnp.float32(0)),
+                     load_weights=lambda: jnp.full((5,), 0.5, jnp.float32))
+
+
+def test_weights_are_loaded_once_and_not_swept(seqs, monkeypatch):
+    """Three settings and weights of 5 values: vmapping the weights with the settings would fail
+    on the sizes; each setting moves the box by shift x sum(weights) per frame."""
+    monkeypatch.setattr(sweeps, "get_tracker", lambda method: TOY)
+    result = sweeps.sweep(seqs, "toy", {"shift": [0.0, 1.0, 2.0]})
+    assert result.auc.shape == (3, 2)
+    for p, shift in enumerate((0.0, 1.0, 2.0)):
+        for b, (_, frames, boxes) in enumerate(seqs):
+            t = np.arange(len(frames))[:, None]
+            pred = boxes[0] + t * np.array([shift * 2.5, 0, 0, 0], np.float32)
+            want = float(evaluation.sequence_metrics(pred, boxes).auc)
+            assert result.auc[p, b] == pytest.approx(want, abs=1e-6)
+    assert len(set(result.auc[:, 0])) == 3  # the settings differ
+
+
+def test_write_sweep(tmp_path, monkeypatch):
     result = sweeps.SweepResult("vote", ("a", "b"), ({"theta_v": 0.2}, {"theta_v": 0.4}),
                                np.array([[0.5, 0.7], [0.6, 0.2]]), np.array([[0.9, 1.0], [0.8, 0.3]]))
+    def no_backend_switch(*args, **kwargs):
+        raise AssertionError("write_sweep must leave the matplotlib backend alone")
+
+    monkeypatch.setattr(matplotlib, "use", no_backend_switch)
+    backend = matplotlib.rcParams["backend"]
     paths = sweeps.write_sweep(result, tmp_path / "out")
+    assert matplotlib.rcParams["backend"] == backend
     table = paths["markdown"].read_text()
     assert "| theta_v=0.2 | 0.500 | 0.700 | **0.600** |" in table
     data = json.loads(paths["json"].read_text())

@@ -1,35 +1,34 @@
 """The chapter-4 color tracker: distinctive target colors and silhouette.
 
-Each frame works on one search window resampled to ``cfg.window`` x ``cfg.window`` pixels (120 in
-the dissertation), so the per-frame cost does not depend on the image or the target size. The
-dissertation does not say how the window is resampled; the default takes the nearest pixel
-(``cfg.interpolation``): it votes only colors that occur in the image (bilinear samples at a
-color edge mix two colors into a third bin) and reads one pixel per sample instead of four.
-Measured on the six shared sequences (OTB one-pass, default params): mean AUC 0.480 nearest,
-0.465 bilinear; over the six plus six later starts (each sequence restarted at a third of its
-length, through :func:`jvtrack.sweep`): 0.486 nearest, 0.458 bilinear.
+Each frame works on one search window resampled to ``config.window`` x ``config.window`` pixels
+(120 in the dissertation), so the per-frame cost does not depend on the image or the target
+size. The dissertation does not say how the window is resampled; the default takes the nearest
+pixel (``config.interpolation``): it votes only colors that occur in the image (bilinear samples
+at a color edge mix two colors into a third bin) and reads one pixel per sample instead of four
+(measured: docs/decisions.md). Boxes, in the image and in window pixels, follow
+:mod:`jvtrack.kernels.boxes`.
 
 1. **Color likelihood voting (4.1).** Pixels are binned in HSV (12 x 12 x 5). For a bin b with
    ``T(b)`` target and ``S(b)`` surround votes, ``V(b) = (T - S) / (T + S + prior)`` in [-1, 1]
-   (the mean of the +1 / -1 votes of eq. 4.1). Reading chosen (and measured): each region's
-   votes are normalized to sum 1 (a vote weighs 1 / region size), so a color spread evenly over
-   target and surround scores 0 whatever the surround size; with raw counts the 2x / 3x
-   surrounds outvote every target color (mean AUC on the six shared sequences 0.19 with raw
-   counts). ``prior`` (a pseudo-count, in region fractions) pulls rarely seen bins towards 0.
+   (the mean of the +1 / -1 votes of eq. 4.1). Reading chosen: each region's votes are
+   normalized to sum 1 (a vote weighs 1 / region size), so a color spread evenly over target
+   and surround scores 0 whatever the surround size (raw counts let the 2x / 3x surrounds
+   outvote every target color: docs/decisions.md). ``prior`` (a pseudo-count, in region
+   fractions) pulls rarely seen bins towards 0.
 2. **Two models (4.2).** The short-time model votes the target against a large surround ``B``
-   (``cfg.surround[0]`` times the box, also the search window); the long-time model against a
-   small surround ``B_s`` (``cfg.surround[1]`` times the box). Each model stores its vote
+   (``config.surround[0]`` times the box, also the search window); the long-time model against a
+   small surround ``B_s`` (``config.surround[1]`` times the box). Each model stores its vote
    counts ``(T, S)`` per bin; the long-time histogram of eq. 4.2 is
    ``H_l(b) = T_l(b) max(V_l(b), 0) / Z`` (a distribution over bins).
 3. **Confidence maps (4.5, 4.6).** Each window pixel gets ``v_s = max(V_s, 0)`` (negative votes
    carry no evidence of the target) and ``v_l = max(V_l, 0)``; the corrected long-time map is
    ``a v_l + (1 - a) v_s`` with ``a = 0.5``.
-4. **Candidates.** Boxes of the previous size at every ``cfg.stride``-th window pixel are scored
+4. **Candidates.** Boxes of the previous size at every ``config.stride``-th window pixel are scored
    by their mean short-time confidence (integral image) times a spatial Gaussian motion penalty
    ``exp(-d^2 / 2 (sigma box)^2)`` around the previous centre. The best one is *the best
    candidate*.
 5. **Silhouette.** The corrected map is thresholded, filtered morphologically (opening then
-   closing with a ``cfg.morph_size`` square), split into connected regions, and the regions
+   closing with a ``config.morph_size`` square), split into connected regions, and the regions
    lying mostly inside the best candidate form the silhouette (cut to the candidate grown by
    twice the allowed size change). Its circum-rectangle (``trim``-quantiles of the silhouette's
    marginals), scaled per axis by the box / circum-rectangle ratio of frame 1 (a silhouette is
@@ -45,7 +44,7 @@ length, through :func:`jvtrack.sweep`): 0.486 nearest, 0.458 bilinear.
 7. **States (4.2.5).** ``Lambda >= track_threshold``: tracked (box and models updated);
    ``lost_threshold <= Lambda < track_threshold``: partially detected (models kept; the box keeps
    its size and moves by ``partial_follow`` towards the best candidate: 0 is the dissertation's
-   "the rectangle does not change"); below: lost (box kept). After ``cfg.redetect_after``
+   "the rectangle does not change"); below: lost (box kept). After ``config.redetect_after``
    consecutive lost frames the search window of the next frames is the whole image (at the same
    ``window`` x ``window`` resolution, with the wide ``redetect_sigma`` motion penalty around
    the last position), until a detection reaches ``track_threshold``.
@@ -61,9 +60,8 @@ ground truth of frame 1); the silhouette refines the models, not the box.
 Surround presets: the dissertation gives two, :data:`SURROUND_4_2_1` (4.2.1: ``B`` = 2x,
 ``B_s`` = 1.5x the box) and :data:`SURROUND_4_3_1` (4.3.1: 3x for the distinctive colors, 1x for
 the long-time model, read as: the long-time model votes the silhouette against the rest of the
-box). :data:`DEFAULT` uses SURROUND_4_2_1: measured on the six shared sequences (OTB one-pass
-AUC, default params) mean AUC 0.414 with 4.2.1 against 0.179 with 4.3.1 (the 3x window dilutes
-the short-time model and the 1x long-time model votes the silhouette against very little).
+box). :data:`DEFAULT` uses SURROUND_4_2_1 (the 3x window dilutes the short-time model and the 1x
+long-time model votes the silhouette against very little; measured: docs/decisions.md).
 :data:`PAPER` with :func:`paper_params` is the 4.3.1 setup with the literal learning factor.
 """
 from __future__ import annotations
@@ -74,15 +72,17 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.kernels import color, components, crops, histogram, integral, morphology
+from jvtrack.kernels import boxes, color, components, crops, histogram, integral, morphology
 from jvtrack.kernels.materialize import materialize
-from jvtrack.trackers.driver import Tracker
-from jvtrack.trackers.trackability import CANNOT_BE_TRACKED, MAY_BE_TRACKED, TRACKABLE, Trackability, from_score
+from jvtrack.trackers import trackability as trackability_check
+from jvtrack.trackers.driver import LOST, PARTIAL, TRACKED, Tracker
+from jvtrack.trackers.trackability import Trackability
 
 SURROUND_4_2_1 = (2.0, 1.5)  # (short-time surround = search window, long-time surround) x box
 SURROUND_4_3_1 = (3.0, 1.0)
 
-TRACKED, PARTIAL, LOST = 0, 1, 2  # ColorOutput.status codes
+
+
 @dataclasses.dataclass(frozen=True)
 class ColorConfig:
     """Static configuration (shapes and code paths) of the color tracker."""
@@ -103,7 +103,8 @@ class ColorConfig:
         if self.segment_block < 1 or self.window % self.segment_block:
             raise ValueError(f"ColorConfig.segment_block must divide window: {self}")
         if not self.surround[0] > 1.0 or not self.surround[1] >= 1.0:
-            raise ValueError(f"ColorConfig.surround must be (> 1, >= 1) box multiples: {self.surround}")
+            raise ValueError("ColorConfig.surround must be (> 1, >= 1) box multiples: "
+                             f"{self.surround}")
 
 
 class ColorParams(NamedTuple):
@@ -162,7 +163,7 @@ def paper_params() -> ColorParams:
 
 
 PAPER = ColorConfig(surround=SURROUND_4_3_1)  # 4.3.1's experimental setup
-DEFAULT = ColorConfig(surround=SURROUND_4_2_1)  # chosen by measurement (module docstring)
+DEFAULT = ColorConfig(surround=SURROUND_4_2_1)  # chosen by measurement (docs/decisions.md)
 default_params = make_params
 
 
@@ -184,38 +185,22 @@ class ColorOutput(NamedTuple):
     score: jax.Array  # () float32 Lambda (eq. 4.7) in [0, 1]
     lost: jax.Array  # () bool
     status: jax.Array  # () int32 TRACKED / PARTIAL / LOST
-    mask: jax.Array | None  # (window, window) bool silhouette, when cfg.return_mask
-    window: jax.Array | None  # (4,) float32 image box the mask covers, when cfg.return_mask
+    mask: jax.Array | None  # (window, window) bool silhouette, when config.return_mask
+    window: jax.Array | None  # (4,) float32 image box the mask covers, when config.return_mask
 
 
 # ---------------------------------------------------------------------------------------------
 # pieces
 
 
-def _scaled_box(box, factor):
-    """(4,) box scaled by ``factor`` about its centre."""
-    c = box[:2] + box[2:] / 2
-    wh = box[2:] * factor
-    return jnp.concatenate([c - wh / 2, wh])
+def _to_window(box, wbox, n):
+    """Image box -> (4,) box in the pixels of the window ``wbox`` (n x n px)."""
+    return boxes.to_window(box, wbox, out_hw=(n, n))
 
 
-def _window_rect(box, wbox, n):
-    """Box -> (4,) float window-px rectangle [x0, y0, x1, y1] (edges, continuous)."""
-    s = n / wbox[2:]
-    lo = (box[:2] - wbox[:2]) * s
-    return jnp.concatenate([lo, lo + box[2:] * s])
-
-
-def _scaled_rect_xy(rect, factors):
-    """[x0, y0, x1, y1] scaled by (2,) per-axis ``factors`` about its centre."""
-    c = (rect[:2] + rect[2:]) / 2
-    half = (rect[2:] - rect[:2]) * factors / 2
-    return jnp.concatenate([c - half, c + half])
-
-
-def _rect_mask(rect, n):
-    """(n, n) bool: window pixels whose centre lies in the continuous rect [x0, y0, x1, y1]."""
-    return crops.rect_mask(rect, shape=(n, n), offset=0.5)
+def _mask(box, n):
+    """(n, n) bool: window pixels of the window-px ``box``."""
+    return boxes.mask(box, shape=(n, n))
 
 
 def _likelihood(counts, prior):
@@ -237,33 +222,33 @@ class _Window(NamedTuple):
     inside: jax.Array  # (n, n) bool inside the real image
 
 
-def _window(frame, wbox, image_hw, cfg):
-    n = cfg.window
-    rgb, inside = crops.crop_resize(frame, wbox, out_hw=(n, n), image_hw=image_hw, channels_first=True,
-                                    interpolation=cfg.interpolation)
+def _window(frame, wbox, image_hw, config):
+    n = config.window
+    rgb, inside = crops.crop_resize(frame, wbox, out_hw=(n, n), image_hw=image_hw,
+                                    channels_first=True,
+                                    interpolation=config.interpolation)
     # read by the back-projection gather and the histogram scatters: computed once
-    index = materialize(lambda x: color.rgb_bin_index(x, bins=cfg.bins, channel_axis=0), rgb)
+    index = materialize(lambda x: color.rgb_bin_index(x, bins=config.bins, channel_axis=0), rgb)
     return _Window(wbox, index, inside)
 
 
-def _votes(win, target, box, cfg, params):
+def _votes(win, target, box, config, params):
     """Short- and long-time (B, 2) vote counts for ``target`` (n, n) bool around ``box``."""
-    n = cfg.window
-    rect = _window_rect(box, win.box, n)
-    in_box = _rect_mask(rect, n)
-    in_short = _rect_mask(_window_rect(_scaled_box(box, cfg.surround[0]), win.box, n), n)
-    in_long = _rect_mask(_window_rect(_scaled_box(box, cfg.surround[1]), win.box, n), n)
+    n = config.window
+    in_box = _mask(_to_window(box, win.box, n), n)
+    in_short = _mask(_to_window(boxes.scale(box, config.surround[0]), win.box, n), n)
+    in_long = _mask(_to_window(boxes.scale(box, config.surround[1]), win.box, n), n)
     background = jnp.where(in_box, params.inbox_background, 1.0) * (win.inside & ~target)
     t = (target & win.inside).astype(jnp.float32)
     weights = jnp.stack([t, background * in_short, background * in_long], axis=-1)
-    hist = histogram.weighted_histogram(win.index, weights, num_bins=_num_bins(cfg))
+    hist = histogram.weighted_histogram(win.index, weights, num_bins=_num_bins(config))
     total = jnp.sum(hist, axis=0)
     hist = hist / jnp.where(total > 0, total, 1.0)  # each region's votes sum to 1
     return hist[:, :2], hist[:, ::2]
 
 
-def _num_bins(cfg):
-    return cfg.bins[0] * cfg.bins[1] * cfg.bins[2]
+def _num_bins(config):
+    return config.bins[0] * config.bins[1] * config.bins[2]
 
 
 def _corrected_map(win, short_counts, long_counts, params):
@@ -277,19 +262,20 @@ def _corrected_map(win, short_counts, long_counts, params):
     return v_s, params.a * v_l + (1 - params.a) * v_s
 
 
-def _segment(corrected, region, cfg, params, *, filtered=True):
+def _segment(corrected, region, config, params, *, filtered=True):
     """Silhouette: connected regions of the thresholded map lying mostly inside ``region``.
 
     ``filtered`` (() bool, may be traced) applies the morphological filter first (opening then
     closing); the coarse whole-image window of re-detection skips it (targets are a few px there).
-    Connectivity is decided on blocks of ``cfg.segment_block`` px (a block is foreground when a
+    Connectivity is decided on blocks of ``config.segment_block`` px (a block is foreground when a
     quarter of it is): regions closer than a block merge, and labelling costs a few rounds on a
     (window / block)^2 grid instead of many on the full window.
     """
     fg = corrected > params.seg_threshold
-    smooth = morphology.closing(morphology.opening(fg, size=cfg.morph_size), size=cfg.morph_size)
+    size = config.morph_size
+    smooth = morphology.closing(morphology.opening(fg, size=size), size=size)
     fg = jnp.where(filtered, smooth, fg)
-    k, m = cfg.segment_block, cfg.window // cfg.segment_block
+    k, m = config.segment_block, config.window // config.segment_block
 
     def block_sums(x):  # (n, n) -> (m, m) float32 sums over blocks
         return x.astype(jnp.float32).reshape(m, k, m, k).sum(axis=(1, 3))
@@ -306,8 +292,8 @@ def _segment(corrected, region, cfg, params, *, filtered=True):
     return jnp.repeat(jnp.repeat(block_keep, k, axis=0), k, axis=1) & fg
 
 
-def _circum_rect(mask, trim):
-    """Circum-rectangle [x0, y0, x1, y1] (window-px edges) of a mask, and its pixel count.
+def _circum_box(mask, trim):
+    """Circum-rectangle (4,) window-px box of a mask, and its pixel count.
 
     The rectangle spans the ``trim`` to ``1 - trim`` quantiles of the mask's column and row
     marginals (``trim = 0`` is the exact bounding rectangle; a small trim ignores stray pixels).
@@ -323,38 +309,34 @@ def _circum_rect(mask, trim):
 
     x0, x1 = span(jnp.sum(mask, axis=0))
     y0, y1 = span(jnp.sum(mask, axis=1))
-    return jnp.stack([x0, y0, x1, y1]), count
+    return jnp.stack([x0, y0, x1 - x0, y1 - y0]), count
 
 
-def _window_to_image_rect(rect, wbox, n):
-    s = wbox[2:] / n
-    lo = wbox[:2] + rect[:2] * s
-    return jnp.concatenate([lo, (rect[2:] - rect[:2]) * s])
-
-
-def _best_candidate(v_s, win, box, sigma, cfg):
-    """Best box of the previous size (window-px rect) under the motion penalty, and its score."""
-    n, st = cfg.window, cfg.stride
+def _best_candidate(v_s, win, box, sigma, config):
+    """Best box of the previous size (window px) under the motion penalty, and its score."""
+    n, st = config.window, config.stride
     centres = jnp.arange(st // 2, n, st, dtype=jnp.int32)
 
     def grid(box, wbox, sigma):  # (m,) corner and penalty vectors per axis, computed once
-        scale = n / wbox[2:]
-        bwh = jnp.maximum(jnp.round(box[2:] * scale), 1.0).astype(jnp.int32)  # (w, h) window px
-        prev = (box[:2] + box[2:] / 2 - wbox[:2]) * scale  # previous centre, window px
+        prev_box = _to_window(box, wbox, n)
+        bwh = jnp.maximum(jnp.round(prev_box[2:]), 1.0).astype(jnp.int32)  # (w, h) window px
+        prev = boxes.centre(prev_box)  # previous centre, window px
         lo = [centres - bwh[k] // 2 for k in range(2)]
-        d = [(centres.astype(jnp.float32) - prev[k]) / (sigma * bwh[k]) for k in range(2)]
+        # the candidate of corner lo and size bwh has its centre at lo + (bwh - 1) / 2
+        mid = [lo[k].astype(jnp.float32) + (bwh[k] - 1).astype(jnp.float32) / 2 for k in range(2)]
+        d = [(mid[k] - prev[k]) / (sigma * bwh[k]) for k in range(2)]
         return lo, [jnp.exp(-0.5 * dk * dk) for dk in d], bwh  # exp(-d^2 / 2) splits per axis
 
     (x0, y0), (gx, gy), bwh = materialize(grid, box, win.box, sigma)
     ii = integral.integral_image(v_s)
-    sums = integral.box_sums(ii, x0[None, :], y0[:, None], x0[None, :] + bwh[0], y0[:, None] + bwh[1])
+    sums = integral.box_sums(ii, x0[None, :], y0[:, None], x0[None, :] + bwh[0],
+                             y0[:, None] + bwh[1])
     sums = sums / (bwh[0] * bwh[1]).astype(jnp.float32)
     score = sums * gy[:, None] * gx[None, :]
     k = jnp.argmax(score)
     iy, ix = k // centres.shape[0], k % centres.shape[0]
-    bx0, by0 = x0[ix].astype(jnp.float32), y0[iy].astype(jnp.float32)
-    rect = jnp.stack([bx0, by0, bx0 + bwh[0], by0 + bwh[1]])
-    return rect, sums[iy, ix]
+    best = jnp.stack([x0[ix], y0[iy], bwh[0], bwh[1]]).astype(jnp.float32)
+    return best, sums[iy, ix]
 
 
 def _constrain(new_wh, old_wh, params):
@@ -372,122 +354,116 @@ def _constrain(new_wh, old_wh, params):
 # public
 
 
-def _first_votes(frame, box, image_hw, cfg, params):
-    wbox = _scaled_box(box, cfg.surround[0])
-    win = _window(frame, wbox, image_hw, cfg)
-    in_box = _rect_mask(_window_rect(box, wbox, cfg.window), cfg.window)
-    short, long_ = _votes(win, in_box, box, cfg, params)
+def _first_votes(frame, box, image_hw, config, params):
+    wbox = boxes.scale(box, config.surround[0])
+    win = _window(frame, wbox, image_hw, config)
+    in_box = _mask(_to_window(box, wbox, config.window), config.window)
+    short, long_ = _votes(win, in_box, box, config, params)
     return win, in_box, short, long_
 
 
 def _trackability(win, in_box, short, params):
     is_target = histogram.backproject(_likelihood(short, params.count_prior), win.index) > 0
-    target = in_box & win.inside
-    s_x = jnp.maximum(jnp.sum(target), 1)
-    s_t = jnp.sum(is_target & target)
-    s_b = jnp.sum(is_target & ~in_box & win.inside)
-    score = (s_t - s_b) / s_x
-    return from_score(score)
+    return trackability_check.score(is_target, in_box, win.inside)
 
 
-def trackability(frame, box, image_hw=None, cfg: ColorConfig = DEFAULT, params: ColorParams | None = None):
+def trackability(frame, box, image_hw, *, config: ColorConfig, params: ColorParams,
+                 weights=None) -> Trackability:
     """Track-ability of ``box`` in the first ``frame`` (eqs. 4.3, 4.4).
 
-    ``S_t`` = box pixels whose color votes target (``V_s > 0``), ``S_b`` = surround pixels (in
-    the short-time surround ``B``) whose color votes target, ``S_x`` = box pixels:
-    score ``(S_t - S_b) / S_x``; verdict TRACKABLE above 0.5, MAY_BE_TRACKED above 0.2, else
-    CANNOT_BE_TRACKED (:mod:`jvtrack.trackers.trackability`).
+    The pixels voting target are those whose color has ``V_s > 0``, in the search window (the
+    short-time surround ``B``): :func:`jvtrack.trackers.trackability.score`; verdict TRACKABLE
+    above 0.5, MAY_BE_TRACKED above 0.2, else CANNOT_BE_TRACKED.
 
     Args:
-      frame: (H, W, 3) uint8 RGB; box: (4,) float [x, y, w, h] px; image_hw: (2,) int real
-        size (default the frame's); cfg, params: as for :func:`init`.
+      frame, box, image_hw, config, params, weights: as for :func:`init`.
     Returns:
       :class:`Trackability` (score () float32, verdict () int32).
     """
-    params = default_params() if params is None else params
+    del weights  # the color tracker has none
     frame = jnp.asarray(frame)
-    image_hw = jnp.asarray(frame.shape[:2] if image_hw is None else image_hw, jnp.int32)
-    win, in_box, short, _ = _first_votes(frame, jnp.asarray(box, jnp.float32), image_hw, cfg, params)
-    return _trackability(win, in_box, short, params)
+    image_hw = jnp.asarray(image_hw, jnp.int32)
+    win, in_box, short, _ = _first_votes(frame, jnp.asarray(box, jnp.float32), image_hw, config,
+                                         params)
+    return trackability_check.from_score(_trackability(win, in_box, short, params))
 
 
-def init(frame, box, image_hw, cfg: ColorConfig, params: ColorParams) -> ColorState:
+def init(frame, box, image_hw, *, config: ColorConfig, params: ColorParams,
+         weights=None) -> ColorState:
     """Build the color models from the first frame (4.2.2).
 
     Args:
       frame: (H, W, 3) uint8 RGB (may be zero-padded beyond ``image_hw``).
       box: (4,) float32 [x, y, w, h] 0-based image px.
       image_hw: (2,) int32 real [height, width].
-      cfg: :class:`ColorConfig` (static); params: :class:`ColorParams`.
+      config: :class:`ColorConfig` (static); params: :class:`ColorParams`.
+      weights: ignored (the color tracker has no weights; the protocol's argument).
     Returns:
       :class:`ColorState`.
     """
+    del weights
     box = jnp.asarray(box, jnp.float32)
-    win, in_box, short, long_ = _first_votes(frame, box, image_hw, cfg, params)
-    score = _trackability(win, in_box, short, params).score
+    win, in_box, short, long_ = _first_votes(frame, box, image_hw, config, params)
+    score = _trackability(win, in_box, short, params)
     _, corrected = _corrected_map(win, short, long_, params)
-    sil = _segment(corrected, in_box, cfg, params) & in_box
+    sil = _segment(corrected, in_box, config, params) & in_box
     # a silhouette of less than a tenth of the box is no segmentation: keep the box as target
     sil = jnp.where(jnp.sum(sil) >= 0.1 * jnp.sum(in_box & win.inside), sil, in_box)
-    short, long_ = _votes(win, sil, box, cfg, params)
-    rect, _ = _circum_rect(sil, params.trim)
-    box_rect = _window_rect(box, win.box, cfg.window)
-    ratio = (box_rect[2:] - box_rect[:2]) / jnp.maximum(rect[2:] - rect[:2], 1.0)
+    short, long_ = _votes(win, sil, box, config, params)
+    sil_box, _ = _circum_box(sil, params.trim)
+    ratio = _to_window(box, win.box, config.window)[2:] / jnp.maximum(sil_box[2:], 1.0)
     return ColorState(box, short, long_, jnp.clip(ratio, 1.0, 3.0), jnp.int32(0), score)
 
 
-def step(state: ColorState, frame, image_hw, cfg: ColorConfig, params: ColorParams):
+def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: ColorParams,
+         weights=None):
     """Track one frame (4.2.3-4.2.5).
 
     Args:
       state: :class:`ColorState`; frame: (H, W, 3) uint8 RGB (may be zero-padded);
-      image_hw: (2,) int32 real [height, width]; cfg, params: as for :func:`init`.
+      image_hw: (2,) int32 real [height, width]; config, params, weights: as for :func:`init`.
     Returns:
       ``(state, ColorOutput)``.
     """
-    n = cfg.window
+    del weights
+    n = config.window
     box = state.box
     hw = jnp.asarray(image_hw, jnp.float32)
-    redetect = state.lost_count >= cfg.redetect_after
-    whole = jnp.stack([0.0, 0.0, hw[1], hw[0]])
-    wbox = jnp.where(redetect, whole, _scaled_box(box, cfg.surround[0]))
-    win = _window(frame, wbox, image_hw, cfg)
+    redetect = state.lost_count >= config.redetect_after
+    wbox = jnp.where(redetect, boxes.image_box(image_hw), boxes.scale(box, config.surround[0]))
+    win = _window(frame, wbox, image_hw, config)
 
     v_s, corrected = _corrected_map(win, state.short_counts, state.long_counts, params)
     sigma = jnp.where(redetect, params.redetect_sigma, params.motion_sigma)
-    cand_rect, cand_score = _best_candidate(v_s, win, box, sigma, cfg)
+    cand, cand_score = _best_candidate(v_s, win, box, sigma, config)  # window px
     # no target color anywhere in the window: the previous box is the only candidate
-    cand_rect = jnp.where(cand_score > 0, cand_rect, _window_rect(box, wbox, n))
-    in_cand = _rect_mask(cand_rect, n)
-    sil = _segment(corrected, in_cand, cfg, params, filtered=~redetect)
-    sil = sil & _rect_mask(_scaled_rect_xy(cand_rect, 1 + 2 * params.max_scale_change), n)
-    sil_rect, sil_count = _circum_rect(sil, params.trim)
-    sil_rect = _scaled_rect_xy(sil_rect, state.rect_to_box)  # circum-rectangle -> box size
-    cand_area = (cand_rect[2] - cand_rect[0]) * (cand_rect[3] - cand_rect[1])
-    sil_area = (sil_rect[2] - sil_rect[0]) * (sil_rect[3] - sil_rect[1])
-    fallback = (sil_count == 0) | (sil_area < params.fallback_fraction * cand_area)
-    rect = jnp.where(fallback, cand_rect, sil_rect)
-    found = _window_to_image_rect(rect, wbox, n)
-    cand_box = _window_to_image_rect(cand_rect, wbox, n)
-    cand_centre = cand_box[:2] + cand_box[2:] / 2
-    centre = found[:2] + found[2:] / 2
+    cand = jnp.where(cand_score > 0, cand, _to_window(box, wbox, n))
+    sil = _segment(corrected, _mask(cand, n), config, params, filtered=~redetect)
+    sil = sil & _mask(boxes.scale(cand, 1 + 2 * params.max_scale_change), n)
+    sil_box, sil_count = _circum_box(sil, params.trim)
+    sil_box = boxes.scale(sil_box, state.rect_to_box)  # circum-rectangle -> box size
+    fallback = (sil_count == 0) | (sil_box[2] * sil_box[3]
+                                   < params.fallback_fraction * cand[2] * cand[3])
+    found = boxes.to_image(jnp.where(fallback, cand, sil_box), wbox, out_hw=(n, n))
+    cand_centre = boxes.centre(boxes.to_image(cand, wbox, out_hw=(n, n)))
+    centre = boxes.centre(found)
     centre = cand_centre + params.silhouette_centre * (centre - cand_centre)
     wh = box[2:] + params.size_rate * (found[2:] - box[2:])
     wh = _constrain(wh, box[2:], params)
     centre = jnp.clip(centre, 0.0, hw[::-1] - 1)  # the target centre stays in the image
-    new_box = jnp.concatenate([centre - wh / 2, wh])
+    new_box = boxes.from_centre(centre, wh)
 
-    target = sil & _rect_mask(_window_rect(new_box, wbox, n), n)
-    short_new, long_new = _votes(win, target, new_box, cfg, params)
+    target = sil & _mask(_to_window(new_box, wbox, n), n)
+    short_new, long_new = _votes(win, target, new_box, config, params)
     lam = jnp.sum(jnp.minimum(_long_histogram(long_new, params.count_prior),
                               _long_histogram(state.long_counts, params.count_prior)))
 
     tracked = lam >= params.track_threshold
     lost = lam < params.lost_threshold
     partial = ~tracked & ~lost & ~redetect
-    old_centre = box[:2] + box[2:] / 2
+    old_centre = boxes.centre(box)
     part_centre = old_centre + params.partial_follow * (cand_centre - old_centre)
-    part_box = jnp.concatenate([part_centre - box[2:] / 2, box[2:]])
+    part_box = boxes.from_centre(part_centre, box[2:])
     out_box = jnp.where(tracked, new_box, jnp.where(partial, part_box, box))
 
     rate_s = jnp.where(tracked, jnp.clip(params.learn_short * lam, 0, 1), 0.0)
@@ -497,7 +473,8 @@ def step(state: ColorState, frame, image_hw, cfg: ColorConfig, params: ColorPara
         short_counts=(1 - rate_s) * state.short_counts + rate_s * short_new,
         long_counts=(1 - rate_l) * state.long_counts + rate_l * long_new,
         rect_to_box=state.rect_to_box,
-        lost_count=jnp.where(tracked, 0, jnp.where(lost | redetect, state.lost_count + 1, state.lost_count)),
+        lost_count=jnp.where(tracked, 0, jnp.where(lost | redetect, state.lost_count + 1,
+                                                    state.lost_count)),
         trackability=state.trackability,
     )
     status = jnp.where(tracked, TRACKED, jnp.where(partial, PARTIAL, LOST)).astype(jnp.int32)
@@ -506,10 +483,11 @@ def step(state: ColorState, frame, image_hw, cfg: ColorConfig, params: ColorPara
         score=lam.astype(jnp.float32),
         lost=status == LOST,
         status=status,
-        mask=sil if cfg.return_mask else None,
-        window=wbox if cfg.return_mask else None,
+        mask=sil if config.return_mask else None,
+        window=wbox if config.return_mask else None,
     )
     return new_state, out
 
 
-TRACKER = Tracker("color", init, step, DEFAULT, default_params, trackability)
+TRACKER = Tracker(name="color", init=init, step=step, default_config=DEFAULT,
+                  default_params=default_params, trackability=trackability, load_weights=None)

@@ -1,15 +1,20 @@
 """Run any init/step tracker over a sequence with ``lax.scan``, and over a batch with ``vmap``.
 
-A tracker is a :class:`Tracker`: two pure functions and its defaults::
+A tracker is a :class:`Tracker`: pure functions and its defaults::
 
-    init(frame, box, image_hw, cfg, params) -> state
-    step(state, frame, image_hw, cfg, params) -> (state, out)
+    init(frame, box, image_hw, *, config, params, weights) -> state
+    step(state, frame, image_hw, *, config, params, weights) -> (state, out)
+    trackability(frame, box, image_hw, *, config, params, weights) -> Trackability
 
 ``frame`` is ``(H, W, 3)`` uint8 RGB, possibly zero-padded beyond the real image size
-``image_hw`` (``(2,)`` int32 ``[height, width]``); ``box`` is ``(4,)`` float32 ``[x, y, w, h]``.
-``cfg`` is a frozen, hashable dataclass (static: shapes and code paths); ``params`` a pytree of
-float arrays (sweepable with ``vmap``). ``out`` is a NamedTuple with at least ``box`` (4,),
-``score`` () (the performance measure Lambda) and ``lost`` () bool.
+``image_hw`` (``(2,)`` int32 ``[height, width]``); ``box`` is ``(4,)`` float32 ``[x, y, w, h]``
+(:mod:`jvtrack.kernels.boxes`). ``config`` is a frozen, hashable dataclass (static: shapes and
+code paths); ``params`` a NamedTuple of () float32 arrays (every field is broadcast when a sweep
+vmaps over settings, so it never holds network weights); ``weights`` a pytree of arrays that is
+not swept (network weights; None for the color and vote trackers). ``out`` is a NamedTuple with
+at least ``box`` (4,), ``score`` () float32 (the performance measure: Lambda, or a concept's
+quality), ``lost`` () bool and ``status`` () int32 (:data:`TRACKED`, :data:`PARTIAL`,
+:data:`LOST`).
 
 Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
 :func:`track_batch` (``vmap`` over a padded batch, which sweeps vmap again over settings) and
@@ -24,22 +29,35 @@ every core.
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+TRACKED, PARTIAL, LOST = 0, 1, 2  # ``out.status`` codes (PARTIAL: the color tracker's 4.2.5)
+
 
 class Tracker(NamedTuple):
-    """A tracking method: its pure init/step pair and default configuration."""
+    """A tracking method: its pure init/step pair and defaults (see the module docstring)."""
 
     name: str
     init: Callable[..., Any]
     step: Callable[..., tuple[Any, Any]]
-    default_cfg: Any
+    default_config: Any
     default_params: Callable[[], Any]  # builds the default params pytree
-    # trackability(frame, box, image_hw, cfg, params) -> trackability.Trackability (first frame)
+    # trackability(frame, box, image_hw, *, config, params, weights) -> Trackability (frame 1)
     trackability: Callable[..., Any] | None = None
+    load_weights: Callable[[], Any] | None = None  # builds the weights pytree; None: no weights
+
+
+def initial_output(out, box):
+    """The output row of frame 0 (the initialization), shaped like ``out`` (one frame's output):
+    the given ``box``, ``score`` 1 (the model compared with itself), ``lost`` False, ``status``
+    :data:`TRACKED`, every other field 0."""
+    zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), out)
+    return zeros._replace(box=jnp.asarray(box, jnp.float32), score=jnp.ones_like(zeros.score),
+                          status=jnp.full_like(zeros.status, TRACKED))
 
 
 class Carry(NamedTuple):
@@ -49,15 +67,14 @@ class Carry(NamedTuple):
     last: Any   # the tracker's output NamedTuple of the last real frame
 
 
-def _initial_carry(tracker, frame, box, image_hw, params, cfg) -> Carry:
+def _initial_carry(tracker, frame, box, image_hw, options) -> Carry:
     box = jnp.asarray(box, jnp.float32)
-    state = tracker.init(frame, box, image_hw, cfg, params)
-    _, out_shape = jax.eval_shape(lambda s: tracker.step(s, frame, image_hw, cfg, params), state)
-    last = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), out_shape)
-    return Carry(state, last._replace(box=box))
+    state = tracker.init(frame, box, image_hw, **options)
+    _, out_shape = jax.eval_shape(lambda s: tracker.step(s, frame, image_hw, **options), state)
+    return Carry(state, initial_output(out_shape, box))
 
 
-def _stepped(tracker, carry: Carry, frames, index, image_hw, params, cfg) -> Carry:
+def _stepped(tracker, carry: Carry, frames, index, image_hw, options) -> Carry:
     """``step`` on the frame ``frames[index]``, for a ``lax.cond`` branch.
 
     The branch indexes the frame itself (as an operand the frame would be copied out first);
@@ -65,67 +82,80 @@ def _stepped(tracker, carry: Carry, frames, index, image_hw, params, cfg) -> Car
     loop of the step: 1.5x the CPU time per frame, measured on the color tracker). With this,
     :func:`track_sequence` takes 0.87x the CPU time per frame of a scan over ``frames[1:]``
     that freezes padding frames with ``jnp.where`` (color tracker, six shared sequences)."""
-    state, out = tracker.step(carry.state, frames[index], image_hw, cfg, params)
+    state, out = tracker.step(carry.state, frames[index], image_hw, **options)
     return Carry(state, out)
 
 
-def _scan(tracker, carry: Carry, frames, start, valid, image_hw, params, cfg):
+def _scan(tracker, carry: Carry, frames, start, valid, image_hw, options):
     """Scan ``step`` over ``frames[start:]`` (frames (T, H, W, 3), ``start`` static); ``valid``
     (T - start,) bool marks real frames: padding frames leave the carry as it is (under ``vmap``
-    the ``lax.cond`` becomes a select, as a ``jnp.where`` freeze would be)."""
+    the ``lax.cond`` becomes a select, as a ``jnp.where`` freeze would be); ``options`` holds the
+    keyword arguments ``config``, ``params``, ``weights`` of init and step."""
 
     def body(carry, inputs):
         t, ok = inputs
-        carry = jax.lax.cond(ok, lambda c: _stepped(tracker, c, frames, t, image_hw, params, cfg),
+        carry = jax.lax.cond(ok, lambda c: _stepped(tracker, c, frames, t, image_hw, options),
                              lambda c: c, carry)
         return carry, carry.last
 
     return jax.lax.scan(body, carry, (jnp.arange(start, frames.shape[0]), valid))
 
 
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def track_sequence(tracker: Tracker, frames, box, params, length, image_hw, *, cfg):
+def _options(config, params, weights) -> dict:
+    return dict(config=config, params=params, weights=weights)
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def track_sequence(tracker: Tracker, frames, box, length, image_hw, *, config, params,
+                   weights=None):
     """Track one (possibly padded) sequence.
 
     Args:
+      tracker: a :class:`Tracker` (static).
       frames: (T, H, W, 3) uint8 RGB; frames at index >= ``length`` are padding.
       box: (4,) float32 first-frame box ``[x, y, w, h]``, 0-based px.
-      params: the tracker's params pytree.
       length: () int32 number of real frames.
       image_hw: (2,) int32 real ``[height, width]`` (<= the padded H, W).
+      config: the tracker's static configuration; params: its params pytree; weights: its
+        weights pytree (or None).
     Returns:
       the tracker's output NamedTuple stacked over frames 1..T-1 (leading axis T-1). On padding
       frames the state is frozen and the output repeats the last real frame's.
     """
-    carry = _initial_carry(tracker, frames[0], box, image_hw, params, cfg)
+    options = _options(config, params, weights)
+    carry = _initial_carry(tracker, frames[0], box, image_hw, options)
     valid = jnp.arange(1, frames.shape[0]) < length
-    _, outs = _scan(tracker, carry, frames, 1, valid, image_hw, params, cfg)
+    _, outs = _scan(tracker, carry, frames, 1, valid, image_hw, options)
     return outs
 
 
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def track_batch(tracker: Tracker, frames, boxes, params, lengths, image_hws, *, cfg):
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, params,
+                weights=None):
     """:func:`track_sequence` vmapped over a padded batch.
 
     Args:
       frames: (B, T, H, W, 3) uint8, zero-padded; boxes: (B, 4); lengths: (B,) int32;
-      image_hws: (B, 2) int32; params: one params pytree shared by the batch.
+      image_hws: (B, 2) int32; config, params, weights: shared by the batch (not vmapped).
     Returns:
       outputs with leading axes (B, T-1).
     """
-    run = lambda f, b, n, hw: track_sequence(tracker, f, b, params, n, hw, cfg=cfg)
+    def run(f, b, n, hw):
+        return track_sequence(tracker, f, b, n, hw, config=config, params=params, weights=weights)
+
     return jax.vmap(run)(frames, boxes, lengths, image_hws)
 
 
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def init_state(tracker: Tracker, frame, box, params, image_hw, *, cfg) -> Carry:
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def init_state(tracker: Tracker, frame, box, image_hw, *, config, params, weights=None) -> Carry:
     """The carry for :func:`track_chunk` after the first frame (H, W, 3) with box (4,)."""
-    return _initial_carry(tracker, frame, box, image_hw, params, cfg)
+    return _initial_carry(tracker, frame, box, image_hw, _options(config, params, weights))
 
 
-@functools.partial(jax.jit, static_argnames=("tracker", "cfg"))
-def track_chunk(tracker: Tracker, carry: Carry, frames, num_valid, params, image_hw, *, cfg):
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def track_chunk(tracker: Tracker, carry: Carry, frames, num_valid, image_hw, *, config, params,
+                weights=None):
     """Advance ``carry`` over a chunk of frames (N, H, W, 3) of which the first ``num_valid``
     are real. Returns ``(carry, outs)`` with outputs stacked over the N frames."""
     valid = jnp.arange(frames.shape[0]) < num_valid
-    return _scan(tracker, carry, frames, 0, valid, image_hw, params, cfg)
+    return _scan(tracker, carry, frames, 0, valid, image_hw, _options(config, params, weights))

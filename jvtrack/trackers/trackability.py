@@ -1,8 +1,10 @@
 """The track-ability check at initialization, shared by the trackers (eqs. 4.3, 4.4; 5.2.1).
 
-A tracker computes a score ``(S_t - S_b) / S_x`` from its own target model (target pixels that
-vote for the target, minus surround pixels that do, over the box area); the verdict follows
-from the dissertation's two thresholds.
+A tracker marks the window pixels its first-frame model takes for the target (the color
+tracker: colors with a positive vote, eq. 4.1; the vote tracker: unique cells, 5.2);
+:func:`score` turns them into ``(S_t - S_b) / S_x`` (target pixels that vote for the target,
+minus surround pixels that do, over the box area) and the verdict follows from the
+dissertation's two thresholds.
 """
 from __future__ import annotations
 
@@ -23,11 +25,29 @@ class Trackability(NamedTuple):
     verdict: jax.Array  # () int32 TRACKABLE / MAY_BE_TRACKED / CANNOT_BE_TRACKED
 
 
+def score(votes_target, in_box, inside):
+    """The track-ability score ``(S_t - S_b) / S_x`` (eq. 4.3) of a first-frame window.
+
+    Args:
+      votes_target: (N, N) bool, window pixels whose descriptor the model takes for the target.
+      in_box: (N, N) bool, pixels of the target box; inside: (N, N) bool, pixels in the image.
+    Returns:
+      () float32: ``S_t`` = box pixels voting target, ``S_b`` = other window pixels (the
+      surround, inside the image) voting target, ``S_x`` = box pixels (at least 1).
+    """
+    target = in_box & inside
+    s_x = jnp.maximum(jnp.sum(target), 1)
+    s_t = jnp.sum(votes_target & target)
+    s_b = jnp.sum(votes_target & ~in_box & inside)
+    return ((s_t - s_b) / s_x).astype(jnp.float32)
+
+
 def from_score(score) -> Trackability:
     """:class:`Trackability` of a () score under :data:`THRESHOLDS`."""
     score = jnp.asarray(score, jnp.float32)
     hi, lo = THRESHOLDS
-    verdict = jnp.where(score > hi, TRACKABLE, jnp.where(score > lo, MAY_BE_TRACKED, CANNOT_BE_TRACKED))
+    verdict = jnp.where(score > hi, TRACKABLE,
+                        jnp.where(score > lo, MAY_BE_TRACKED, CANNOT_BE_TRACKED))
     return Trackability(score, verdict.astype(jnp.int32))
 
 

@@ -33,7 +33,8 @@ def _cams():
 def test_noise_free_points_are_recovered_in_three_views():
     pts, uv = _scene(0.0, 0)
     visible = jnp.ones(uv.shape[:2], bool)  # explicit: the same compiled function as below
-    tri = triangulation.triangulate(jnp.asarray(uv), _cams(), jnp.asarray(RV), jnp.asarray(TV), visible)
+    tri = triangulation.triangulate(jnp.asarray(uv), _cams(), jnp.asarray(RV), jnp.asarray(TV),
+                                     visible=visible)
     np.testing.assert_allclose(np.asarray(tri.points), pts, atol=1e-9)
     assert bool(jnp.all(tri.converged)) and float(jnp.max(tri.rms)) < 1e-9
 
@@ -43,7 +44,8 @@ def test_two_views_match_cv2_and_refinement_lowers_error():
     cams = _cams()
     # Two views: the third is masked out (same compiled function as the other tests).
     visible = jnp.asarray(np.r_[np.ones((2, 25), bool), np.zeros((1, 25), bool)])
-    tri = triangulation.triangulate(jnp.asarray(uv), cams, jnp.asarray(RV), jnp.asarray(TV), visible)
+    tri = triangulation.triangulate(jnp.asarray(uv), cams, jnp.asarray(RV), jnp.asarray(TV),
+                                     visible=visible)
     # cv2.triangulatePoints (DLT) on undistorted pixels and P = K [R | t].
     und = [np.asarray(epipolar.undistorted_pixels(jnp.asarray(uv[i]), cams[i])) for i in range(2)]
     p = [K[i] @ np.c_[cv2.Rodrigues(RV[i])[0], TV[i]] for i in range(2)]
@@ -66,7 +68,8 @@ def test_visibility_mask_ignores_a_view():
     uv[2, :3] += 40.0  # view 2 is wrong for the first three points...
     visible = np.ones(uv.shape[:2], bool)
     visible[2, :3] = False  # ...and marked unseen
-    tri = triangulation.triangulate(jnp.asarray(uv), _cams(), jnp.asarray(RV), jnp.asarray(TV), jnp.asarray(visible))
+    tri = triangulation.triangulate(jnp.asarray(uv), _cams(), jnp.asarray(RV), jnp.asarray(TV),
+                                     visible=jnp.asarray(visible))
     np.testing.assert_allclose(np.asarray(tri.points), pts, atol=1e-8)
 
 

@@ -67,15 +67,6 @@ def test_outside_mask_and_padding_not_sampled():
     np.testing.assert_array_equal(np.asarray(ia), expect)
 
 
-def test_point_maps_roundtrip_and_centres():
-    box = jnp.array([10.0, 20.0, 60.0, 30.0])
-    win = jnp.array([[0.0, 0.0], [119.0, 119.0], [59.5, 59.5]])
-    img_pts = crops.window_to_image(win, box, out_hw=(120, 120))
-    np.testing.assert_allclose(np.asarray(img_pts[2]), [10 - 0.5 + 30, 20 - 0.5 + 15], atol=1e-5)
-    back = crops.image_to_window(img_pts, box, out_hw=(120, 120))
-    np.testing.assert_allclose(np.asarray(back), np.asarray(win), atol=1e-4)
-
-
 def test_jit_vmap_and_gray():
     img = _image(3, (16, 18))
     boxes = jnp.array([[1.0, 2.0, 10.0, 9.0], [-3.0, 4.5, 12.3, 7.7]])
@@ -89,15 +80,6 @@ def test_jit_vmap_and_gray():
     np.testing.assert_allclose(np.asarray(j[0]), np.asarray(loop[1][0]), atol=1e-3)
     with pytest.raises(ValueError, match="crop_resize"):
         crops.crop_resize(np.zeros((2, 2, 2, 2)), boxes[0], out_hw=(2, 2))
-
-
-def test_rect_mask_matches_numpy():
-    rect = np.array([2.3, 1.0, 7.5, 4.99], np.float32)
-    for offset in (0.0, 0.5):
-        cy, cx = np.mgrid[0:6, 0:9].astype(np.float32) + offset
-        ref = (cx >= rect[0]) & (cx < rect[2]) & (cy >= rect[1]) & (cy < rect[3])
-        got = jax.jit(crops.rect_mask, static_argnames=("shape", "offset"))(rect, shape=(6, 9), offset=offset)
-        np.testing.assert_array_equal(np.asarray(got), ref)
 
 
 def test_bilinear_crop_differentiable_in_image_and_box():

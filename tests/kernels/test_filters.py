@@ -40,3 +40,14 @@ def test_gaussian_window():
     np.testing.assert_allclose(g, ref, rtol=1e-6)
     gj = jax.jit(filters.gaussian_window, static_argnums=(0, 1))(5, 8, sigma_y=1.5, sigma_x=3.0)
     np.testing.assert_allclose(np.asarray(gj), g, rtol=1e-6)
+
+
+def test_separable_filter_matches_cv2_borders():
+    x = np.random.default_rng(2).random((15, 17)).astype(np.float32)
+    taps = np.array([0.1, 0.5, 0.3, 0.2, -0.1], np.float32)
+    for border, cv_border in (("reflect", cv2.BORDER_REFLECT_101), ("constant", cv2.BORDER_CONSTANT)):
+        ref = cv2.sepFilter2D(x, -1, taps, taps, borderType=cv_border)
+        got = np.asarray(filters.separable_filter(x, jnp.asarray(taps), border=border))
+        np.testing.assert_allclose(got, ref, atol=1e-5)
+    with pytest.raises(ValueError, match="border"):
+        filters.separable_filter(x, jnp.asarray(taps), border="wrap")

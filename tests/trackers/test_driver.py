@@ -14,13 +14,14 @@ class Out(NamedTuple):
     box: jax.Array
     score: jax.Array
     lost: jax.Array
+    status: jax.Array
 
 
-def _init(frame, box, image_hw, cfg, params):
+def _init(frame, box, image_hw, *, config, params, weights):
     return box
 
 
-def _step(box, frame, image_hw, cfg, params):
+def _step(box, frame, image_hw, *, config, params, weights):
     """Re-centre the box on the brightness centroid of the real (unpadded) image."""
     h, w = frame.shape[:2]
     inside = (jnp.arange(h)[:, None] < image_hw[0]) & (jnp.arange(w)[None, :] < image_hw[1])
@@ -29,10 +30,12 @@ def _step(box, frame, image_hw, cfg, params):
     cy = (mass.sum(1) * jnp.arange(h)).sum() / total
     cx = (mass.sum(0) * jnp.arange(w)).sum() / total
     new = jnp.stack([cx - box[2] / 2 + params, cy - box[3] / 2, box[2], box[3]])
-    return new, Out(new, total, total < 1.0)
+    lost = total < 1.0
+    return new, Out(new, total, lost, jnp.where(lost, driver.LOST, driver.TRACKED))
 
 
-TOY = driver.Tracker("toy", _init, _step, None, lambda: jnp.float32(0.0))
+TOY = driver.Tracker(name="toy", init=_init, step=_step, default_config=None,
+                     default_params=lambda: jnp.float32(0.0))
 
 
 def _blob_sequence(t, h, w, seed):
@@ -56,6 +59,31 @@ def test_track_follows_blob():
     np.testing.assert_array_equal(boxes[0], box)
     ys, xs = np.nonzero(frames[-1, ..., 0])
     np.testing.assert_allclose(boxes[-1, :2] + 4, [xs.mean(), ys.mean()], atol=1e-3)
+
+
+def test_track_outputs_rows_and_frame_zero():
+    frames, box = _blob_sequence(12, 30, 40, 3)
+    outs = api.track_outputs(frames, box, method="toy")
+    assert type(outs).__name__ == "Out"
+    assert outs.box.shape == (12, 4) and outs.score.shape == outs.lost.shape == (12,)
+    assert outs.status.dtype == np.int32 and outs.lost.dtype == bool
+    np.testing.assert_array_equal(outs.box, api.track(frames, box, method="toy"))
+    # frame 0 is the initialization: the given box, score 1, tracked
+    np.testing.assert_array_equal(outs.box[0], box)
+    assert outs.score[0] == 1.0 and not outs.lost[0] and outs.status[0] == driver.TRACKED
+    # later rows are the tracker's: the toy's score is the image mass, lost never on a blob
+    np.testing.assert_allclose(outs.score[1:], 25 * 200.0, rtol=1e-4)
+    assert not outs.lost.any()
+    # the stream path gives the same rows, across chunks and for a one-frame sequence
+    long_frames, long_box = _blob_sequence(api.CHUNK + 3, 30, 40, 6)
+    stream = api.track_outputs(iter(long_frames), long_box, method="toy")
+    array = api.track_outputs(long_frames, long_box, method="toy")
+    for got, want in zip(stream, array):
+        np.testing.assert_allclose(got, want, rtol=1e-5)
+    for one in (api.track_outputs(frames[:1], box, method="toy"),
+                api.track_outputs(iter(frames[:1]), box, method="toy")):
+        np.testing.assert_array_equal(one.box, box[None])
+        assert one.score.tolist() == [1.0] and one.status.tolist() == [driver.TRACKED]
 
 
 def test_stream_equals_array_across_chunks():

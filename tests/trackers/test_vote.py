@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from jvtrack import evaluation, sequences, synthetic
-from jvtrack.kernels.crops import window_to_image
-from jvtrack.trackers import driver, get_tracker, vote
+from jvtrack.kernels import boxes as box_geometry
+from jvtrack.trackers import driver, get_tracker, trackability, vote
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 TRACKER = get_tracker("vote")
 CFG = vote.DEFAULT
 
@@ -20,14 +20,15 @@ SYNTHETIC_AUC = 0.6  # measured 0.732 (first 50 frames of make_sequence(), defau
 CROSSING_AUC = 0.6  # measured 0.665 (first 60 frames of Crossing, default params)
 
 
-JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, CFG, p))
-JIT_STEP = jax.jit(lambda s, f, hw, p: vote.step(s, f, hw, CFG, p))
+JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, config=CFG, params=p))
+JIT_STEP = jax.jit(lambda s, f, hw, p: vote.step(s, f, hw, config=CFG, params=p))
 
 
 def _track(frames, box, params=None):
     params = TRACKER.default_params() if params is None else params
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-    out = driver.track_sequence(TRACKER, frames, box, params, jnp.int32(frames.shape[0]), hw, cfg=CFG)
+    out = driver.track_sequence(TRACKER, frames, box, jnp.int32(frames.shape[0]), hw, config=CFG,
+                                params=params)
     return out, np.concatenate([np.asarray(box, np.float32)[None], np.asarray(out.box)])
 
 
@@ -73,10 +74,11 @@ def test_init_history_matches_step_coordinates(small):
     box = jnp.asarray(seq.boxes[0], jnp.float32)
     state = JIT_INIT(seq.frames[0], box, hw, TRACKER.default_params())
     center, size = state.history[-1, :2], state.history[-1, 2:]
-    unmoved = window_to_image(vote._window_center(CFG)[None], vote._window_box(box, CFG),
-                              out_hw=(CFG.window, CFG.window))[0]
+    unmoved = box_geometry.points_to_image(vote._window_center(CFG)[None], vote._window_box(box, CFG),
+                                           out_hw=(CFG.window, CFG.window))[0]
     np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
-    np.testing.assert_allclose(np.asarray(vote._center_box(center, size)), np.asarray(box), atol=1e-4)
+    np.testing.assert_allclose(np.asarray(box_geometry.from_centre(center, size)), np.asarray(box),
+                               atol=1e-4)
 
 
 def test_first_box_is_the_map_state_of_the_first_frame(small):
@@ -129,27 +131,30 @@ def test_batch_equals_loop_and_no_retracing(small):
     lengths = jnp.asarray([12, 9], jnp.int32)  # the second is padded after 9 frames
     hws = jnp.asarray([[96, 128], [96, 128]], jnp.int32)
     params = TRACKER.default_params()
-    batch = driver.track_batch(TRACKER, frames, boxes, params, lengths, hws, cfg=CFG)
+    batch = driver.track_batch(TRACKER, frames, boxes, lengths, hws, config=CFG, params=params)
     for i, n in enumerate((12, 9)):  # same shapes as test_jit_equals_eager's run: one compile
-        one = driver.track_sequence(TRACKER, frames[i], boxes[i], params, jnp.int32(n), hws[i], cfg=CFG)
+        one = driver.track_sequence(TRACKER, frames[i], boxes[i], jnp.int32(n), hws[i], config=CFG,
+                                    params=params)
         np.testing.assert_allclose(np.asarray(batch.box[i]), np.asarray(one.box), rtol=1e-4, atol=1e-3)
     # padding frames repeat the last real output
     np.testing.assert_allclose(np.asarray(batch.box[1, 8:]), np.repeat(np.asarray(batch.box[1, 7:8]), 3, 0))
     before = driver.track_batch._cache_size()
-    driver.track_batch(TRACKER, frames[::-1], boxes[::-1], params, lengths, hws, cfg=CFG)
+    driver.track_batch(TRACKER, frames[::-1], boxes[::-1], lengths, hws, config=CFG, params=params)
     assert driver.track_batch._cache_size() == before
 
 
 def test_trackability_verdicts(small):
     seq = small[0]
     hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
-    check = vote.trackability(seq.frames[0], seq.boxes[0], hw)
+    params = TRACKER.default_params()
+    check = vote.trackability(seq.frames[0], seq.boxes[0], hw, config=CFG, params=params)
     assert 0.2 < float(check.score) <= 1.0  # an orange target on a clutter without orange
-    assert vote.VERDICTS[int(check.verdict)] in ("tracked", "may be tracked")
+    assert trackability.VERDICTS[int(check.verdict)] in ("tracked", "may be tracked")
     # a box on a uniform gray image: no unique colors
     gray = np.full((96, 128, 3), 120, np.uint8)
-    flat = vote.trackability(gray, np.array([40, 30, 20, 20], np.float32), hw)
-    assert float(flat.score) <= 0.0 and int(flat.verdict) == vote.CANNOT_BE_TRACKED
+    flat = vote.trackability(gray, np.array([40, 30, 20, 20], np.float32), hw, config=CFG,
+                             params=params)
+    assert float(flat.score) <= 0.0 and int(flat.verdict) == trackability.CANNOT_BE_TRACKED
 
 
 def test_params_and_config_are_checked():
@@ -157,6 +162,6 @@ def test_params_and_config_are_checked():
         vote.default_params(theta_x=1.0)
     with pytest.raises(ValueError, match="VoteConfig"):
         vote.VoteConfig(window=4)
-    assert TRACKER.name == "vote" and TRACKER.default_cfg is CFG
+    assert TRACKER.name == "vote" and TRACKER.default_config is CFG
     assert float(TRACKER.default_params().theta_u) == pytest.approx(0.05)
     assert float(TRACKER.default_params().theta_v) == pytest.approx(0.2)
