@@ -4,7 +4,8 @@ Everything in ``jvtrack.calibration`` that solves a nonlinear least-squares prob
 ``solve``. It fixes every jaxopt option explicitly (jaxopt's defaults are a CG solve, no
 materialized Jacobian, 30 iterations, tol 1e-3), passes the problem's arrays positionally to
 ``run(x0, *args)`` so that implicit differentiation reaches them (keyword arguments and arrays
-captured in closures break it; see DESIGN.md section 6), and reports failure as data
+captured in closures break it: jaxopt differentiates only ``run``'s positional arguments;
+tests/test_calibration_mono.py differentiates through it), and reports failure as data
 (``converged``) instead of raising. Gradients through ``solve`` are reverse-mode only
 (``jax.grad``/``jax.vjp``; ``jax.jvp`` fails), with respect to ``x0``-independent ``args``: the
 optimum is differentiated implicitly through the optimality condition ``J^T r = 0``.

@@ -1,6 +1,6 @@
 """OTB one-pass evaluation (OPE) of tracked boxes against ground truth.
 
-The protocol is DESIGN.md section 4:
+The protocol (the OTB benchmark's, as the dissertation's evaluations use it):
 
 - Frame 1's result is the ground truth. A later result that is NaN or has ``w <= 0`` or
   ``h <= 0`` is replaced by the previous result.
