@@ -1,4 +1,5 @@
 """Camera model against cv2.projectPoints / cv2.undistortPoints on asymmetric fixtures."""
+
 import cv2
 import jax
 import jax.numpy as jnp
@@ -80,14 +81,20 @@ def test_collinearity_equals_opencv_projection():
     photo = collinearity(jnp.asarray(pts), opk, center, focal=focal, principal=principal)
     pixel = np.asarray(camera.photo_to_pixel(photo, principal))
     r, t = rotation.opk_to_opencv(opk, center)
-    assert np.all(np.asarray(camera.transform(jnp.asarray(pts), rotation.matrix_to_rodrigues(r), t))[:, 2] > 0)
-    ref = cv2.projectPoints(pts, cv2.Rodrigues(np.asarray(r))[0], np.asarray(t), K, np.zeros(5))[0][:, 0]
+    assert np.all(
+        np.asarray(camera.transform(jnp.asarray(pts), rotation.matrix_to_rodrigues(r), t))[:, 2] > 0
+    )
+    ref = cv2.projectPoints(pts, cv2.Rodrigues(np.asarray(r))[0], np.asarray(t), K, np.zeros(5))[0][
+        :, 0
+    ]
     np.testing.assert_allclose(pixel, ref, atol=1e-9)
     # 3.20 written out for the first point.
     m = np.asarray(rotation.opk_to_matrix(opk))
     d = pts[0] - np.asarray(center)
     r_, s_, q_ = m @ d
-    np.testing.assert_allclose(np.asarray(photo)[0], [347.25 - 812.5 * r_ / q_, 231.5 - 790.0 * s_ / q_])
+    np.testing.assert_allclose(
+        np.asarray(photo)[0], [347.25 - 812.5 * r_ / q_, 231.5 - 790.0 * s_ / q_]
+    )
 
 
 def test_project_cameras_vmap_equals_loop():
@@ -95,7 +102,9 @@ def test_project_cameras_vmap_equals_loop():
     rng = np.random.default_rng(3)
     rvecs = jnp.asarray(rng.normal(scale=0.1, size=(4, 3)))
     tvecs = jnp.asarray(rng.normal(scale=0.1, size=(4, 3)))
-    intr = jnp.asarray(np.stack([camera.from_opencv(K * [[1 + 0.01 * i], [1], [1]], DIST) for i in range(4)]))
+    intr = jnp.asarray(
+        np.stack([camera.from_opencv(K * [[1 + 0.01 * i], [1], [1]], DIST) for i in range(4)])
+    )
     batched = np.asarray(project_cameras(pts, rvecs, tvecs, intr))
     loop = np.stack([np.asarray(project(pts, rvecs[i], tvecs[i], intr[i])) for i in range(4)])
     np.testing.assert_allclose(batched, loop, atol=1e-12)

@@ -1,5 +1,6 @@
 """Epipolar geometry and rectification against cv2 (stereoRectify, initUndistortRectifyMap,
 computeCorrespondEpilines, undistortPoints with R and P)."""
+
 import cv2
 import jax
 import jax.numpy as jnp
@@ -36,13 +37,20 @@ def rig():
         ul = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K1, D1)[0][:, 0]
         ur = cv2.projectPoints(pts, RVEC, T, K2, D2)[0][:, 0]
         return dict(
-            il=jnp.asarray(camera.from_opencv(K1, D1)), ir=jnp.asarray(camera.from_opencv(K2, D2)),
-            R=jnp.asarray(cv2.Rodrigues(RVEC)[0]), T=jnp.asarray(T), ul=jnp.asarray(ul), ur=jnp.asarray(ur))
+            il=jnp.asarray(camera.from_opencv(K1, D1)),
+            ir=jnp.asarray(camera.from_opencv(K2, D2)),
+            R=jnp.asarray(cv2.Rodrigues(RVEC)[0]),
+            T=jnp.asarray(T),
+            ul=jnp.asarray(ul),
+            ur=jnp.asarray(ur),
+        )
 
 
 def test_rectifying_rotations_match_cv2(rig):
     rec = rectify(rig["il"], rig["ir"], rig["R"], rig["T"], jnp.array(SIZE, dtype=float))
-    r1, r2, *_ = cv2.stereoRectify(K1, D1, K2, D2, (640, 480), cv2.Rodrigues(RVEC)[0], T.reshape(3, 1))
+    r1, r2, *_ = cv2.stereoRectify(
+        K1, D1, K2, D2, (640, 480), cv2.Rodrigues(RVEC)[0], T.reshape(3, 1)
+    )
     np.testing.assert_allclose(np.asarray(rec.R1), r1, atol=1e-12)
     np.testing.assert_allclose(np.asarray(rec.R2), r2, atol=1e-12)
     # Rectified correspondences share their row; points match cv2.undistortPoints(.., R, P).
@@ -50,15 +58,24 @@ def test_rectifying_rotations_match_cv2(rig):
     pr = np.asarray(rectify_points(rig["ur"], rig["ir"], rec.R2, rec.P2))
     np.testing.assert_allclose(pl[:, 1], pr[:, 1], atol=1e-9)
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
-    ref = cv2.undistortPoints(np.asarray(rig["ul"])[:, None], K1, D1, None, np.asarray(rec.R1),
-                              np.asarray(rec.P1), criteria)[:, 0]
+    ref = cv2.undistortPoints(
+        np.asarray(rig["ul"])[:, None],
+        K1,
+        D1,
+        None,
+        np.asarray(rec.R1),
+        np.asarray(rec.P1),
+        criteria,
+    )[:, 0]
     np.testing.assert_allclose(pl, ref, atol=1e-8)
 
 
 def test_rectify_map_matches_cv2(rig):
     rec = rectify(rig["il"], rig["ir"], rig["R"], rig["T"], jnp.array(SIZE, dtype=float))
     mx, my = rectify_map(rig["il"], rec.R1, rec.P1, image_size=SIZE)
-    rx, ry = cv2.initUndistortRectifyMap(K1, D1, np.asarray(rec.R1), np.asarray(rec.P1), SIZE, cv2.CV_32FC1)
+    rx, ry = cv2.initUndistortRectifyMap(
+        K1, D1, np.asarray(rec.R1), np.asarray(rec.P1), SIZE, cv2.CV_32FC1
+    )
     np.testing.assert_allclose(np.asarray(mx), rx, atol=2e-3)  # cv2's maps are float32
     np.testing.assert_allclose(np.asarray(my), ry, atol=2e-3)
 

@@ -1,4 +1,5 @@
 """Rotations: cv2.Rodrigues, the omega-phi-kappa matrix of eq. 3.19, round trips, gradients."""
+
 import cv2
 import jax
 import jax.numpy as jnp
@@ -58,7 +59,11 @@ def test_matrix_to_rodrigues_very_near_pi_round_trips():
 
 
 def test_gradients_finite_at_zero_rotation():
-    g = jax.jit(jax.grad(lambda r: jnp.sum(_rotation.rodrigues_to_matrix(r) * jnp.arange(9.0).reshape(3, 3))))
+    g = jax.jit(
+        jax.grad(
+            lambda r: jnp.sum(_rotation.rodrigues_to_matrix(r) * jnp.arange(9.0).reshape(3, 3))
+        )
+    )
     grad = np.asarray(g(jnp.zeros(3)))
     assert np.all(np.isfinite(grad))
     # d/dr of sum(W * (I + [r]x)) = vee(W - W^T)
@@ -67,20 +72,28 @@ def test_gradients_finite_at_zero_rotation():
     g2 = jax.jit(jax.jacrev(_rotation.matrix_to_rodrigues))(jnp.eye(3))
     assert np.all(np.isfinite(np.asarray(g2)))
     check_grads(rotation.rodrigues_to_matrix, (jnp.zeros(3),), order=1, modes=("rev",))
-    check_grads(rotation.rodrigues_to_matrix, (jnp.array([0.3, -1.2, 0.5]),), order=1, modes=("rev",))
-    check_grads(rotation.matrix_to_rodrigues, (rotation.rodrigues_to_matrix(jnp.array([0.3, -1.2, 0.5])),),
-                order=1, modes=("rev",))
+    check_grads(
+        rotation.rodrigues_to_matrix, (jnp.array([0.3, -1.2, 0.5]),), order=1, modes=("rev",)
+    )
+    check_grads(
+        rotation.matrix_to_rodrigues,
+        (rotation.rodrigues_to_matrix(jnp.array([0.3, -1.2, 0.5])),),
+        order=1,
+        modes=("rev",),
+    )
 
 
 def test_opk_matrix_is_the_printed_expansion_and_rz_ry_rx():
     w, p, k = 0.3, -0.4, 1.1
     m = np.asarray(rotation.opk_to_matrix(jnp.array([w, p, k])))
     so, co, sp, cp, sk, ck = np.sin(w), np.cos(w), np.sin(p), np.cos(p), np.sin(k), np.cos(k)
-    printed = np.array([
-        [cp * ck, so * sp * ck + co * sk, -co * sp * ck + so * sk],
-        [-cp * sk, -so * sp * sk + co * ck, co * sp * sk + so * ck],
-        [sp, -so * cp, co * cp],
-    ])
+    printed = np.array(
+        [
+            [cp * ck, so * sp * ck + co * sk, -co * sp * ck + so * sk],
+            [-cp * sk, -so * sp * sk + co * ck, co * sp * sk + so * ck],
+            [sp, -so * cp, co * cp],
+        ]
+    )
     rx = np.array([[1, 0, 0], [0, co, so], [0, -so, co]])
     ry = np.array([[cp, 0, -sp], [0, 1, 0], [sp, 0, cp]])
     rz = np.array([[ck, sk, 0], [-sk, ck, 0], [0, 0, 1]])
@@ -95,7 +108,9 @@ def test_opk_round_trips_and_opencv_conversion():
     back = np.asarray(rotation.matrix_to_opk(rotation.opk_to_matrix(jnp.asarray(opk))))
     np.testing.assert_allclose(back, opk, atol=1e-12)
     rv = np.asarray(rotation.opk_to_rodrigues(jnp.asarray(opk)))
-    np.testing.assert_allclose(np.asarray(rotation.rodrigues_to_opk(jnp.asarray(rv))), opk, atol=1e-10)
+    np.testing.assert_allclose(
+        np.asarray(rotation.rodrigues_to_opk(jnp.asarray(rv))), opk, atol=1e-10
+    )
     center = rng.normal(size=(30, 3)) * 10
     r, t = rotation.opk_to_opencv(jnp.asarray(opk), jnp.asarray(center))
     opk2, center2 = rotation.opencv_to_opk(r, t)

@@ -23,7 +23,7 @@ def _recursive_reference(t, b, *, base, depth, theta_u, min_count):
 
     def visit(level, i, j, k, parent_d):
         r = 2 ** (depth - level)
-        sl = np.s_[i * r:(i + 1) * r, j * r:(j + 1) * r, k * r:(k + 1) * r]
+        sl = np.s_[i * r : (i + 1) * r, j * r : (j + 1) * r, k * r : (k + 1) * r]
         nt, nb = t3[sl].sum(), b3[sl].sum()
         n = nt + nb
         d = (nt - nb) / n if n > 0 else parent_d
@@ -53,8 +53,10 @@ def _counts(seed, base, depth):
     pts_t = np.clip(rng.normal([0.3, 0.6, 0.5], 0.12, (300, 3)), 0, 0.999)
     pts_b = np.clip(rng.normal([0.45, 0.5, 0.5], 0.2, (900, 3)), 0, 0.999)
     idx = lambda p: np.ravel_multi_index(tuple((p * g).astype(int).T), (g, g, g))
-    return (np.bincount(idx(pts_t), minlength=g**3).astype(np.float32),
-            np.bincount(idx(pts_b), minlength=g**3).astype(np.float32))
+    return (
+        np.bincount(idx(pts_t), minlength=g**3).astype(np.float32),
+        np.bincount(idx(pts_b), minlength=g**3).astype(np.float32),
+    )
 
 
 BUILD = jax.jit(cells.build_cells, static_argnames=("base", "depth"))
@@ -63,14 +65,17 @@ BUILD = jax.jit(cells.build_cells, static_argnames=("base", "depth"))
 @pytest.mark.parametrize("base,depth,min_count", [(4, 2, 3.0), (3, 1, 0.0), (4, 0, 1.0)])
 def test_build_cells_matches_recursion(base, depth, min_count):
     t, b = _counts(base + depth, base, depth)
-    ref_cell, ref_d, ref_leaves = _recursive_reference(t, b, base=base, depth=depth, theta_u=0.05,
-                                                       min_count=min_count)
+    ref_cell, ref_d, ref_leaves = _recursive_reference(
+        t, b, base=base, depth=depth, theta_u=0.05, min_count=min_count
+    )
     table = BUILD(t, b, base=base, depth=depth, theta_u=0.05, min_count=min_count)
     np.testing.assert_array_equal(np.asarray(table.cell_of_bin), ref_cell)
     np.testing.assert_allclose(np.asarray(cells.bin_uniqueness(table)), ref_d, atol=1e-6)
     assert set(np.flatnonzero(np.asarray(table.leaf)).tolist()) == ref_leaves
     if depth > 0:  # the splits happened: several levels are used
-        levels = np.searchsorted(cells.level_offsets(base=base, depth=depth), ref_cell, side="right")
+        levels = np.searchsorted(
+            cells.level_offsets(base=base, depth=depth), ref_cell, side="right"
+        )
         assert len(np.unique(levels)) > 1
 
 
@@ -96,11 +101,15 @@ def test_pool_levels_and_uniqueness():
 
 def test_jit_equals_eager_and_vmap_equals_loop():
     pairs = [_counts(s, 3, 1) for s in range(3)]
-    eager = [cells.build_cells(t, b, base=3, depth=1, theta_u=0.05, min_count=2.0) for t, b in pairs]
+    eager = [
+        cells.build_cells(t, b, base=3, depth=1, theta_u=0.05, min_count=2.0) for t, b in pairs
+    ]
     ts = np.stack([p[0] for p in pairs])
     bs = np.stack([p[1] for p in pairs])
     thetas = jnp.array([0.05, 0.05, 0.05])
-    batched = jax.vmap(functools.partial(BUILD, base=3, depth=1, min_count=2.0))(ts, bs, theta_u=thetas)
+    batched = jax.vmap(functools.partial(BUILD, base=3, depth=1, min_count=2.0))(
+        ts, bs, theta_u=thetas
+    )
     for i, e in enumerate(eager):
         j = BUILD(*pairs[i], base=3, depth=1, theta_u=0.05, min_count=2.0)
         for a, c, v in zip(e, j, batched):

@@ -10,7 +10,14 @@ from jvtrack.kernels import color
 def _rgb(seed=0, shape=(37, 53, 3)):
     rng = np.random.default_rng(seed)
     rgb = rng.integers(0, 256, shape, dtype=np.uint8)
-    rgb[0, :6] = [[0, 0, 0], [255, 255, 255], [128, 128, 128], [255, 0, 0], [0, 255, 0], [0, 0, 255]]
+    rgb[0, :6] = [
+        [0, 0, 0],
+        [255, 255, 255],
+        [128, 128, 128],
+        [255, 0, 0],
+        [0, 255, 0],
+        [0, 0, 255],
+    ]
     rgb[1, :3] = [[255, 0, 1], [10, 0, 10], [0, 10, 10]]  # hue near 360, magenta, cyan
     return rgb
 
@@ -37,7 +44,9 @@ def test_hsv_bin_index_hand_cases():
 
 def test_bin_index_matches_numpy_digitize():
     hsv = np.asarray(color.rgb_to_hsv(_rgb(1)))
-    idx = [np.clip(np.floor(hsv[..., c] * n), 0, n - 1).astype(int) for c, n in enumerate((12, 12, 5))]
+    idx = [
+        np.clip(np.floor(hsv[..., c] * n), 0, n - 1).astype(int) for c, n in enumerate((12, 12, 5))
+    ]
     ref = np.ravel_multi_index(idx, (12, 12, 5))
     np.testing.assert_array_equal(np.asarray(color.hsv_bin_index(hsv)), ref)
 
@@ -52,8 +61,12 @@ def test_jit_and_vmap():
 
 def test_rgb_bin_index_equals_hsv_route_for_both_layouts():
     rng = np.random.default_rng(4)
-    rgb = np.concatenate([_rgb(4).reshape(-1, 3).astype(np.float32),
-                          rng.uniform(0, 255, (499, 3)).astype(np.float32)])  # bilinear-like floats
+    rgb = np.concatenate(
+        [
+            _rgb(4).reshape(-1, 3).astype(np.float32),
+            rng.uniform(0, 255, (499, 3)).astype(np.float32),
+        ]
+    )  # bilinear-like floats
     ref = np.asarray(color.hsv_bin_index(color.rgb_to_hsv(rgb), bins=(12, 12, 5)))
     np.testing.assert_array_equal(np.asarray(color.rgb_bin_index(rgb, bins=(12, 12, 5))), ref)
     planar = np.ascontiguousarray(rgb.T)

@@ -22,12 +22,12 @@ def _rings(h, w):
     m = np.zeros((h, w), bool)
     top, left, bottom, right = 0, 0, h - 1, w - 1
     while top <= bottom and left <= right:
-        m[top, left:right + 1] = True
-        m[top:bottom + 1, right] = True
+        m[top, left : right + 1] = True
+        m[top : bottom + 1, right] = True
         if bottom - top >= 2:
-            m[bottom, left:right + 1] = True
+            m[bottom, left : right + 1] = True
         if right - left >= 2 and bottom - top >= 4:
-            m[top + 2:bottom + 1, left] = True
+            m[top + 2 : bottom + 1, left] = True
         top, left, bottom, right = top + 2, left + 2, bottom - 2, right - 2
     return m
 

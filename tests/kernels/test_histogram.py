@@ -22,7 +22,9 @@ def test_weighted_histogram_channels():
     idx = rng.integers(0, 30, (7, 9))
     w = rng.random((7, 9, 3)).astype(np.float32)
     got = np.asarray(histogram.weighted_histogram(idx, w, num_bins=30))
-    ref = np.stack([np.bincount(idx.ravel(), w[..., c].ravel(), minlength=30) for c in range(3)], -1)
+    ref = np.stack(
+        [np.bincount(idx.ravel(), w[..., c].ravel(), minlength=30) for c in range(3)], -1
+    )
     np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
 
 

@@ -26,7 +26,9 @@ def test_box_sums_against_slices():
     rng = np.random.default_rng(1)
     x = rng.random((17, 21)).astype(np.float32)
     ii = ii_jit(x)
-    rects = np.array([[0, 0, 21, 17], [3, 4, 10, 9], [-5, -2, 4, 30], [10, 10, 10, 10], [8, 3, 5, 12]])
+    rects = np.array(
+        [[0, 0, 21, 17], [3, 4, 10, 9], [-5, -2, 4, 30], [10, 10, 10, 10], [8, 3, 5, 12]]
+    )
     got = np.asarray(integral.box_sums(ii, rects[:, 0], rects[:, 1], rects[:, 2], rects[:, 3]))
     for (x0, y0, x1, y1), g in zip(rects, got):
         x0c, x1c = np.clip([x0, x1], 0, 21)

@@ -13,7 +13,7 @@ SURROUND = 2.0**0.5
 
 
 def _in_box(shape, cx, cy, bw, bh):
-    ys, xs = np.mgrid[0:shape[0], 0:shape[1]]
+    ys, xs = np.mgrid[0 : shape[0], 0 : shape[1]]
     return (xs >= cx - bw / 2) & (xs < cx + bw / 2) & (ys >= cy - bh / 2) & (ys < cy + bh / 2)
 
 
@@ -25,7 +25,9 @@ def _contrast(conf, valid, cx, cy, bw, bh, surround):
     return mean(inner) - mean(ring)
 
 
-def _brute_force(conf, valid, prev_center, prev_size, centers, scales, mean, std, temperature, core):
+def _brute_force(
+    conf, valid, prev_center, prev_size, centers, scales, mean, std, temperature, core
+):
     best = (-np.inf, None)
     for cx, cy in centers:
         for sx, sy in itertools.product(scales, scales):
@@ -46,31 +48,63 @@ def problem():
     # a target blob of 11 x 7 px at (23, 13) on a slightly negative background, plus noise
     conf = np.where((np.abs(xs - 23) < 6) & (np.abs(ys - 13) < 4), 1.0, -0.2)
     conf = (conf + 0.1 * rng.standard_normal((h, w))).astype(np.float32)
-    valid = (xs >= 1) & (xs < 38) & (ys < 27)  # the first / last columns, last rows: outside the image
+    valid = (
+        (xs >= 1) & (xs < 38) & (ys < 27)
+    )  # the first / last columns, last rows: outside the image
     grid = np.stack(np.meshgrid(np.arange(-4, 5, 2), np.arange(-4, 5, 2), indexing="xy"), -1)
     centers = (np.array([21.0, 12.0]) + grid.reshape(-1, 2)).astype(np.float32)
-    return conf, valid, np.array([21.0, 12.0], np.float32), np.array([11.0, 9.0], np.float32), centers
+    return (
+        conf,
+        valid,
+        np.array([21.0, 12.0], np.float32),
+        np.array([11.0, 9.0], np.float32),
+        centers,
+    )
 
 
 SEARCH = jax.jit(functools.partial(ss.map_search, scales=SCALES))
 CONTRAST = jax.jit(functools.partial(ss.surround_contrast, surround=SURROUND))
 
 
-@pytest.mark.parametrize("mean,std,temp,core", [((0, 0, 0, 0), (3, 3, 0.1, 0.1), 0.05, (1.0, 1.0)),
-                                                ((1, -1, 0.05, 0), (1, 2, 0.03, 0.2), 0.5, (0.8, 1.2))])
+@pytest.mark.parametrize(
+    "mean,std,temp,core",
+    [
+        ((0, 0, 0, 0), (3, 3, 0.1, 0.1), 0.05, (1.0, 1.0)),
+        ((1, -1, 0.05, 0), (1, 2, 0.03, 0.2), 0.5, (0.8, 1.2)),
+    ],
+)
 def test_map_search_matches_brute_force(problem, mean, std, temp, core):
     conf, valid, c0, s0, centers = problem
     mean, std = np.array(mean, np.float32), np.array(std, np.float32)
-    post, (cx, cy, bw, bh, sx, sy, lik) = _brute_force(conf, valid, c0, s0, centers, SCALES, mean, std, temp, core)
-    got = SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                 motion=ss.Motion(mean, std), temperature=temp, core=np.array(core, np.float32))
+    post, (cx, cy, bw, bh, sx, sy, lik) = _brute_force(
+        conf, valid, c0, s0, centers, SCALES, mean, std, temp, core
+    )
+    got = SEARCH(
+        conf,
+        valid=ss.valid_rectangle(valid),
+        prev_center=c0,
+        prev_size=s0,
+        centers=centers,
+        motion=ss.Motion(mean, std),
+        temperature=temp,
+        core=np.array(core, np.float32),
+    )
     np.testing.assert_allclose(np.asarray(got.center), [cx, cy])
     np.testing.assert_allclose(np.asarray(got.size), [bw, bh], rtol=1e-6)
     np.testing.assert_allclose(np.asarray(got.scale), [sx, sy], rtol=1e-6)
     np.testing.assert_allclose(float(got.log_posterior), post, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(float(got.likelihood), lik, rtol=1e-4, atol=1e-5)
-    eager = ss.map_search(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                          scales=SCALES, motion=ss.Motion(mean, std), temperature=temp, core=core)
+    eager = ss.map_search(
+        conf,
+        valid=ss.valid_rectangle(valid),
+        prev_center=c0,
+        prev_size=s0,
+        centers=centers,
+        scales=SCALES,
+        motion=ss.Motion(mean, std),
+        temperature=temp,
+        core=core,
+    )
     np.testing.assert_allclose(np.asarray(eager.center), np.asarray(got.center))
     np.testing.assert_allclose(np.asarray(eager.size), np.asarray(got.size))
 
@@ -81,11 +115,17 @@ def test_contrast_matches_brute_force_and_ignores_invalid_pixels(problem):
     rect = ss.valid_rectangle(valid)
     np.testing.assert_array_equal(np.asarray(rect), [1, 0, 38, 27])
     got = np.asarray(CONTRAST(conf, rect, centers, sizes))
-    want = [[_contrast(conf, valid, cx, cy, bw, bh, SURROUND) for bw, bh in sizes] for cx, cy in centers]
+    want = [
+        [_contrast(conf, valid, cx, cy, bw, bh, SURROUND) for bw, bh in sizes] for cx, cy in centers
+    ]
     np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
     junk = np.where(valid, conf, 1e3).astype(np.float32)  # values outside the image change nothing
-    np.testing.assert_allclose(np.asarray(CONTRAST(junk, rect, centers, sizes)), got, rtol=1e-5, atol=1e-5)
-    np.testing.assert_array_equal(np.asarray(ss.valid_rectangle(np.zeros((4, 5), bool))), [0, 0, 0, 0])
+    np.testing.assert_allclose(
+        np.asarray(CONTRAST(junk, rect, centers, sizes)), got, rtol=1e-5, atol=1e-5
+    )
+    np.testing.assert_array_equal(
+        np.asarray(ss.valid_rectangle(np.zeros((4, 5), bool))), [0, 0, 0, 0]
+    )
 
 
 def test_contrast_peaks_at_the_true_size_where_the_box_sum_does_not():
@@ -118,8 +158,13 @@ def test_map_search_follows_a_grown_target():
     picks the 1.1 scale; with a tight scale prior it keeps the size."""
     h, w, cx, cy = 60, 60, 29.5, 29.5
     conf = np.where(_in_box((h, w), cx, cy, 22, 22), 1.0, -0.1).astype(np.float32)
-    kw = dict(valid=np.array([0, 0, w, h], np.int32), prev_center=np.array([cx, cy], np.float32),
-              prev_size=np.array([20.0, 20.0], np.float32), centers=np.array([[cx, cy]], np.float32), temperature=0.05)
+    kw = dict(
+        valid=np.array([0, 0, w, h], np.int32),
+        prev_center=np.array([cx, cy], np.float32),
+        prev_size=np.array([20.0, 20.0], np.float32),
+        centers=np.array([[cx, cy]], np.float32),
+        temperature=0.05,
+    )
     loose = SEARCH(conf, motion=ss.Motion(jnp.zeros(4), jnp.array([1.0, 1.0, 0.2, 0.2])), **kw)
     np.testing.assert_allclose(np.asarray(loose.scale), [1.1, 1.1], rtol=1e-6)
     tight = SEARCH(conf, motion=ss.Motion(jnp.zeros(4), jnp.array([1.0, 1.0, 0.005, 0.005])), **kw)
@@ -135,7 +180,9 @@ def test_motion_model():
     np.testing.assert_allclose(np.asarray(got.std), np.sqrt(changes.var(0) + floor**2), rtol=1e-5)
     centered = ss.motion_model(hist, 3, floor=floor, zero_mean=True)
     np.testing.assert_allclose(np.asarray(centered.mean), 0.0)
-    np.testing.assert_allclose(np.asarray(centered.std), np.sqrt((changes**2).mean(0) + floor**2), rtol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(centered.std), np.sqrt((changes**2).mean(0) + floor**2), rtol=1e-5
+    )
     none = ss.motion_model(hist, 1, floor=floor)
     np.testing.assert_allclose(np.asarray(none.mean), 0.0)
     np.testing.assert_allclose(np.asarray(none.std), floor)
@@ -145,8 +192,16 @@ def test_vmap_equals_loop_and_no_retracing(problem):
     conf, valid, c0, s0, centers = problem
     motion = ss.Motion(jnp.zeros(4), jnp.array([2.0, 2.0, 0.05, 0.05]))
     confs = np.stack([conf, conf[::-1], -conf])
-    run = lambda c: SEARCH(c, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                           motion=motion, temperature=0.1, core=jnp.ones(2))
+    run = lambda c: SEARCH(
+        c,
+        valid=ss.valid_rectangle(valid),
+        prev_center=c0,
+        prev_size=s0,
+        centers=centers,
+        motion=motion,
+        temperature=0.1,
+        core=jnp.ones(2),
+    )
     batched = jax.vmap(run)(confs)
     for i in range(3):
         one = run(confs[i])
@@ -162,8 +217,16 @@ def test_bad_input_is_rejected(problem):
     with pytest.raises(ValueError, match="history must be"):
         ss.motion_model(np.zeros((5, 3)), 2, floor=np.ones(4))
     with pytest.raises(ValueError, match="valid must be"):
-        ss.map_search(conf, valid=valid, prev_center=c0, prev_size=s0, centers=centers, scales=SCALES,
-                      motion=ss.Motion(jnp.zeros(4), jnp.ones(4)), temperature=1.0)
+        ss.map_search(
+            conf,
+            valid=valid,
+            prev_center=c0,
+            prev_size=s0,
+            centers=centers,
+            scales=SCALES,
+            motion=ss.Motion(jnp.zeros(4), jnp.ones(4)),
+            temperature=1.0,
+        )
 
 
 def test_center_log_likelihood_is_added_per_center(problem):
@@ -173,8 +236,17 @@ def test_center_log_likelihood_is_added_per_center(problem):
     motion = ss.Motion(jnp.zeros(4), jnp.array([3.0, 3.0, 0.1, 0.1]))
     rng = np.random.default_rng(1)
     extra = rng.uniform(-3.0, 0.0, centers.shape[0]).astype(np.float32)
-    run = lambda ll: SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                            motion=motion, temperature=0.5, core=jnp.ones(2), center_log_likelihood=ll)
+    run = lambda ll: SEARCH(
+        conf,
+        valid=ss.valid_rectangle(valid),
+        prev_center=c0,
+        prev_size=s0,
+        centers=centers,
+        motion=motion,
+        temperature=0.5,
+        core=jnp.ones(2),
+        center_log_likelihood=ll,
+    )
     got = run(extra)
     best = (-np.inf, None)
     for m, (cx, cy) in enumerate(centers):
@@ -191,10 +263,27 @@ def test_center_log_likelihood_is_added_per_center(problem):
     pulled = run(np.where(np.arange(centers.shape[0]) == far, 0.0, -1e3).astype(np.float32))
     np.testing.assert_allclose(np.asarray(pulled.center), centers[far])
     zero = run(np.zeros(centers.shape[0], np.float32))
-    none = SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                  motion=motion, temperature=0.5, core=jnp.ones(2))
+    none = SEARCH(
+        conf,
+        valid=ss.valid_rectangle(valid),
+        prev_center=c0,
+        prev_size=s0,
+        centers=centers,
+        motion=motion,
+        temperature=0.5,
+        core=jnp.ones(2),
+    )
     for a, b in zip(zero, none):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b))
     with pytest.raises(ValueError, match="center_log_likelihood must be"):
-        ss.map_search(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-                      scales=SCALES, motion=motion, temperature=1.0, center_log_likelihood=np.zeros(3))
+        ss.map_search(
+            conf,
+            valid=ss.valid_rectangle(valid),
+            prev_center=c0,
+            prev_size=s0,
+            centers=centers,
+            scales=SCALES,
+            motion=motion,
+            temperature=1.0,
+            center_log_likelihood=np.zeros(3),
+        )
