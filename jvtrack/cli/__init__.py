@@ -20,9 +20,9 @@ if getattr(jvtrack, "__file__", None) is None:  # not the package: a namespace o
         "package: a jvtrack checkout in the current folder shadows the installed package when "
         "installed with pip install -e; run from inside the checkout or from another folder")
 
-from jvtrack.cli import ba, calibrate, stereo, tracking  # noqa: E402
+from jvtrack.cli import ba, calibrate, stereo, tracking, train  # noqa: E402
 
-GROUPS = (tracking, calibrate, ba, stereo)
+GROUPS = (tracking, calibrate, ba, stereo, train)
 
 # Options whose value is a list of numbers that may start with "-" (--box -20,-20,30,30): before
 # Python 3.13 argparse takes such a value for an option unless it is one plain number.

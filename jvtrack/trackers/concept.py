@@ -1,0 +1,253 @@
+"""The chapter-6 deep concept tracker: an ImageNet concept of the target, its heat map, and a
+Siamese localization network.
+
+Per frame, on one search window twice the previous box (6.5):
+
+1. **Features.** The window is resampled to ``config.backbone_size`` pixels and goes through
+   EfficientNet-Lite0 (:mod:`jvtrack.networks.efficientnet`; GoogLeNet in the dissertation) to
+   its last feature map ``M`` (h, w, 1280), h = backbone_size / 32.
+2. **Heat map (6.3).** ``H = max(M . concept, 0)``, scaled to [0, 1] and resized to the
+   localizer's input (:func:`heat_input`).
+3. **Localizer (6.4).** The search window (RGB at 48 x 48 plus ``H``) and the fixed target window
+   of the first frame (its RGB plus its heat map, embedded once at init) give the box in the
+   search window (:mod:`jvtrack.networks.localizer`, trained by ``jvtrack train-localizer``).
+   Its size change per frame is bounded by ``params.max_scale_change`` (the training range).
+4. **Quality (6.7).** The rescaled (6.4) score of the concept's heat map for the new box
+   (:func:`jvtrack.networks.concept.quality`). Below ``params.quality_threshold`` the heat map
+   is taken as unreliable: the box stays where it was, the concept is kept, ``lost`` is set.
+5. **Concept update (6.7).** Otherwise the concept of the new box on this frame's features
+   (the first frame's top-n classes, coefficients from this window) is blended in:
+   ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``.
+
+Init: the first window's classifier logits give the top ``config.n`` classes (n = 100, 6.3.3);
+their FC rows combine into the target's concept (6.2.2, :func:`jvtrack.networks.concept.
+target_concept`). The dissertation classifies a crop 1.6x the box; here the concept comes from
+the same 2x window the tracker searches, so (6.5)'s "uniform map scores -0.5" holds for the
+concept's own window too.
+
+Network weights come in ``weights`` (:class:`ConceptWeights`, :func:`load_weights`), never in
+``params`` (a sweep broadcasts every params field).
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jvtrack.kernels import boxes, crops
+from jvtrack.networks import concept as cam
+from jvtrack.networks import efficientnet, localizer
+from jvtrack.networks import weights as weight_files
+from jvtrack.trackers import trackability as trackability_check
+from jvtrack.trackers.driver import LOST, TRACKED, Tracker
+
+LOCALIZER_FILE = Path(weight_files.__file__).parent / "weights" / "localizer.npz"
+MIN_SIDE = 4.0  # px, smallest box side the tracker reports
+
+
+@dataclasses.dataclass(frozen=True)
+class ConceptConfig:
+    """Static configuration (shapes and code paths)."""
+
+    n: int = 100  # top classes combined into the target concept (6.3.3)
+    backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 32)
+    context: float = 2.0  # window side / box side (6.3.3, 6.5)
+
+    def __post_init__(self):
+        if not 1 <= self.n <= efficientnet.CLASSES or self.backbone_size % efficientnet.STRIDE \
+                or self.backbone_size < 64 or self.context <= 1:
+            raise ValueError(f"ConceptConfig: invalid {self}")
+
+    @property
+    def heat_hw(self) -> tuple[int, int]:
+        """Shape of the heat maps."""
+        side = self.backbone_size // efficientnet.STRIDE
+        return side, side
+
+
+class ConceptParams(NamedTuple):
+    """Numeric parameters (each a () float32 array; a leading axis sweeps them with vmap)."""
+
+    update_rate: jax.Array  # a of (6.7): the old concept's share
+    quality_threshold: jax.Array  # Lambda of 6.5: below it the box and the concept are kept
+    max_scale_change: jax.Array  # largest relative size change per frame (the training range)
+
+
+def default_params(**overrides) -> ConceptParams:
+    """The dissertation's a = 0.5 and threshold 0.3 (6.6.1); size change within +-0.4 per frame
+    (the range the localizer is trained on, 6.4)."""
+    values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4)
+    unknown = set(overrides) - set(values)
+    if unknown:
+        raise ValueError(f"unknown ConceptParams fields: {sorted(unknown)}")
+    values.update(overrides)
+    return ConceptParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+
+
+PAPER = ConceptConfig()
+DEFAULT = PAPER
+
+
+class ConceptWeights(NamedTuple):
+    """Network weights (not swept)."""
+
+    backbone: dict  # EfficientNet-Lite0 flax params (batch norm folded)
+    localizer: dict  # localization network flax params
+
+
+def load_weights(localizer_path=None, backbone_path=None) -> ConceptWeights:
+    """The pretrained backbone and the shipped (or a given) localizer.
+
+    Raises:
+      WeightsError: a file is missing, truncated or of another architecture (naming it).
+    """
+    path = LOCALIZER_FILE if localizer_path is None else localizer_path
+    return ConceptWeights(weight_files.load_backbone(backbone_path),
+                          weight_files.load_tree(path, localizer.shapes()))
+
+
+class ConceptState(NamedTuple):
+    """Tracker state."""
+
+    box: jax.Array  # (4,) float32 [x, y, w, h] image px
+    concept: jax.Array  # (1280,) float32 the target concept (FC weight vector)
+    classes: jax.Array  # (n,) int32 the first window's top-n classes
+    target: jax.Array  # (576,) float32 localizer embedding of the first window
+    quality: jax.Array  # () float32 quality of the last accepted frame
+
+
+class ConceptOutput(NamedTuple):
+    """Per-frame output."""
+
+    box: jax.Array  # (4,) float32 [x, y, w, h] image px
+    score: jax.Array  # () float32 heat-map quality (6.4 rescaled by 6.5) of the new box
+    lost: jax.Array  # () bool quality below the threshold: box and concept kept
+    status: jax.Array  # () int32 TRACKED or LOST
+
+
+class Window(NamedTuple):
+    """What the networks see of one window."""
+
+    feats: jax.Array  # (h, w, 1280) float32 last feature map
+    rgb: jax.Array  # (SIZE, SIZE, 3) float32 [0, 255] the localizer's resampling of the window
+
+
+def window_box(box, config: ConceptConfig):
+    """(4,) image box of the window ``config.context`` times ``box`` about its centre."""
+    return boxes.scale(box, config.context)
+
+
+def to_fractions(box, wbox):
+    """Image box (4,) -> ``[u0, v0, u1, v1]`` in fractions of the window ``wbox``."""
+    b = boxes.to_window(box, wbox, out_hw=(1, 1))
+    return jnp.concatenate([b[:2], b[:2] + b[2:]])
+
+
+def from_fractions(rect, wbox):
+    """``[u0, v0, u1, v1]`` window fractions -> (4,) image box."""
+    rect = jnp.asarray(rect, jnp.float32)
+    return boxes.to_image(jnp.concatenate([rect[:2], rect[2:] - rect[:2]]), wbox, out_hw=(1, 1))
+
+
+def window_crops(frame, wbox, image_hw, config: ConceptConfig):
+    """The window ``wbox`` (4,) of ``frame`` (H, W, 3) uint8 resampled (bilinear) for the
+    backbone (S, S, 3) and for the localizer (SIZE, SIZE, 3), float32 [0, 255]."""
+    s = config.backbone_size
+    big, _ = crops.crop_resize(frame, wbox, out_hw=(s, s), image_hw=image_hw)
+    small, _ = crops.crop_resize(frame, wbox, out_hw=(localizer.SIZE,) * 2, image_hw=image_hw)
+    return big, small
+
+
+def observe(frame, wbox, image_hw, backbone, config: ConceptConfig) -> Window:
+    """Features and localizer RGB of the window ``wbox`` (4,) of ``frame`` (H, W, 3) uint8."""
+    big, small = window_crops(frame, wbox, image_hw, config)
+    return Window(efficientnet.features(backbone, big[None])[0], small)
+
+
+def heat_input(heat):
+    """A heat map (h, w) >= 0 -> the localizer's (SIZE, SIZE) channel in [0, 1] (divided by its
+    maximum, bilinear resize)."""
+    heat = heat / (heat.max() + cam.EPS)
+    return jax.image.resize(heat, (localizer.SIZE, localizer.SIZE), "linear")
+
+
+def localizer_input(win: Window, concept):
+    """(SIZE, SIZE, 4) localizer input of a window under a concept."""
+    return localizer.window_input(win.rgb, heat_input(cam.heat_map(win.feats, concept)))
+
+
+def first_concept(win: Window, backbone, config: ConceptConfig):
+    """``(concept (1280,), classes (n,) int32)`` of a window twice the target box."""
+    logits = efficientnet.classify(backbone, win.feats[None])[0]
+    classes = cam.top_classes(logits, config.n)
+    fc, _ = efficientnet.class_weights(backbone)
+    rect = jnp.asarray(localizer.CENTERED, jnp.float32)
+    concept, _ = cam.target_concept(win.feats, fc[classes], rect)
+    return concept, classes
+
+
+def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
+         weights: ConceptWeights) -> ConceptState:
+    """The target's concept and the localizer embedding of its window (frame (H, W, 3) uint8,
+    box (4,) float32)."""
+    box = jnp.asarray(box, jnp.float32)
+    win = observe(frame, window_box(box, config), image_hw, weights.backbone, config)
+    concept, classes = first_concept(win, weights.backbone, config)
+    target = localizer.embed(weights.localizer, localizer_input(win, concept)[None],
+                             weights.backbone)[0]
+    q = cam.quality(win.feats, concept, jnp.asarray(localizer.CENTERED, jnp.float32))
+    return ConceptState(box, concept, classes, target, q)
+
+
+def _bounded(rect, limit):
+    """The predicted rect with its size within (1 +- limit) of the previous box (a quarter of the
+    window per axis, as the window is twice the box) about its centre."""
+    c = (rect[:2] + rect[2:]) / 2.0
+    half = jnp.clip((rect[2:] - rect[:2]) / 2.0, 0.25 * (1 - limit), 0.25 * (1 + limit))
+    return jnp.concatenate([c - half, c + half])
+
+
+def _clamped(box, image_hw):
+    """Box with sides >= MIN_SIDE and its centre inside the image."""
+    hw = jnp.asarray(image_hw, jnp.float32)
+    size = jnp.maximum(box[2:], MIN_SIDE)
+    c = jnp.clip(boxes.centre(box), 0.0, hw[::-1] - 1.0)
+    return boxes.from_centre(c, size)
+
+
+def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params: ConceptParams,
+         weights: ConceptWeights):
+    """One frame (H, W, 3) uint8: returns ``(state, ConceptOutput)``."""
+    wbox = window_box(state.box, config)
+    win = observe(frame, wbox, image_hw, weights.backbone, config)
+    search = localizer.embed(weights.localizer, localizer_input(win, state.concept)[None],
+                             weights.backbone)
+    rect = localizer.regress(weights.localizer, state.target[None], search)[0]
+    rect = _bounded(rect, params.max_scale_change)
+    q = cam.quality(win.feats, state.concept, rect)
+    ok = q >= params.quality_threshold
+    fc, _ = efficientnet.class_weights(weights.backbone)
+    current, _ = cam.target_concept(win.feats, fc[state.classes], rect)
+    a = params.update_rate
+    box = jnp.where(ok, _clamped(from_fractions(rect, wbox), image_hw), state.box)
+    concept = jnp.where(ok, a * state.concept + (1 - a) * current, state.concept)
+    new = state._replace(box=box, concept=concept, quality=jnp.where(ok, q, state.quality))
+    status = jnp.where(ok, TRACKED, LOST).astype(jnp.int32)
+    return new, ConceptOutput(box, q, ~ok, status)
+
+
+def trackability(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
+                 weights: ConceptWeights) -> trackability_check.Trackability:
+    """The first concept's quality on its own window (6.3.3: "the predict scores are
+    proportional to initial scores ... we can use the initial score to estimate the prediction
+    ability of the heat map"), under the shared thresholds (0.5 tracked, 0.2 may be tracked)."""
+    state = init(frame, box, image_hw, config=config, params=params, weights=weights)
+    return trackability_check.from_score(state.quality)
+
+
+TRACKER = Tracker(name="concept", init=init, step=step, default_config=DEFAULT,
+                  default_params=default_params, trackability=trackability,
+                  load_weights=load_weights)
