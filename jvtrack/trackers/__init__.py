@@ -6,7 +6,7 @@ import importlib
 
 from jvtrack.trackers.driver import Tracker, track_batch, track_sequence
 
-METHODS = ("color", "vote")
+METHODS = ("color", "vote", "concept")
 
 
 def get_tracker(method: str) -> Tracker:

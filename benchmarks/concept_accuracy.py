@@ -1,0 +1,66 @@
+"""Accuracy of a tracker on the six evaluation sequences with one compiled function.
+
+    python benchmarks/concept_accuracy.py [METHOD] [LOCALIZER.npz]
+
+Every sequence's frames are zero-padded into the largest frame shape and tracked in 32-frame
+chunks (``driver.init_state`` + ``driver.track_chunk``, the real ``image_hw`` per sequence), so
+the tracker compiles once instead of once per frame shape; prints the OTB AUC and precision@20
+per sequence and the mean AUC. METHOD defaults to ``concept``; LOCALIZER.npz replaces the
+shipped localizer weights (e.g. a ``jvtrack train-localizer`` output).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from jvtrack import evaluation, sequences  # noqa: E402
+from jvtrack.trackers import concept, driver, get_tracker  # noqa: E402
+
+CHUNK = 32
+
+
+def main() -> int:
+    method = sys.argv[1] if len(sys.argv) > 1 else "concept"
+    path = sys.argv[2] if len(sys.argv) > 2 else None
+    six = sequences.find_sequences(ROOT / ".." / "shared" / "data" / "tracking")
+    frames = [sequences.load_frames(s) for s in six]
+    H, W = max(f.shape[1] for f in frames), max(f.shape[2] for f in frames)
+    tracker = get_tracker(method)
+    weights = None
+    if tracker.load_weights is not None:
+        weights = concept.load_weights(path) if path else tracker.load_weights()
+    kw = dict(config=tracker.default_config, params=tracker.default_params(), weights=weights)
+    aucs = []
+    start = time.perf_counter()
+    for seq, f in zip(six, frames):
+        hw = jnp.asarray(f.shape[1:3], jnp.int32)
+        pad = np.zeros((len(f), H, W, 3), np.uint8)
+        pad[:, : f.shape[1], : f.shape[2]] = f
+        first = np.asarray(seq.boxes[0], np.float32)
+        carry = driver.init_state(tracker, pad[0], first, hw, **kw)
+        boxes = [first[None]]
+        for i in range(1, len(pad), CHUNK):
+            chunk = pad[i:i + CHUNK]
+            real = len(chunk)
+            if real < CHUNK:
+                chunk = np.concatenate([chunk, np.zeros((CHUNK - real,) + chunk.shape[1:],
+                                                        np.uint8)])
+            carry, outs = driver.track_chunk(tracker, carry, chunk, real, hw, **kw)
+            boxes.append(np.asarray(outs.box)[:real])
+        m = evaluation.sequence_metrics(np.concatenate(boxes), seq.boxes)
+        aucs.append(float(m.auc))
+        print(f"{seq.name}: AUC {float(m.auc):.3f}, precision@20 {float(m.precision20):.3f} "
+              f"({time.perf_counter() - start:.0f} s so far)", flush=True)
+    print(f"{method}: mean AUC {np.mean(aucs):.3f} over {len(six)} sequences")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,142 @@
+"""Where the concept tracker's time goes: milliseconds per frame per stage, and throughput.
+
+    python benchmarks/concept_speed.py [--sequences DIR] [--repeats 50]
+
+Prints the median time (ms) of each stage of one step, each jitted on its own with the inputs
+of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
+the two window crops, the backbone (EfficientNet-Lite0 at the configured window size), the
+heat map and its localizer channel, the localizer (search embedding and box regression) and the
+concept update with the quality check; beside them the whole jitted step, and the grouped
+convolution the backbone avoids (the same network with ``feature_group_count`` depthwise
+convolutions). Then the OTB AUC and tracking-only FPS of :func:`jvtrack.track_timed` per
+sequence, and the aggregate FPS of :func:`jvtrack.track_many` over all of them against
+tracking them one by one.
+For the other trackers in the same run: ``python benchmarks/trackers.py``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from jvtrack import api, evaluation, sequences  # noqa: E402
+from jvtrack.networks import concept as cam  # noqa: E402
+from jvtrack.networks import efficientnet, localizer  # noqa: E402
+from jvtrack.trackers import concept  # noqa: E402
+
+
+def median_ms(fn, *args, repeats: int) -> float:
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))
+
+
+def _grouped_features(weights, rgb):
+    """The backbone with depthwise layers as XLA grouped convolutions (for comparison only)."""
+    original = efficientnet.Depthwise.__call__
+
+    def grouped(self, x):
+        k, s, c = self.kernel_size, self.stride, x.shape[-1]
+        kernel = self.param("kernel", jax.nn.initializers.zeros, (k, k, c))
+        bias = self.param("bias", jax.nn.initializers.zeros, (c,))
+        pads = (efficientnet.same_pads(x.shape[1], k, s), efficientnet.same_pads(x.shape[2], k, s))
+        return jax.lax.conv_general_dilated(x, kernel[:, :, None, :], (s, s), pads,
+                                            feature_group_count=c,
+                                            dimension_numbers=("NHWC", "HWIO", "NHWC")) + bias
+
+    efficientnet.Depthwise.__call__ = grouped
+    try:
+        return jax.jit(efficientnet.features).lower(weights, rgb).compile()
+    finally:
+        efficientnet.Depthwise.__call__ = original
+
+
+def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
+    hw = jnp.asarray(frame.shape[:2], jnp.int32)
+    params = concept.default_params()
+    state = jax.jit(lambda f, b: concept.init(f, b, hw, config=config, params=params,
+                                              weights=weights))(frame, box)
+    wbox = concept.window_box(state.box, config)
+    crop = jax.jit(lambda f, w: concept.window_crops(f, w, hw, config))
+    big, small = crop(frame, wbox)
+    backbone = jax.jit(efficientnet.features)
+    feats = backbone(weights.backbone, big[None])[0]
+    heat = jax.jit(lambda f, c: concept.heat_input(cam.heat_map(f, c)))
+    loc = jax.jit(lambda w, rgb, h, t: localizer.regress(
+        w, t[None], localizer.embed(w, localizer.window_input(rgb, h)[None], weights.backbone)))
+    fc = weights.backbone["fc"]["kernel"].T
+
+    def update(feats, c, classes, rect):
+        cur, _ = cam.target_concept(feats, fc[classes], rect)
+        return cam.quality(feats, c, rect), 0.5 * c + 0.5 * cur
+
+    rect = jnp.asarray(localizer.CENTERED, jnp.float32)
+    step = jax.jit(lambda s, f: concept.step(s, f, hw, config=config, params=params,
+                                             weights=weights))
+    grouped = _grouped_features(weights.backbone, big[None])
+    h = heat(feats, state.concept)
+    return {
+        "crops": median_ms(crop, frame, wbox, repeats=repeats),
+        "backbone": median_ms(backbone, weights.backbone, big[None], repeats=repeats),
+        "heat map": median_ms(heat, feats, state.concept, repeats=repeats),
+        "localizer": median_ms(loc, weights.localizer, small, h, state.target, repeats=repeats),
+        "concept update + quality": median_ms(jax.jit(update), feats, state.concept,
+                                              state.classes, rect, repeats=repeats),
+        "whole step": median_ms(step, state, frame, repeats=repeats),
+        "backbone, grouped depthwise conv": median_ms(grouped, weights.backbone, big[None],
+                                                      repeats=max(3, repeats // 5)),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sequences", default=str(ROOT / ".." / "shared" / "data" / "tracking"))
+    parser.add_argument("--repeats", type=int, default=50, help="timed calls per stage")
+    parser.add_argument("--track-repeats", type=int, default=3, help="timed runs per sequence")
+    args = parser.parse_args()
+    seqs = sequences.find_sequences(args.sequences)
+    frames = [sequences.load_frames(s) for s in seqs]
+    weights = concept.load_weights()
+    cfg = concept.DEFAULT
+    print(f"concept tracker stages (ms per frame, median of {args.repeats}; backbone input "
+          f"{cfg.backbone_size}x{cfg.backbone_size}, localizer {localizer.SIZE}x{localizer.SIZE}, "
+          f"jax {jax.__version__}, {jax.devices()[0].platform})")
+    rows = [stages(f[0], np.asarray(s.boxes[0], np.float32), weights, args.repeats)
+            for s, f in zip(seqs[:1], frames[:1])]
+    for name in rows[0]:
+        print(f"  {name:34s} {np.mean([r[name] for r in rows]):7.2f} ms")
+    total, count, aucs = 0.0, 0, []
+    for seq, f in zip(seqs, frames):
+        timed = api.track_timed(f, seq.boxes[0], method="concept", repeats=args.track_repeats)
+        auc = float(evaluation.sequence_metrics(timed.boxes, seq.boxes).auc)
+        aucs.append(auc)
+        print(f"  track {seq.name}: AUC {auc:.3f}, {timed.fps:.1f} FPS tracking only "
+              f"({len(f) - 1} steps, compile {timed.compile_s:.0f} s)", flush=True)
+        total += (len(f) - 1) / timed.fps
+        count += len(f) - 1
+    print(f"one by one: mean AUC {np.mean(aucs):.3f}, {count / total:.1f} FPS aggregate over "
+          f"{len(seqs)} sequences")
+    boxes = [s.boxes[0] for s in seqs]
+    api.track_many(frames, boxes, method="concept")  # compiled already; warms the threads
+    t = time.perf_counter()
+    api.track_many(frames, boxes, method="concept")
+    many = count / (time.perf_counter() - t)
+    print(f"track_many: {many:.1f} FPS aggregate ({api.thread_count()} threads), "
+          f"{many / (count / total):.2f}x one by one")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

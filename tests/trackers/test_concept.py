@@ -1,0 +1,125 @@
+"""The deep concept tracker (chapter 6): the synthetic sequence, jit == eager, the update rule and
+the quality gate, and weights files that must be refused with a message naming them."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jvtrack
+from jvtrack import evaluation, synthetic
+from jvtrack.networks import localizer
+from jvtrack.networks import weights as weight_files
+from jvtrack.trackers import METHODS, concept, driver, get_tracker
+
+TRACKER = get_tracker("concept")
+CFG = concept.DEFAULT
+SYNTHETIC_AUC = 0.07  # measured 0.090 (30 frames of make_sequence(), shipped weights): weak
+
+
+@pytest.fixture(scope="module")
+def weights():
+    return concept.load_weights()
+
+
+@pytest.fixture(scope="module")
+def sequence():
+    seq = synthetic.make_sequence(num_frames=30)  # 240 x 320
+    return seq.frames, seq.boxes
+
+
+def _run(frames, box, weights, **overrides):
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    out = driver.track_sequence(TRACKER, frames, box, jnp.int32(frames.shape[0]), hw, config=CFG,
+                                params=concept.default_params(**overrides), weights=weights)
+    return out, np.concatenate([np.asarray(box, np.float32)[None], np.asarray(out.box)])
+
+
+def test_registered():
+    assert "concept" in METHODS and TRACKER.name == "concept"
+    assert TRACKER.load_weights is concept.load_weights
+
+
+def test_synthetic_accuracy(sequence, weights):
+    frames, boxes = sequence
+    out, pred = _run(frames, boxes[0], weights)
+    auc = float(evaluation.sequence_metrics(pred, boxes).auc)
+    assert auc > SYNTHETIC_AUC, auc
+    assert out.score.shape == (29,) and out.lost.dtype == bool and out.status.dtype == jnp.int32
+    np.testing.assert_array_equal(np.asarray(out.lost),
+                                  np.asarray(out.score) < float(concept.default_params().
+                                                                quality_threshold))
+    # the public API gives the same boxes (the driver's scan under jit, the shipped weights)
+    np.testing.assert_allclose(jvtrack.track(frames, boxes[0], method="concept"), pred, atol=1e-3)
+
+
+def test_trackability(sequence, weights):
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    kw = dict(config=CFG, params=concept.default_params(), weights=weights)
+    result = jax.jit(lambda f, b: concept.trackability(f, b, hw, **kw))(frames[0], boxes[0])
+    state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
+    assert float(result.score) == pytest.approx(float(state.quality))
+    assert "(" in jvtrack.api.trackability(frames[0], boxes[0], method="concept")
+
+
+def test_quality_gate_keeps_the_box(sequence, weights):
+    """Above every reachable quality threshold each frame is lost: box and concept stay."""
+    frames, boxes = sequence
+    out, pred = _run(frames[:8], boxes[0], weights, quality_threshold=1.5)
+    assert bool(np.asarray(out.lost).all())
+    np.testing.assert_array_equal(pred, np.broadcast_to(pred[0], pred.shape))
+    open_out, open_pred = _run(frames[:8], boxes[0], weights, quality_threshold=-1.0)
+    assert not bool(np.asarray(open_out.lost).any())
+    assert np.abs(open_pred - pred).max() > 0.5  # with the gate open, the box moves
+
+
+def test_concept_update_rule(sequence, weights):
+    """(6.7) concept = a old + (1 - a) current: a = 1 keeps the first concept."""
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    step = jax.jit(lambda s, f, p: concept.step(s, f, hw, config=CFG, params=p, weights=weights))
+    params = concept.default_params(quality_threshold=-1.0)
+    state = jax.jit(lambda f, b: concept.init(f, b, hw, config=CFG, params=params,
+                                              weights=weights))(frames[0], boxes[0])
+    kept, _ = step(state, frames[1], params._replace(update_rate=jnp.float32(1.0)))
+    np.testing.assert_array_equal(kept.concept, state.concept)
+    half, out = step(state, frames[1], params)
+    win = concept.observe(frames[1], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
+    fc = weights.backbone["fc"]["kernel"].T
+    current, _ = concept.cam.target_concept(win.feats, fc[state.classes],
+                                            concept.to_fractions(out.box, concept.window_box(
+                                                state.box, CFG)))
+    np.testing.assert_allclose(half.concept, 0.5 * state.concept + 0.5 * current, atol=2e-3)
+
+
+def test_jit_equals_eager(sequence, weights):
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    params = concept.default_params(quality_threshold=-1.0)
+    kw = dict(config=CFG, params=params, weights=weights)
+    jit_state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
+    jit_next, jit_out = jax.jit(lambda s, f: concept.step(s, f, hw, **kw))(jit_state, frames[1])
+    eager_state = concept.init(frames[0], boxes[0], hw, **kw)
+    eager_next, eager_out = concept.step(eager_state, frames[1], hw, **kw)
+    np.testing.assert_array_equal(eager_state.classes, jit_state.classes)
+    np.testing.assert_allclose(eager_state.concept, jit_state.concept, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(eager_out.box, jit_out.box, atol=1e-2)
+    np.testing.assert_allclose(eager_out.score, jit_out.score, atol=1e-4)
+    np.testing.assert_allclose(eager_next.concept, jit_next.concept, rtol=1e-3, atol=1e-4)
+
+
+def test_bad_weights_files(tmp_path):
+    with pytest.raises(weight_files.WeightsError, match=r"gone\.npz: weights file not found"):
+        concept.load_weights(tmp_path / "gone.npz")
+    data = concept.LOCALIZER_FILE.read_bytes()
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(data[: len(data) // 3])
+    with pytest.raises(weight_files.WeightsError, match=r"cut\.npz: not a readable weights file"):
+        concept.load_weights(cut)
+    other = tmp_path / "other.npz"
+    small = jax.tree.map(lambda s: np.zeros(s.shape[:-1] + (3,), np.float32), localizer.shapes())
+    weight_files.save_tree(other, small)
+    with pytest.raises(weight_files.WeightsError, match=r"other\.npz: weights of another archit"):
+        concept.load_weights(other)
+    with pytest.raises(weight_files.WeightsError, match=r"none\.pth: weights file not found"):
+        concept.load_weights(backbone_path=tmp_path / "none.pth")
