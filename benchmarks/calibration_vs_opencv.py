@@ -8,6 +8,7 @@ differences, and wall times: jvtrack's first call (compile + solve) apart from t
 later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
 (CALIB_USE_INTRINSIC_GUESS from cv2's own mono results).
 """
+
 import sys
 import time
 from pathlib import Path
@@ -28,7 +29,7 @@ def _timed(fn, repeats):
     first_s = time.perf_counter() - start
     start = time.perf_counter()
     for _ in range(repeats):
-        out = fn()
+        fn()
     return first, first_s, (time.perf_counter() - start) / repeats
 
 
@@ -38,32 +39,51 @@ def _block(result):
 
 def main(data_dir):
     board = chessboard.Board(9, 6, 1.0)
-    det = {s: chessboard.detect(sorted(Path(data_dir).glob(f"{s}*.jpg")), board) for s in ("left", "right")}
+    det = {
+        s: chessboard.detect(sorted(Path(data_dir).glob(f"{s}*.jpg")), board)
+        for s in ("left", "right")
+    }
     size = det["left"].image_size
     obj = board.object_points()
     o32 = [obj.astype(np.float32)] * len(det["left"].corners)
     c32 = {s: [c.astype(np.float32)[:, None] for c in det[s].corners] for s in det}
     print(f"{data_dir}: {len(o32)} views per camera, image {size[0]}x{size[1]}, 9x6 board")
-    print(f"jax {jax.__version__}, cv2 {cv2.__version__}, {REPEATS} timed repeats after the first call\n")
+    print(
+        f"jax {jax.__version__}, cv2 {cv2.__version__}, "
+        f"{REPEATS} timed repeats after the first call\n"
+    )
 
-    cv_mono = {}
     with jax.enable_x64(True):
         jobj, jsize = jnp.asarray(obj), jnp.asarray(size, dtype=jnp.float64)
         for side in ("left", "right"):
             corners = jnp.asarray(det[side].corners)
-            ours, first_s, solve_s = _timed(lambda: _block(mono.calibrate(jobj, corners, jsize)), REPEATS)
-            ref, _, cv_s = _timed(lambda: cv2.calibrateCamera(o32, c32[side], size, None, None), REPEATS)
+            ours, first_s, solve_s = _timed(
+                lambda c=corners: _block(mono.calibrate(jobj, c, jsize)), REPEATS
+            )
+            ref, _, cv_s = _timed(
+                lambda s=side: cv2.calibrateCamera(o32, c32[s], size, None, None), REPEATS
+            )
             rms, k, d = ref[0], ref[1], ref[2]
-            cv_mono[side] = (k, d)
             ref_p = np.array([k[0, 0], k[1, 1], k[0, 2], k[1, 2]])
             rel = np.abs(ours.intrinsics[:4] - ref_p) / ref_p
-            print(f"mono {side}: RMS jvtrack {ours.rms:.6f} cv2 {rms:.6f} px (rel diff {abs(ours.rms - rms) / rms:.2e})")
+            print(
+                f"mono {side}: RMS jvtrack {ours.rms:.6f} cv2 {rms:.6f} px "
+                f"(rel diff {abs(ours.rms - rms) / rms:.2e})"
+            )
             print(f"  fx fy cx cy jvtrack {np.array2string(ours.intrinsics[:4], precision=4)}")
-            print(f"  fx fy cx cy cv2     {np.array2string(ref_p, precision=4)}  max rel diff {rel.max():.2e}")
-            print(f"  dist max abs diff {np.abs(ours.intrinsics[4:] - d.ravel()).max():.2e}; "
-                  f"LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}")
-            print(f"  time: jvtrack first call {first_s:.2f} s (compile + solve), solve {solve_s * 1e3:.1f} ms; "
-                  f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}")
+            print(
+                f"  fx fy cx cy cv2     {np.array2string(ref_p, precision=4)}  "
+                f"max rel diff {rel.max():.2e}"
+            )
+            print(
+                f"  dist max abs diff {np.abs(ours.intrinsics[4:] - d.ravel()).max():.2e}; "
+                f"LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}"
+            )
+            print(
+                f"  time: jvtrack first call {first_s:.2f} s (compile + solve), "
+                f"solve {solve_s * 1e3:.1f} ms; "
+                f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
+            )
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
@@ -74,28 +94,54 @@ def main(data_dir):
             return _block(stereo.refine(x0, jobj, cl, cr, left.degenerate | right.degenerate))
 
         ours, first_s, solve_s = _timed(ours_stereo, REPEATS)
-    (k1, d1), (k2, d2) = cv_mono["left"], cv_mono["right"]
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
     def cv_stereo():
         _, k1m, d1m, _, _ = cv2.calibrateCamera(o32, c32["left"], size, None, None)
         _, k2m, d2m, _, _ = cv2.calibrateCamera(o32, c32["right"], size, None, None)
-        return cv2.stereoCalibrate(o32, c32["left"], c32["right"], k1m, d1m, k2m, d2m, size,
-                                   flags=cv2.CALIB_USE_INTRINSIC_GUESS, criteria=criteria)
+        return cv2.stereoCalibrate(
+            o32,
+            c32["left"],
+            c32["right"],
+            k1m,
+            d1m,
+            k2m,
+            d2m,
+            size,
+            flags=cv2.CALIB_USE_INTRINSIC_GUESS,
+            criteria=criteria,
+        )
 
     ref, _, cv_s = _timed(cv_stereo, REPEATS)
     rms, r, t = ref[0], ref[5], ref[6].ravel()
     angle = np.degrees(np.arccos(np.clip((np.trace(ours.R @ r.T) - 1) / 2, -1, 1)))
     base, base_cv = np.linalg.norm(ours.T), np.linalg.norm(t)
-    print(f"\nstereo: RMS jvtrack {ours.rms:.6f} cv2 {rms:.6f} px (rel diff {abs(ours.rms - rms) / rms:.2e})")
-    print(f"  T jvtrack {np.array2string(ours.T, precision=6)}  cv2 {np.array2string(t, precision=6)}")
-    print(f"  baseline rel diff {abs(base - base_cv) / base_cv:.2e}; relative rotation diff {angle:.2e} deg")
+    print(
+        f"\nstereo: RMS jvtrack {ours.rms:.6f} cv2 {rms:.6f} px "
+        f"(rel diff {abs(ours.rms - rms) / rms:.2e})"
+    )
+    print(
+        f"  T jvtrack {np.array2string(ours.T, precision=6)}  cv2 {np.array2string(t, precision=6)}"
+    )
+    print(
+        f"  baseline rel diff {abs(base - base_cv) / base_cv:.2e}; "
+        f"relative rotation diff {angle:.2e} deg"
+    )
     print(f"  LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}")
-    print(f"  time (both mono calibrations + stereo, each side): jvtrack first call {first_s:.2f} s "
-          f"(compile + solve), solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
-          f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}")
+    print(
+        f"  time (both mono calibrations + stereo, each side): jvtrack first call {first_s:.2f} s "
+        f"(compile + solve), solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
+        f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
+    )
 
 
 if __name__ == "__main__":
-    default = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "calibration" / "opencv_stereo_9x6"
+    default = (
+        Path(__file__).resolve().parents[1]
+        / ".."
+        / "shared"
+        / "data"
+        / "calibration"
+        / "opencv_stereo_9x6"
+    )
     main(Path(sys.argv[1]) if len(sys.argv) > 1 else default)

@@ -35,7 +35,7 @@ def main() -> int:
     tracker = get_tracker(method)
     weights = None
     if tracker.load_weights is not None:
-        weights = concept.load_weights(path) if path else tracker.load_weights()
+        weights = concept.load_weights(localizer_path=path) if path else tracker.load_weights()
     kw = dict(config=tracker.default_config, params=tracker.default_params(), weights=weights)
     aucs = []
     start = time.perf_counter()

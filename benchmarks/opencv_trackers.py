@@ -3,7 +3,8 @@
 A module (importable as ``benchmarks.opencv_trackers`` from the repo root, or as
 ``opencv_trackers`` from a script in ``benchmarks/``) and a script::
 
-    python benchmarks/opencv_trackers.py --sequences ../shared/data/tracking [--methods CSRT KCF] [--out DIR]
+    python benchmarks/opencv_trackers.py --sequences ../shared/data/tracking \
+        [--methods CSRT KCF] [--out DIR]
 
 From another benchmark: ``runs = run_opencv(sequences, frames=frames)`` then
 ``results = to_results(runs, sequences)``, add jvtrack's own ``{method: [SequenceResult]}``
@@ -29,13 +30,16 @@ before it in the same process (here Crossing + Football1 gave AUC 0.187/0.351, 0
 0.597/0.616 in three successive runs). A fresh process running the sequences in the same order
 repeats its numbers.
 """
+
 from __future__ import annotations
 
 import argparse
 import sys
 import time
+from collections.abc import Callable
+from collections.abc import Sequence as Seq
 from pathlib import Path
-from typing import Callable, NamedTuple, Sequence as Seq
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -53,10 +57,12 @@ OPENCV_TRACKERS: dict[str, tuple[str, bool]] = {
     "MedianFlow": ("legacy.TrackerMedianFlow_create", False),
 }
 OPENCV_METHODS = tuple(OPENCV_TRACKERS)
-CONTRIB_HINT = ("OpenCV's classic trackers come with opencv-contrib-python-headless, which jvtrack "
-                "does not install (it writes the same cv2 package as opencv-python-headless). "
-                "Swap them for the benchmarks: pip uninstall -y opencv-python-headless && "
-                "pip install opencv-contrib-python-headless")
+CONTRIB_HINT = (
+    "OpenCV's classic trackers come with opencv-contrib-python-headless, which jvtrack "
+    "does not install (it writes the same cv2 package as opencv-python-headless). "
+    "Swap them for the benchmarks: pip uninstall -y opencv-python-headless && "
+    "pip install opencv-contrib-python-headless"
+)
 
 
 def opencv_constructor(method: str) -> Callable:
@@ -92,7 +98,9 @@ def track_opencv(method: str, frames_bgr: Seq[np.ndarray], box) -> tuple[np.ndar
       ``update`` failed) and the tracking-only wall time in seconds.
     """
     if method not in OPENCV_TRACKERS:
-        raise ValueError(f"unknown OpenCV tracker {method!r}; choose one of {', '.join(OPENCV_METHODS)}")
+        raise ValueError(
+            f"unknown OpenCV tracker {method!r}; choose one of {', '.join(OPENCV_METHODS)}"
+        )
     create, integer_rect = opencv_constructor(method), OPENCV_TRACKERS[method][1]
     box = np.asarray(box, np.float64)
     init_box = tuple(int(round(v)) for v in box) if integer_rect else tuple(float(v) for v in box)
@@ -108,8 +116,9 @@ def track_opencv(method: str, frames_bgr: Seq[np.ndarray], box) -> tuple[np.ndar
     return out, time.perf_counter() - start
 
 
-def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, progress=None,
-               repeats: int = 1) -> dict[str, list[TrackRun]]:
+def run_opencv(
+    sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, progress=None, repeats: int = 1
+) -> dict[str, list[TrackRun]]:
     """Run OpenCV trackers on sequences, single-threaded.
 
     Args:
@@ -137,8 +146,12 @@ def run_opencv(sequences, *, methods: Seq[str] = OPENCV_METHODS, frames=None, pr
             if progress is not None:
                 progress(method, seq.name)
             boxes, seconds = track_opencv(method, seq_bgr, seq.boxes[0])
-            seconds = float(np.median([seconds] + [track_opencv(method, seq_bgr, seq.boxes[0])[1]
-                                                   for _ in range(repeats - 1)]))
+            seconds = float(
+                np.median(
+                    [seconds]
+                    + [track_opencv(method, seq_bgr, seq.boxes[0])[1] for _ in range(repeats - 1)]
+                )
+            )
             runs[method].append(TrackRun(method, seq.name, boxes, seconds, len(seq_bgr) / seconds))
     return runs
 
@@ -148,8 +161,16 @@ def to_results(runs: dict[str, list[TrackRun]], sequences) -> dict[str, list[Seq
     (``{method: [SequenceResult]}``), so jvtrack's own runs can be added beside them."""
     gts = {seq.name: seq.boxes for seq in sequences}
     return {
-        method: [SequenceResult(r.sequence, r.boxes, gts[r.sequence], sequence_metrics(r.boxes, gts[r.sequence]), r.fps)
-                 for r in method_runs]
+        method: [
+            SequenceResult(
+                r.sequence,
+                r.boxes,
+                gts[r.sequence],
+                sequence_metrics(r.boxes, gts[r.sequence]),
+                r.fps,
+            )
+            for r in method_runs
+        ]
         for method, method_runs in runs.items()
     }
 
@@ -159,13 +180,16 @@ def format_table(results: dict[str, list[SequenceResult]]) -> str:
     (all frames / all seconds), then the AUC of each sequence."""
     table = summary(results)
     names = list(next(iter(table.values()))["sequences"])
-    head = f"{'method':<11}{'AUC':>7}{'P@20':>7}{'CLE':>8}{'VOC':>7}{'FPS':>9}  " + "".join(f"{n[:10]:>11}" for n in names)
+    head = f"{'method':<11}{'AUC':>7}{'P@20':>7}{'CLE':>8}{'VOC':>7}{'FPS':>9}  " + "".join(
+        f"{n[:10]:>11}" for n in names
+    )
     lines = [head, "-" * len(head)]
     for method, row in table.items():
         m = row["mean"]
         per = "".join(f"{row['sequences'][n]['auc']:>11.3f}" for n in names)
         lines.append(
-            f"{method:<11}{m['auc']:>7.3f}{m['precision20']:>7.3f}{m['mean_cle']:>8.1f}{m['voc']:>7.3f}{m['fps']:>9.1f}  {per}"
+            f"{method:<11}{m['auc']:>7.3f}{m['precision20']:>7.3f}{m['mean_cle']:>8.1f}"
+            f"{m['voc']:>7.3f}{m['fps']:>9.1f}  {per}"
         )
     return "\n".join(lines)
 
@@ -173,15 +197,30 @@ def format_table(results: dict[str, list[SequenceResult]]) -> str:
 def main(argv=None) -> int:
     default = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sequences", nargs="+", default=[str(default)], metavar="DIR",
-                        help="sequence folders or folders of them (default: ../shared/data/tracking)")
-    parser.add_argument("--methods", nargs="+", default=list(OPENCV_METHODS), choices=OPENCV_METHODS)
-    parser.add_argument("--out", metavar="DIR", help="also write plots and tables (jvtrack.report) here")
+    parser.add_argument(
+        "--sequences",
+        nargs="+",
+        default=[str(default)],
+        metavar="DIR",
+        help="sequence folders or folders of them (default: ../shared/data/tracking)",
+    )
+    parser.add_argument(
+        "--methods", nargs="+", default=list(OPENCV_METHODS), choices=OPENCV_METHODS
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="also write plots and tables (jvtrack.report) here"
+    )
     args = parser.parse_args(argv)
     sequences = find_sequences(args.sequences)
-    print(f"{len(sequences)} sequences, {sum(s.num_frames for s in sequences)} frames", file=sys.stderr)
-    runs = run_opencv(sequences, methods=args.methods,
-                      progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr))
+    print(
+        f"{len(sequences)} sequences, {sum(s.num_frames for s in sequences)} frames",
+        file=sys.stderr,
+    )
+    runs = run_opencv(
+        sequences,
+        methods=args.methods,
+        progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr),
+    )
     results = to_results(runs, sequences)
     print(format_table(results))
     if args.out:

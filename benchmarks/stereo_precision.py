@@ -29,7 +29,7 @@ def main():
     t0 = time.perf_counter()
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=args.seed)
-    reg = table.register(scene.rig, *renderer.registration_pair(), scene.layout)
+    reg = table.register(scene.rig, *renderer.registration_pair(), layout=scene.layout)
     geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left,
                                   tip_offset=scene.holder.tip_offset)
     res = precision.run(scene, renderer, geom, stops=args.stops, spacing=args.spacing,

@@ -158,10 +158,10 @@ def main():
     cv2.setNumThreads(1)
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=0)
-    reg = table.register(scene.rig, *renderer.registration_pair(), scene.layout)
-    rot, tip, _ = simulate.tracing_path(args.pairs)
+    reg = table.register(scene.rig, *renderer.registration_pair(), layout=scene.layout)
+    rot, tip, _ = simulate.tracing_path(n=args.pairs)
     hidden = simulate.default_hidden(args.pairs)
-    truth = simulate.truth(scene, rot, tip, hidden)
+    truth = simulate.truth(scene, rot, tip, hidden=hidden)
     lefts, rights = renderer.sequence(rot, tip, hidden)
     d = scene.holder.tip_offset
     geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left, tip_offset=d)

@@ -6,6 +6,7 @@ Prints, per sequence, each method's first-frame score and verdict (TRACKABLE abo
 TRACKED above 0.2) and the score Table 5.1 lists for it, where it does (OTB50 sequences; the
 dissertation's sequences are the full OTB ones, whose first frame and box ours share).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,14 +20,42 @@ DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "trackin
 
 # Table 5.1 of the dissertation: track-ability of the target with the color descriptor (OTB50)
 TABLE_5_1 = {
-    "Basketball": 0.301, "Bolt": 0.223, "Boy": 0.533, "CarDark": 0.078, "CarScale": 0.382,
-    "Coke": 0.243, "Couple": 0.248, "Crossing": 0.407, "David": 0.357, "David3": 0.368,
-    "Deer": 0.189, "Doll": 0.541, "FaceOcc1": 0.422, "Football1": 0.143, "Girl": 0.463,
-    "Ironman": 0.123, "Jogging": 0.443, "Jogging1": 0.440, "Lemming": 0.447, "Liquor": 0.520,
-    "Matrix": 0.323, "MotorRolling": 0.237, "MountainBike": 0.318, "Shaking": 0.070,
-    "Singer1": 0.558, "Singer2": 0.027, "Skating1": 0.263, "Skiing": 0.455, "Soccer": 0.128,
-    "Subway": 0.327, "Tiger1": 0.403, "Tiger2": 0.544, "Trellis": 0.302, "Walking": 0.526,
-    "Walking2": 0.425, "Woman": 0.514,
+    "Basketball": 0.301,
+    "Bolt": 0.223,
+    "Boy": 0.533,
+    "CarDark": 0.078,
+    "CarScale": 0.382,
+    "Coke": 0.243,
+    "Couple": 0.248,
+    "Crossing": 0.407,
+    "David": 0.357,
+    "David3": 0.368,
+    "Deer": 0.189,
+    "Doll": 0.541,
+    "FaceOcc1": 0.422,
+    "Football1": 0.143,
+    "Girl": 0.463,
+    "Ironman": 0.123,
+    "Jogging": 0.443,
+    "Jogging1": 0.440,
+    "Lemming": 0.447,
+    "Liquor": 0.520,
+    "Matrix": 0.323,
+    "MotorRolling": 0.237,
+    "MountainBike": 0.318,
+    "Shaking": 0.070,
+    "Singer1": 0.558,
+    "Singer2": 0.027,
+    "Skating1": 0.263,
+    "Skiing": 0.455,
+    "Soccer": 0.128,
+    "Subway": 0.327,
+    "Tiger1": 0.403,
+    "Tiger2": 0.544,
+    "Trellis": 0.302,
+    "Walking": 0.526,
+    "Walking2": 0.425,
+    "Woman": 0.514,
 }
 
 
@@ -43,7 +72,11 @@ def main(argv=None) -> int:
         first = next(sequences.iter_frames(seq))
         cells = [api.trackability(first, seq.boxes[0], method=m) for m in args.methods]
         listed = TABLE_5_1.get(seq.name)
-        print(f"| {seq.name} | " + " | ".join(cells) + f" | {'-' if listed is None else f'{listed:.3f}'} |")
+        print(
+            f"| {seq.name} | "
+            + " | ".join(cells)
+            + f" | {'-' if listed is None else f'{listed:.3f}'} |"
+        )
     return 0
 
 

@@ -1,6 +1,7 @@
 """jvtrack's trackers beside OpenCV's, on the same sequences, in one run.
 
-    python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] [--opencv CSRT KCF ...]
+    python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] \
+        [--opencv CSRT KCF ...]
                                   [--repeats N] [--out DIR]
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
@@ -10,6 +11,7 @@ of tracking all sequences at once (``jvtrack.track_many``, in threads on all cor
 vmapped ``driver.track_batch``) against tracking them one by one, and end-to-end FPS from the
 JPEG folder against decode-only on the sequence of largest frames.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +40,11 @@ def run_jvtrack(method, seqs, frames, repeats):
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics, timed.fps))
         compile_s.append(timed.compile_s)
-        print(f"  {method} on {seq.name}: AUC {float(metrics.auc):.3f}, {timed.fps:.0f} FPS, "
-              f"compile {timed.compile_s:.1f} s", file=sys.stderr)
+        print(
+            f"  {method} on {seq.name}: AUC {float(metrics.auc):.3f}, {timed.fps:.0f} FPS, "
+            f"compile {timed.compile_s:.1f} s",
+            file=sys.stderr,
+        )
     return results, compile_s
 
 
@@ -58,8 +63,13 @@ def vmapped_fps(method, seqs, frames):
     zero-padded to the longest and largest (second call, compiled)."""
     tracker = get_tracker(method)
     batch, _, lengths, hws = sweeps.pad_batch(frames, [s.boxes for s in seqs])
-    args = (tracker, jnp.asarray(batch), jnp.asarray(np.stack([s.boxes[0] for s in seqs]), jnp.float32),
-            jnp.asarray(lengths), jnp.asarray(hws))
+    args = (
+        tracker,
+        jnp.asarray(batch),
+        jnp.asarray(np.stack([s.boxes[0] for s in seqs]), jnp.float32),
+        jnp.asarray(lengths),
+        jnp.asarray(hws),
+    )
     options = dict(config=tracker.default_config, params=tracker.default_params())
     jax.block_until_ready(driver.track_batch(*args, **options))
     start = time.perf_counter()
@@ -84,8 +94,12 @@ def main(argv=None) -> int:
     parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--opencv", nargs="*", default=list(OPENCV_METHODS), choices=OPENCV_METHODS)
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="timed runs per tracker and sequence, the median reported (default 3)")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="timed runs per tracker and sequence, the median reported (default 3)",
+    )
     parser.add_argument("--out", metavar="DIR", help="also write plots and tables here")
     args = parser.parse_args(argv)
 
@@ -96,8 +110,13 @@ def main(argv=None) -> int:
     for method in args.methods:
         results[method], compile_s[method] = run_jvtrack(method, seqs, frames, args.repeats)
     if args.opencv:
-        runs = run_opencv(seqs, methods=args.opencv, frames=frames, repeats=args.repeats,
-                          progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr))
+        runs = run_opencv(
+            seqs,
+            methods=args.opencv,
+            frames=frames,
+            repeats=args.repeats,
+            progress=lambda m, s: print(f"  {m} on {s}", file=sys.stderr),
+        )
         results.update(to_results(runs, seqs))
 
     print(format_table(results))
@@ -108,21 +127,32 @@ def main(argv=None) -> int:
     for method in args.methods:
         seq_fps = [r.fps for r in results[method]]
         ratios = ", ".join(f"{fps[method] / fps[o]:.1f}x {o}" for o in args.opencv)
-        print(f"{method}: tracking-only {fps[method]:.0f} FPS aggregate "
-              f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}")
+        print(
+            f"{method}: tracking-only {fps[method]:.0f} FPS aggregate "
+            f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}"
+        )
         print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
         b = batch_fps(method, seqs, frames)
-        print(f"{method}: track_many of {len(seqs)} sequences in {api.thread_count()} threads {b:.0f} FPS aggregate "
-              f"= {b / fps[method]:.2f}x one-by-one")
+        print(
+            f"{method}: track_many of {len(seqs)} sequences in {api.thread_count()} threads "
+            f"{b:.0f} FPS aggregate "
+            f"= {b / fps[method]:.2f}x one-by-one"
+        )
         v = vmapped_fps(method, seqs, frames)
-        print(f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "
-              f"{max(len(f) for f in frames)} frames each) {v:.0f} FPS aggregate = {v / fps[method]:.2f}x one-by-one")
+        print(
+            f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "
+            f"{max(len(f) for f in frames)} frames each) {v:.0f} FPS aggregate = "
+            f"{v / fps[method]:.2f}x one-by-one"
+        )
         decode, e2e = end_to_end(method, seqs[largest])
         track_fps = results[method][largest].fps
         serial = 1.0 / (1.0 / decode + 1.0 / track_fps)  # both stages sharing the same cores
-        print(f"{method}: {seqs[largest].name} from files: decode-only {decode:.0f} FPS, tracking-only "
-              f"{track_fps:.0f} FPS, end-to-end {e2e:.0f} FPS = {e2e / decode:.0%} of decode-only, "
-              f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)")
+        print(
+            f"{method}: {seqs[largest].name} from files: decode-only {decode:.0f} FPS, "
+            f"tracking-only "
+            f"{track_fps:.0f} FPS, end-to-end {e2e:.0f} FPS = {e2e / decode:.0%} of decode-only, "
+            f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)"
+        )
     if args.out:
         report.write_report(args.out, results, title="jvtrack vs OpenCV")
     return 0

@@ -1,8 +1,9 @@
 """Chessboard model and corner detection (cv2 at the I/O edge; numpy in, numpy out)."""
 
 import dataclasses
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -83,7 +84,9 @@ def detect(paths: Sequence, board: Board) -> Detections:
             raise ValueError(f"{path}: cv2 cannot read this file as an image")
         this_size = (image.shape[1], image.shape[0])
         if size is not None and this_size != size:
-            raise ValueError(f"{path}: image size {this_size} differs from the first image's {size}")
+            raise ValueError(
+                f"{path}: image size {this_size} differs from the first image's {size}"
+            )
         size = this_size
         c = detect_corners(image, board)
         if c is None:

@@ -28,7 +28,7 @@ def cache_directory() -> Path:
     return Path(base).expanduser() / "jvtrack" / "jax"
 
 
-def enable_compilation_cache(directory=None, *, min_compile_seconds=0.5) -> Path:
+def enable_compilation_cache(*, directory=None, min_compile_seconds=0.5) -> Path:
     """Switch on jax's persistent compilation cache for this process.
 
     Args:

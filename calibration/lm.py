@@ -18,7 +18,8 @@ and so a new inner jit, for every eager call.
 """
 
 import dataclasses
-from typing import Callable, NamedTuple, Optional, Union
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -49,7 +50,7 @@ _IMPLICIT_SOLVES = {
 class _LMWithDiag(jaxopt.LevenbergMarquardt):
     """jaxopt's LM with a caller-supplied diag(J^T J) for the initial damping (see ``solve``)."""
 
-    jtj_diag: Optional[Callable] = None
+    jtj_diag: Callable | None = None
 
     def _jtj_diag_op(self, params, *args, **kwargs):
         return self.jtj_diag(lambda v: self._jtj_op(params, v, *args, **kwargs))
@@ -61,14 +62,14 @@ def solve(
     *args,
     maxiter: int = 100,
     tol: float = 1e-8,
-    solver: Union[str, Callable] = "cholesky",
+    solver: str | Callable = "cholesky",
     materialize_jac: bool = True,
     damping: float = 1e-6,
     stop_criterion: str = "grad-l2-norm",
     xtol: float = 1e-12,
     gtol: float = 1e-10,
-    implicit_solve: Union[str, Callable] = "lu",
-    jtj_diag: Optional[Callable] = None,
+    implicit_solve: str | Callable = "lu",
+    jtj_diag: Callable | None = None,
 ) -> LMResult:
     """Minimize ``0.5 * ||residual_fn(x, *args)||^2`` over x by Levenberg-Marquardt.
 

@@ -20,9 +20,11 @@ values), so :func:`sequence_metrics` runs inside ``jit``/``vmap`` on device arra
 sequence with NaN ground-truth rows leaves its metrics unchanged (padding frames are left out),
 which is how :func:`batch_metrics` evaluates sequences of different lengths together.
 """
+
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp

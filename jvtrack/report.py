@@ -4,6 +4,7 @@
 Plots follow the OTB toolkit: one curve per method, the legend sorted by score and labelled
 with the AUC (success plot) or the precision at 20 px (precision plot).
 """
+
 from __future__ import annotations
 
 import json
@@ -91,7 +92,9 @@ def summary(results: dict[str, Sequence[SequenceResult]]) -> dict:
         mean = mean_metrics([r.metrics for r in rows])
         out[method] = {
             "sequences": {r.name: _row(r.metrics, r.frames, r.seconds, r.fps) for r in rows},
-            "mean": _row(mean, sum(r.frames for r in rows), sum(r.seconds for r in rows), _mean_fps(rows)),
+            "mean": _row(
+                mean, sum(r.frames for r in rows), sum(r.seconds for r in rows), _mean_fps(rows)
+            ),
         }
     return out
 
@@ -107,11 +110,17 @@ def markdown_table(results: dict[str, Sequence[SequenceResult]]) -> str:
     Columns: frames, AUC, precision@20, mean CLE (px), VOC, FPS.
     """
     data = summary(results)
-    head = "| sequence | frames | AUC | precision@20 | mean CLE (px) | VOC | FPS |\n|---|---:|---:|---:|---:|---:|---:|"
+    head = (
+        "| sequence | frames | AUC | precision@20 | mean CLE (px) | VOC | FPS |\n"
+        "|---|---:|---:|---:|---:|---:|---:|"
+    )
 
     def line(name, row):
-        return (f"| {name} | {row['evaluated_frames']} | {_fmt(row['auc'], 3)} | {_fmt(row['precision20'], 3)} | "
-                f"{_fmt(row['mean_cle'], 1)} | {_fmt(row['voc'], 3)} | {_fmt(row['fps'], 1)} |")
+        return (
+            f"| {name} | {row['evaluated_frames']} | {_fmt(row['auc'], 3)} | "
+            f"{_fmt(row['precision20'], 3)} | "
+            f"{_fmt(row['mean_cle'], 1)} | {_fmt(row['voc'], 3)} | {_fmt(row['fps'], 1)} |"
+        )
 
     parts = []
     for method, entry in data.items():
@@ -120,7 +129,12 @@ def markdown_table(results: dict[str, Sequence[SequenceResult]]) -> str:
         parts.append(f"### {method}\n\n{head}\n" + "\n".join(rows))
     if len(data) > 1:
         rows = [line(method, entry["mean"]) for method, entry in data.items()]
-        parts.append("### mean over sequences\n\n" + head.replace("sequence", "method", 1) + "\n" + "\n".join(rows))
+        parts.append(
+            "### mean over sequences\n\n"
+            + head.replace("sequence", "method", 1)
+            + "\n"
+            + "\n".join(rows)
+        )
     return "\n\n".join(parts) + "\n"
 
 
@@ -133,8 +147,17 @@ def figure(*, figsize=(5.5, 4.5), dpi: int = 100):
     return Figure(figsize=figsize, dpi=dpi)
 
 
-def _plot(path: Path, x, curves: dict[str, tuple[np.ndarray, float]], *, xlabel, ylabel, title,
-          xlim, legend) -> Path:
+def _plot(
+    path: Path,
+    x,
+    curves: dict[str, tuple[np.ndarray, float]],
+    *,
+    xlabel,
+    ylabel,
+    title,
+    xlim,
+    legend,
+) -> Path:
     fig = figure()
     ax = fig.add_subplot()
     for label, (curve, score) in sorted(curves.items(), key=lambda kv: -kv[1][1]):
@@ -148,7 +171,9 @@ def _plot(path: Path, x, curves: dict[str, tuple[np.ndarray, float]], *, xlabel,
     return path
 
 
-def plot_success(path, metrics: dict[str, SequenceMetrics], *, title="Success plots of OPE") -> Path:
+def plot_success(
+    path, metrics: dict[str, SequenceMetrics], *, title="Success plots of OPE"
+) -> Path:
     """Success plot: fraction of frames with IoU > threshold, one curve per method.
 
     Args:
@@ -158,11 +183,21 @@ def plot_success(path, metrics: dict[str, SequenceMetrics], *, title="Success pl
       the path written.
     """
     curves = {m: (np.asarray(v.success), float(v.auc)) for m, v in metrics.items()}
-    return _plot(Path(path), SUCCESS_THRESHOLDS, curves, xlabel="Overlap threshold", ylabel="Success rate",
-                 title=title, xlim=(0, 1), legend="lower left")
+    return _plot(
+        Path(path),
+        SUCCESS_THRESHOLDS,
+        curves,
+        xlabel="Overlap threshold",
+        ylabel="Success rate",
+        title=title,
+        xlim=(0, 1),
+        legend="lower left",
+    )
 
 
-def plot_precision(path, metrics: dict[str, SequenceMetrics], *, title="Precision plots of OPE") -> Path:
+def plot_precision(
+    path, metrics: dict[str, SequenceMetrics], *, title="Precision plots of OPE"
+) -> Path:
     """Precision plot: fraction of frames with center error <= threshold (0..50 px), one curve per
     method, labelled with the precision at 20 px.
 
@@ -172,9 +207,19 @@ def plot_precision(path, metrics: dict[str, SequenceMetrics], *, title="Precisio
     Returns:
       the path written.
     """
-    curves = {m: (np.asarray(v.precision), float(v.precision[PRECISION_AT])) for m, v in metrics.items()}
-    return _plot(Path(path), PRECISION_THRESHOLDS, curves, xlabel="Location error threshold (px)",
-                 ylabel="Precision", title=title, xlim=(0, 50), legend="lower right")
+    curves = {
+        m: (np.asarray(v.precision), float(v.precision[PRECISION_AT])) for m, v in metrics.items()
+    }
+    return _plot(
+        Path(path),
+        PRECISION_THRESHOLDS,
+        curves,
+        xlabel="Location error threshold (px)",
+        ylabel="Precision",
+        title=title,
+        xlim=(0, 50),
+        legend="lower right",
+    )
 
 
 def _finite_or_none(obj):
@@ -188,9 +233,12 @@ def _finite_or_none(obj):
     return obj
 
 
-def write_report(out_dir, results: dict[str, Sequence[SequenceResult]], *, title: str = "") -> ReportFiles:
+def write_report(
+    out_dir, results: dict[str, Sequence[SequenceResult]], *, title: str = ""
+) -> ReportFiles:
     """Write success.png, precision.png (mean curves over the sequences), metrics.md and
-    metrics.json (see :func:`summary`; NaN, e.g. an untimed FPS, is stored as null) into ``out_dir`` (created if needed).
+    metrics.json (see :func:`summary`; NaN, e.g. an untimed FPS, is stored as null) into
+    ``out_dir`` (created if needed).
 
     Args:
       out_dir: output folder.
@@ -203,11 +251,15 @@ def write_report(out_dir, results: dict[str, Sequence[SequenceResult]], *, title
     out.mkdir(parents=True, exist_ok=True)
     means = {method: mean_metrics([r.metrics for r in rows]) for method, rows in results.items()}
     prefix = f"{title}: " if title else ""
-    files = ReportFiles(out / "success.png", out / "precision.png", out / "metrics.md", out / "metrics.json")
+    files = ReportFiles(
+        out / "success.png", out / "precision.png", out / "metrics.md", out / "metrics.json"
+    )
     plot_success(files.success_plot, means, title=f"{prefix}Success plots of OPE")
     plot_precision(files.precision_plot, means, title=f"{prefix}Precision plots of OPE")
     files.table_markdown.write_text(markdown_table(results))
-    files.table_json.write_text(json.dumps(_finite_or_none(summary(results)), indent=2, allow_nan=False))
+    files.table_json.write_text(
+        json.dumps(_finite_or_none(summary(results)), indent=2, allow_nan=False)
+    )
     return files
 
 

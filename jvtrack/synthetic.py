@@ -4,15 +4,16 @@ A non-rigid orange target (a star-shaped blob whose outline deforms over time, w
 spots, and whose size changes by up to +-25 %) moves along a smooth Lissajous path on both axes
 over a cluttered background (smooth colored noise plus random colored ellipses and bars). A
 distractor of similar color (a redder hue, lower saturation, rounder shape, no spots) circles
-the target and comes nearly into contact with it at 70 % of the sequence. A gray foreground pillar partially occludes the
-target while it passes behind it, and a global illumination change darkens the whole scene to
-60 % and back. Mild per-frame sensor noise is added.
+the target and comes nearly into contact with it at 70 % of the sequence. A gray foreground
+pillar partially occludes the target while it passes behind it, and a global illumination
+change darkens the whole scene to 60 % and back. Mild per-frame sensor noise is added.
 
 Ground truth: the axis-aligned pixel extent of the whole target as drawn, ``[x, y, w, h]`` with
 ``x`` the first and ``x + w - 1`` the last pixel column covered (same for rows), 0-based. Under
 occlusion the box is still the full target extent (what is hidden behind the pillar included).
 The target stays inside the image, so every frame has a valid box.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -37,11 +38,22 @@ def _background(rng: np.random.Generator, height: int, width: int) -> np.ndarray
     """(H, W, 3) float32 RGB clutter: smooth colored noise, random ellipses and bars."""
     gray = rng.uniform(60, 190, size=(height // 16 + 2, width // 16 + 2, 1))
     tint = rng.normal(0, 20, size=(height // 16 + 2, width // 16 + 2, 3))
-    bg = cv2.resize((gray + tint).astype(np.float32), (width, height), interpolation=cv2.INTER_CUBIC)
+    bg = cv2.resize(
+        (gray + tint).astype(np.float32), (width, height), interpolation=cv2.INTER_CUBIC
+    )
     fine = rng.normal(0, 12, size=(height // 2, width // 2, 1)).astype(np.float32)
     bg += cv2.resize(fine, (width, height), interpolation=cv2.INTER_LINEAR)[..., None]
     # Clutter colors: greens, blues, browns, yellows; none orange like the target.
-    palette = np.array([[60, 140, 70], [50, 90, 170], [120, 95, 70], [200, 190, 80], [150, 150, 150], [90, 60, 120]])
+    palette = np.array(
+        [
+            [60, 140, 70],
+            [50, 90, 170],
+            [120, 95, 70],
+            [200, 190, 80],
+            [150, 150, 150],
+            [90, 60, 120],
+        ]
+    )
     for _ in range((height * width) // 2500):
         color = palette[rng.integers(len(palette))] + rng.normal(0, 15, 3)
         center = (int(rng.integers(width)), int(rng.integers(height)))
@@ -50,7 +62,9 @@ def _background(rng: np.random.Generator, height: int, width: int) -> np.ndarray
             cv2.ellipse(bg, center, axes, float(rng.uniform(0, 180)), 0, 360, color.tolist(), -1)
         else:
             size = (int(rng.integers(3, 30)), int(rng.integers(3, 30)))
-            cv2.rectangle(bg, center, (center[0] + size[0], center[1] + size[1]), color.tolist(), -1)
+            cv2.rectangle(
+                bg, center, (center[0] + size[0], center[1] + size[1]), color.tolist(), -1
+            )
     return bg
 
 
@@ -69,11 +83,16 @@ def _blob(cx, cy, radius, t, phase, wobble, height, width):
     dx -= cx
     dy -= cy
     theta = np.arctan2(dy, dx)
-    r = radius * (1 + wobble * (0.6 * np.sin(2 * theta + 0.11 * t + phase) + 0.4 * np.cos(3 * theta - 0.07 * t)))
+    r = radius * (
+        1
+        + wobble * (0.6 * np.sin(2 * theta + 0.11 * t + phase) + 0.4 * np.cos(3 * theta - 0.07 * t))
+    )
     return slice(r0, r1), slice(c0, c1), dx * dx + dy * dy <= r * r
 
 
-def make_sequence(*, num_frames: int = 150, height: int = 240, width: int = 320, seed: int = 0) -> SyntheticSequence:
+def make_sequence(
+    *, num_frames: int = 150, height: int = 240, width: int = 320, seed: int = 0
+) -> SyntheticSequence:
     """Generate the synthetic sequence (same arguments give the same arrays).
 
     Args:
@@ -84,7 +103,10 @@ def make_sequence(*, num_frames: int = 150, height: int = 240, width: int = 320,
       :class:`SyntheticSequence`: frames (T, H, W, 3) uint8 RGB, boxes (T, 4) float32.
     """
     if num_frames < 2 or height < 96 or width < 128:
-        raise ValueError(f"need num_frames >= 2 and a frame of at least 128x96; got {num_frames}, {width}x{height}")
+        raise ValueError(
+            "need num_frames >= 2 and a frame of at least 128x96; "
+            f"got {num_frames}, {width}x{height}"
+        )
     rng = np.random.default_rng(seed)
     bg = _background(rng, height, width)
     t = np.arange(num_frames, dtype=np.float64)
@@ -104,7 +126,9 @@ def make_sequence(*, num_frames: int = 150, height: int = 240, width: int = 320,
     k = int(round(0.4 * (num_frames - 1)))
     pillar_x0 = int(round(cx[k] - 0.3 * base))
     pillar = slice(max(pillar_x0, 0), max(pillar_x0, 0) + max(int(0.9 * base), 3))
-    gain = 1 - 0.4 * np.sin(np.pi * np.clip((u - 0.5) / 0.4, 0, 1))  # 1 -> 0.6 -> 1 over the second half
+    gain = 1 - 0.4 * np.sin(
+        np.pi * np.clip((u - 0.5) / 0.4, 0, 1)
+    )  # 1 -> 0.6 -> 1 over the second half
     spots_phase = rng.uniform(0, 2 * np.pi, 2)
     noise = rng.normal(0, 4, size=(4, height, width, 3)).astype(np.float32)  # sensor noise, cycled
 
@@ -117,10 +141,19 @@ def make_sequence(*, num_frames: int = 150, height: int = 240, width: int = 320,
         radius = base * scale[i]
         rows, cols, m = _blob(cx[i], cy[i], radius, t[i], 0.0, 0.28, height, width)
         ys, xs = np.nonzero(m)
-        boxes[i] = (xs.min() + cols.start, ys.min() + rows.start, xs.max() - xs.min() + 1, ys.max() - ys.min() + 1)
+        boxes[i] = (
+            xs.min() + cols.start,
+            ys.min() + rows.start,
+            xs.max() - xs.min() + 1,
+            ys.max() - ys.min() + 1,
+        )
         # Spots move and scale with the target (a texture in target coordinates).
         sy, sx = np.mgrid[rows, cols].astype(np.float32)
-        spots = np.sin(5 * (sx - cx[i]) / radius + spots_phase[0]) * np.sin(5 * (sy - cy[i]) / radius + spots_phase[1]) > 0.55
+        spots = (
+            np.sin(5 * (sx - cx[i]) / radius + spots_phase[0])
+            * np.sin(5 * (sy - cy[i]) / radius + spots_phase[1])
+            > 0.55
+        )
         window = img[rows, cols]
         window[m] = TARGET_RGB
         window[m & spots] = SPOT_RGB

@@ -36,6 +36,8 @@ def _draw_legend(bgr: np.ndarray, entries) -> None:
 def _draw(frame_rgb: np.ndarray, box, gt_box, thickness: int) -> np.ndarray:
     """(H, W, 3) uint8 BGR frame with the boxes drawn (NaN boxes are skipped)."""
     bgr = cv2.cvtColor(np.ascontiguousarray(frame_rgb, np.uint8), cv2.COLOR_RGB2BGR)
+    # the legend first: a box near the top-left corner stays drawn over it
+    _draw_legend(bgr, LEGEND if gt_box is not None else LEGEND[:1])
     for b, color in ((gt_box, GT_BGR), (box, PRED_BGR)):
         if b is None or not np.all(np.isfinite(b)):
             continue
@@ -44,7 +46,6 @@ def _draw(frame_rgb: np.ndarray, box, gt_box, thickness: int) -> np.ndarray:
         p0 = (int(round(x)), int(round(y)))
         p1 = (int(round(x + w - 1)), int(round(y + h - 1)))
         cv2.rectangle(bgr, p0, p1, color, thickness)
-    _draw_legend(bgr, LEGEND if gt_box is not None else LEGEND[:1])
     return bgr
 
 

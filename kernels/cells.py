@@ -22,6 +22,7 @@ Empty cells (no descriptors; ``d`` is 0 / 0) inherit the uniqueness of their par
 reading the text leaves open: a split makes a cell's empty parts neither more nor less unique
 than the cell they came from). An empty cell on level 0 has uniqueness 0.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -80,7 +81,7 @@ def pool_levels(fine_counts, *, base: int, depth: int):
     g_fine = fine_levels(base=base, depth=depth)
     x = jnp.asarray(fine_counts, jnp.float32)
     if x.shape != (g_fine**3,):
-        raise ValueError(f"pool_levels: fine_counts must be ({g_fine ** 3},), got {x.shape}")
+        raise ValueError(f"pool_levels: fine_counts must be ({g_fine**3},), got {x.shape}")
     out = []
     for level in range(depth + 1):
         g, r = base * 2**level, 2 ** (depth - level)
@@ -108,7 +109,9 @@ def _upsample(x, g):
     return jnp.broadcast_to(x, (g, 2, g, 2, g, 2)).reshape(-1)
 
 
-def build_cells(fine_target, fine_background, *, base: int, depth: int, theta_u, min_count) -> CellTable:
+def build_cells(
+    fine_target, fine_background, *, base: int, depth: int, theta_u, min_count
+) -> CellTable:
     """Split the descriptor space into non-uniform cells (the recursion of 5.2, fixed shapes).
 
     A cell on a level below ``depth`` splits when ``d(C) <= theta_u`` and its descriptor count
@@ -155,13 +158,15 @@ def build_cells(fine_target, fine_background, *, base: int, depth: int, theta_u,
         reaches = (
             jnp.ones((hi - lo,), bool)
             if level == 0
-            else _upsample(reaches & splits[offsets[level - 1]:lo], base * 2 ** (level - 1))
+            else _upsample(reaches & splits[offsets[level - 1] : lo], base * 2 ** (level - 1))
         )
         leaf_parts.append(reaches & stops)
         take = ~assigned & stops[idx]
         cell = jnp.where(take, lo + idx, cell)
         assigned = assigned | stops[idx]
-    return CellTable(cell_of_bin=cell, uniqueness=d, target=t, background=b, leaf=jnp.concatenate(leaf_parts))
+    return CellTable(
+        cell_of_bin=cell, uniqueness=d, target=t, background=b, leaf=jnp.concatenate(leaf_parts)
+    )
 
 
 def bin_uniqueness(table: CellTable):

@@ -1,4 +1,5 @@
 """Color spaces: RGB -> HSV and the quantization of HSV into histogram bins."""
+
 from __future__ import annotations
 
 import jax.numpy as jnp
@@ -15,7 +16,9 @@ def _hsv_planes(r, g, b):
     safe = jnp.where(chroma > 0, chroma, 1.0)
     first_r = (r >= g) & (r >= b)
     first_g = ~first_r & (g >= b)
-    h = jnp.where(first_r, (g - b) / safe, jnp.where(first_g, 2.0 + (b - r) / safe, 4.0 + (r - g) / safe))
+    h = jnp.where(
+        first_r, (g - b) / safe, jnp.where(first_g, 2.0 + (b - r) / safe, 4.0 + (r - g) / safe)
+    )
     h = jnp.where(chroma > 0, h / 6.0, 0.0)
     h = jnp.where(h < 0, h + 1.0, h)
     h = jnp.where(h >= 1.0, h - 1.0, h)
@@ -74,5 +77,7 @@ def rgb_bin_index(rgb, *, bins=(12, 12, 5), channel_axis=-1):
     """
     rgb = jnp.moveaxis(jnp.asarray(rgb, jnp.float32) / 255.0, channel_axis, 0)
     if rgb.shape[0] != 3:
-        raise ValueError(f"rgb_bin_index: axis {channel_axis} must hold 3 channels, got {rgb.shape}")
+        raise ValueError(
+            f"rgb_bin_index: axis {channel_axis} must hold 3 channels, got {rgb.shape}"
+        )
     return _flat_bin(*_hsv_planes(rgb[0], rgb[1], rgb[2]), bins)

@@ -9,6 +9,7 @@ changes (``lax.while_loop``). The number of rounds grows with the components' ge
 pixels, so labels are stable and independent of scan order. The partition equals
 ``cv2.connectedComponents``'s (its numbering differs).
 """
+
 from __future__ import annotations
 
 import functools
@@ -21,10 +22,15 @@ def _neighbour_min(lab, sentinel, connectivity):
     """The minimum of ``lab`` (H, W) over each pixel's 3 x 3 neighbourhood (8-connectivity: a
     3-tap minimum along rows, then along columns) or its cross (4: the smaller of the two 3-tap
     minima), with ``sentinel`` beyond the edges."""
+
     def taps(x, axis):
         n = x.shape[axis]
-        p = jnp.pad(x, [(1, 1) if a == axis else (0, 0) for a in range(2)], constant_values=sentinel)
-        return functools.reduce(jnp.minimum, [lax.slice_in_dim(p, k, k + n, axis=axis) for k in range(3)])
+        p = jnp.pad(
+            x, [(1, 1) if a == axis else (0, 0) for a in range(2)], constant_values=sentinel
+        )
+        return functools.reduce(
+            jnp.minimum, [lax.slice_in_dim(p, k, k + n, axis=axis) for k in range(3)]
+        )
 
     if connectivity == 8:
         return taps(taps(lab, 1), 0)

@@ -15,6 +15,7 @@ from a second observation (the vote tracker: its center votes).
 A box of center ``(cx, cy)`` and size ``(w, h)`` covers the pixels whose centers lie in
 ``[cx - w / 2, cx + w / 2) x [cy - h / 2, cy + h / 2)`` (pixel centers at integer coordinates).
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -141,8 +142,20 @@ def valid_rectangle(mask):
     return jnp.where(empty, 0, rect)
 
 
-def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, motion: Motion, temperature,
-               core=(1.0, 1.0), surround: float = 2.0**0.5, center_log_likelihood=None) -> SearchResult:
+def map_search(
+    confidence,
+    *,
+    valid,
+    prev_center,
+    prev_size,
+    centers,
+    scales,
+    motion: Motion,
+    temperature,
+    core=(1.0, 1.0),
+    surround: float = 2.0**0.5,
+    center_log_likelihood=None,
+) -> SearchResult:
     """Maximum a posteriori center and per-axis scale (5.9).
 
     Candidates are every ``centers[m]`` with every size ``prev_size * (scales[i], scales[j])``.
@@ -173,18 +186,25 @@ def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, mo
     if confidence.ndim != 2:
         raise ValueError(f"map_search: confidence must be (H, W), got {confidence.shape}")
     if jnp.shape(valid) != (4,):
-        raise ValueError(f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}")
+        raise ValueError(
+            f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}"
+        )
     centers = jnp.asarray(centers, jnp.float32)
     if center_log_likelihood is not None and jnp.shape(center_log_likelihood) != centers.shape[:1]:
-        raise ValueError(f"map_search: center_log_likelihood must be ({centers.shape[0]},), "
-                         f"got shape {jnp.shape(center_log_likelihood)}")
+        raise ValueError(
+            f"map_search: center_log_likelihood must be ({centers.shape[0]},), "
+            f"got shape {jnp.shape(center_log_likelihood)}"
+        )
     prev_center = jnp.asarray(prev_center, jnp.float32)
     prev_size = jnp.asarray(prev_size, jnp.float32)
-    sx, sy = jnp.meshgrid(jnp.asarray(scales, jnp.float32), jnp.asarray(scales, jnp.float32), indexing="ij")
+    sx, sy = jnp.meshgrid(
+        jnp.asarray(scales, jnp.float32), jnp.asarray(scales, jnp.float32), indexing="ij"
+    )
     pairs = jnp.stack([sx.reshape(-1), sy.reshape(-1)], axis=1)  # (S^2, 2)
     sizes = pairs * prev_size
-    likelihood = surround_contrast(confidence, valid, centers, sizes * jnp.asarray(core, jnp.float32),
-                                   surround=surround)  # (M, S^2)
+    likelihood = surround_contrast(
+        confidence, valid, centers, sizes * jnp.asarray(core, jnp.float32), surround=surround
+    )  # (M, S^2)
     zc = (centers - prev_center - motion.mean[:2]) / motion.std[:2]  # (M, 2)
     zs = (pairs - 1.0 - motion.mean[2:]) / motion.std[2:]  # (S^2, 2)
     log_prior = -0.5 * (jnp.sum(zc**2, axis=1)[:, None] + jnp.sum(zs**2, axis=1)[None, :])
@@ -202,5 +222,12 @@ def map_search(confidence, *, valid, prev_center, prev_size, centers, scales, mo
     )
 
 
-__all__ = ["Motion", "SearchResult", "candidate_boxes", "map_search", "motion_model", "surround_contrast",
-           "valid_rectangle"]
+__all__ = [
+    "Motion",
+    "SearchResult",
+    "candidate_boxes",
+    "map_search",
+    "motion_model",
+    "surround_contrast",
+    "valid_rectangle",
+]

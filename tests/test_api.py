@@ -1,5 +1,6 @@
 """The public API's style, over every module of the installed package (as dm_pix's api_test):
 every public function's parameters that have defaults are keyword-only."""
+
 from __future__ import annotations
 
 import importlib
@@ -20,8 +21,11 @@ def _modules() -> list[types.ModuleType]:
     for root in ROOTS:
         package = importlib.import_module(root)
         names.add(root)
-        names.update(m.name for m in pkgutil.walk_packages(package.__path__, prefix=root + ".")
-                     if not m.name.endswith(".__main__"))  # runs the command line on import
+        names.update(
+            m.name
+            for m in pkgutil.walk_packages(package.__path__, prefix=root + ".")
+            if not m.name.endswith(".__main__")
+        )  # runs the command line on import
     return [importlib.import_module(n) for n in sorted(names)]
 
 
@@ -40,16 +44,27 @@ def _public_functions(module: types.ModuleType):
 def positional_defaults(fn) -> list[str]:
     """Names of ``fn``'s parameters that have a default but may be passed by position."""
     sig = inspect.signature(fn)
-    return [p.name for p in sig.parameters.values()
-            if p.default is not inspect.Parameter.empty
-            and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return [
+        p.name
+        for p in sig.parameters.values()
+        if p.default is not inspect.Parameter.empty
+        and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+    ]
 
 
 def test_walk_finds_every_subpackage():
     names = {m.__name__ for m in _modules()}
-    for expected in ("jvtrack.api", "jvtrack.kernels.boxes", "jvtrack.kernels.crops",
-                     "jvtrack.trackers.color", "jvtrack.trackers.vote", "jvtrack.trackers.driver",
-                     "jvtrack.calibration.mono", "jvtrack.networks.efficientnet", "jvtrack.sweeps"):
+    for expected in (
+        "jvtrack.api",
+        "jvtrack.kernels.boxes",
+        "jvtrack.kernels.crops",
+        "jvtrack.trackers.color",
+        "jvtrack.trackers.vote",
+        "jvtrack.trackers.driver",
+        "jvtrack.calibration.mono",
+        "jvtrack.networks.efficientnet",
+        "jvtrack.sweeps",
+    ):
         assert expected in names
 
 
@@ -66,5 +81,7 @@ def test_checker_flags_a_positional_default():
 
 @pytest.mark.parametrize("module", _modules(), ids=lambda m: m.__name__)
 def test_defaults_are_keyword_only(module):
-    bad = {name: args for name, fn in _public_functions(module) if (args := positional_defaults(fn))}
+    bad = {
+        name: args for name, fn in _public_functions(module) if (args := positional_defaults(fn))
+    }
     assert not bad, f"parameters with defaults must be keyword-only: {bad}"

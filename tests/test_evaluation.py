@@ -1,5 +1,6 @@
 """OTB one-pass evaluation: hand-computed cases, the NaN/invalid rules, and an independent
 straightforward numpy loop as the reference."""
+
 import math
 
 import jax
@@ -41,12 +42,21 @@ def reference_metrics(pred, gt):
         iy = max(0.0, min(p[1] + p[3], g[1] + g[3]) - max(p[1], g[1]))
         inter = ix * iy
         ious.append(inter / (p[2] * p[3] + g[2] * g[3] - inter))
-        cles.append(math.hypot(p[0] + p[2] / 2 - g[0] - g[2] / 2, p[1] + p[3] / 2 - g[1] - g[3] / 2))
+        cles.append(
+            math.hypot(p[0] + p[2] / 2 - g[0] - g[2] / 2, p[1] + p[3] / 2 - g[1] - g[3] / 2)
+        )
     ious, cles = np.array(ious), np.array(cles)
     success = np.array([np.mean(ious > k / 20) for k in range(21)])
     precision = np.array([np.mean(cles <= t) for t in range(51)])
-    return dict(success=success, precision=precision, auc=success.mean(), precision20=precision[20],
-                mean_cle=cles.mean(), voc=np.mean(ious > 0.5), num_frames=len(ious))
+    return dict(
+        success=success,
+        precision=precision,
+        auc=success.mean(),
+        precision20=precision[20],
+        mean_cle=cles.mean(),
+        voc=np.mean(ious > 0.5),
+        num_frames=len(ious),
+    )
 
 
 def random_case(rng, T, *, bad_pred=0.2, bad_gt=0.15):
@@ -97,19 +107,30 @@ def test_overlap_hand_computed():
 
 
 def test_center_error_hand_computed():
-    assert float(center_error(jnp.array([0.0, 0, 10, 10]), jnp.array([3.0, 4, 10, 10]))) == pytest.approx(5.0)
+    assert float(
+        center_error(jnp.array([0.0, 0, 10, 10]), jnp.array([3.0, 4, 10, 10]))
+    ) == pytest.approx(5.0)
     # centers (5, 5) and (2 + 3, 1 + 4) coincide although the boxes differ
-    assert float(center_error(jnp.array([0.0, 0, 10, 10]), jnp.array([2.0, 1, 6, 8]))) == pytest.approx(0.0)
+    assert float(
+        center_error(jnp.array([0.0, 0, 10, 10]), jnp.array([2.0, 1, 6, 8]))
+    ) == pytest.approx(0.0)
 
 
 def test_success_curve_is_strict_and_auc_is_the_mean():
     gt = np.tile([0.0, 0.0, 10.0, 10.0], (4, 1))
-    pred = np.array([[50, 50, 3, 3],  # frame 0: replaced by the ground truth -> IoU 1
-                     [0, 0, 10, 5],  # IoU exactly 0.5
-                     [5, 0, 10, 10],  # IoU 1/3
-                     [20, 20, 10, 10]], np.float32)  # IoU 0
+    pred = np.array(
+        [
+            [50, 50, 3, 3],  # frame 0: replaced by the ground truth -> IoU 1
+            [0, 0, 10, 5],  # IoU exactly 0.5
+            [5, 0, 10, 10],  # IoU 1/3
+            [20, 20, 10, 10],
+        ],
+        np.float32,
+    )  # IoU 0
     m = metrics(pred, gt)
-    expected = np.array([0.75] * 7 + [0.5] * 3 + [0.25] * 10 + [0.0])  # t=0..0.3, 0.35..0.45, 0.5..0.95, 1
+    expected = np.array(
+        [0.75] * 7 + [0.5] * 3 + [0.25] * 10 + [0.0]
+    )  # t=0..0.3, 0.35..0.45, 0.5..0.95, 1
     np.testing.assert_allclose(m.success, expected, atol=1e-7)
     assert float(m.auc) == pytest.approx(9.25 / 21, abs=1e-7)
     assert float(m.voc) == pytest.approx(0.25)  # IoU == 0.5 is not a VOC success (strict)
@@ -117,19 +138,28 @@ def test_success_curve_is_strict_and_auc_is_the_mean():
     cles = [0.0, 2.5, 5.0, 20 * math.sqrt(2)]
     assert float(m.mean_cle) == pytest.approx(np.mean(cles), rel=1e-6)
     assert float(m.precision20) == pytest.approx(0.75)
-    np.testing.assert_allclose(m.precision[:6], [0.25, 0.25, 0.25, 0.5, 0.5, 0.75])  # CLE <= 5 inclusive
+    np.testing.assert_allclose(
+        m.precision[:6], [0.25, 0.25, 0.25, 0.5, 0.5, 0.75]
+    )  # CLE <= 5 inclusive
     assert int(m.num_frames) == 4
 
 
 def test_invalid_predictions_take_the_previous_result():
     gt = np.tile([0.0, 0.0, 10.0, 10.0], (5, 1))
-    pred = np.array([[np.nan] * 4,  # frame 0 -> gt
-                     [np.nan] * 4,  # -> frame 0's result, the gt
-                     [5, 0, 10, 10],
-                     [5, 0, 0, 10],  # w <= 0 -> frame 2's result
-                     [5, 0, 10, -3]], np.float32)  # h <= 0 -> still frame 2's result
+    pred = np.array(
+        [
+            [np.nan] * 4,  # frame 0 -> gt
+            [np.nan] * 4,  # -> frame 0's result, the gt
+            [5, 0, 10, 10],
+            [5, 0, 0, 10],  # w <= 0 -> frame 2's result
+            [5, 0, 10, -3],
+        ],
+        np.float32,
+    )  # h <= 0 -> still frame 2's result
     filled = np.asarray(fill_predictions(pred, gt))
-    np.testing.assert_array_equal(filled, [[0, 0, 10, 10], [0, 0, 10, 10], [5, 0, 10, 10], [5, 0, 10, 10], [5, 0, 10, 10]])
+    np.testing.assert_array_equal(
+        filled, [[0, 0, 10, 10], [0, 0, 10, 10], [5, 0, 10, 10], [5, 0, 10, 10], [5, 0, 10, 10]]
+    )
     m = metrics(pred, gt)
     assert float(m.success[0]) == 1.0
     assert float(m.success[10]) == pytest.approx(2 / 5)  # IoU 1, 1, 1/3, 1/3, 1/3 > 0.5
@@ -192,7 +222,7 @@ def test_vmap_equals_loop_with_nan_padding():
     batched = batch_metrics(preds, gts)
     for i, (p, g) in enumerate(cases):
         one = metrics(p, g)
-        jax.tree.map(lambda a, b: np.testing.assert_allclose(a[i], b, atol=1e-6), batched, one)
+        jax.tree.map(lambda a, b, i=i: np.testing.assert_allclose(a[i], b, atol=1e-6), batched, one)
     stacked = mean_metrics(batched)
     listed = mean_metrics([metrics(p, g) for p, g in cases])
     jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, atol=1e-6), stacked, listed)

@@ -1,4 +1,5 @@
 """Reports (plots, Markdown/JSON tables) and annotated videos are written and read back."""
+
 import json
 import math
 
@@ -52,7 +53,10 @@ def test_write_report(tmp_path, results):
     data = json.loads(files.table_json.read_text())
     assert set(data) == {"shifted", "stay"}
     assert data["stay"]["mean"]["fps"] is None  # NaN stored as null
-    assert len(data["shifted"]["mean"]["success"]) == 21 and len(data["shifted"]["mean"]["precision"]) == 51
+    assert (
+        len(data["shifted"]["mean"]["success"]) == 21
+        and len(data["shifted"]["mean"]["precision"]) == 51
+    )
     assert files.table_markdown.read_text() == markdown_table(results)
 
 
@@ -88,7 +92,9 @@ def test_gif(tmp_path):
     assert write_annotated_video(path, frames, boxes) == T
     ok, animation = cv2.imreadanimation(str(path))
     assert ok and len(animation.frames) == T and animation.frames[0].shape[:2] == (H, W)
-    assert write_annotated_video(tmp_path / "short.gif", frames, boxes[:5]) == 5  # fewer boxes: fewer frames
+    assert (
+        write_annotated_video(tmp_path / "short.gif", frames, boxes[:5]) == 5
+    )  # fewer boxes: fewer frames
 
 
 def test_video_errors(tmp_path):

@@ -1,4 +1,5 @@
 """Vmapped parameter sweeps give the numbers of the individual runs, for both trackers."""
+
 import json
 from typing import NamedTuple
 
@@ -30,24 +31,36 @@ def _individual(method, seqs, setting):
         padded = np.zeros((10,) + frames.shape[1:], np.uint8)
         padded[:n] = frames
         hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        out = driver.track_sequence(tracker, padded, boxes[0], jnp.int32(n), hw,
-                                    config=tracker.default_config, params=params)
-        pred = np.concatenate([boxes[:1], np.asarray(out.box)[:n - 1]])
+        out = driver.track_sequence(
+            tracker,
+            padded,
+            boxes[0],
+            jnp.int32(n),
+            hw,
+            config=tracker.default_config,
+            params=params,
+        )
+        pred = np.concatenate([boxes[:1], np.asarray(out.box)[: n - 1]])
         aucs.append(float(evaluation.sequence_metrics(pred, boxes).auc))
     return aucs
 
 
-@pytest.mark.parametrize("method,grid", [
-    ("vote", {"theta_v": [0.2, 0.6], "conf_sigma": [0.1, 0.3]}),
-    ("color", {"a": [0.3, 0.7]}),
-])
+@pytest.mark.parametrize(
+    "method,grid",
+    [
+        ("vote", {"theta_v": [0.2, 0.6], "conf_sigma": [0.1, 0.3]}),
+        ("color", {"a": [0.3, 0.7]}),
+    ],
+)
 def test_sweep_matches_individual_runs(seqs, method, grid):
     result = sweeps.sweep(seqs, method, grid)
     assert result.names == ("a", "b")
     assert result.auc.shape == (np.prod([len(v) for v in grid.values()]), 2)
     assert [tuple(s) for s in result.settings] == [tuple(grid)] * len(result.settings)
     for p in (0, len(result.settings) - 1):  # first and last setting (the grid's corners)
-        np.testing.assert_allclose(result.auc[p], _individual(method, seqs, result.settings[p]), atol=1e-6)
+        np.testing.assert_allclose(
+            result.auc[p], _individual(method, seqs, result.settings[p]), atol=1e-6
+        )
     assert np.all((result.auc >= 0) & (result.auc <= 1))
 
 
@@ -63,7 +76,9 @@ def test_groups_in_threads(seqs):
 
 def test_param_grid_and_errors():
     base = get_tracker("vote").default_params()
-    stacked, settings = sweeps.param_grid(base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]})
+    stacked, settings = sweeps.param_grid(
+        base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]}
+    )
     assert len(settings) == 6 and settings[1] == {"theta_u": 0.05, "occlusion": 0.3}
     assert stacked.theta_u.shape == (6,) and stacked.theta_v.shape == (6,)
     np.testing.assert_allclose(np.asarray(stacked.occlusion), [0.2, 0.3, 0.4] * 2)
@@ -77,7 +92,9 @@ def test_param_grid_and_errors():
 
 
 def test_groups_bound_padding():
-    groups = sweeps._groups([(500, 96, 128), (140, 240, 320), (120, 240, 360), (74, 288, 352)], 1 << 30)
+    groups = sweeps._groups(
+        [(500, 96, 128), (140, 240, 320), (120, 240, 360), (74, 288, 352)], 1 << 30
+    )
     assert sorted(i for g in groups for i in g) == [0, 1, 2, 3]
     assert [0] in groups  # the long small sequence is not padded to the large frames
 
@@ -98,9 +115,14 @@ def _toy_step(box, frame, image_hw, *, config, params, weights):
     return box, ToyOut(box, jnp.float32(1), jnp.bool_(False), jnp.int32(driver.TRACKED))
 
 
-TOY = driver.Tracker(name="toy", init=lambda f, b, hw, **_: b, step=_toy_step, default_config=None,
-                     default_params=lambda: ToyParams(jnp.float32(0)),
-                     load_weights=lambda: jnp.full((5,), 0.5, jnp.float32))
+TOY = driver.Tracker(
+    name="toy",
+    init=lambda f, b, hw, **_: b,
+    step=_toy_step,
+    default_config=None,
+    default_params=lambda: ToyParams(jnp.float32(0)),
+    load_weights=lambda: jnp.full((5,), 0.5, jnp.float32),
+)
 
 
 def test_weights_are_loaded_once_and_not_swept(seqs, monkeypatch):
@@ -119,8 +141,14 @@ def test_weights_are_loaded_once_and_not_swept(seqs, monkeypatch):
 
 
 def test_write_sweep(tmp_path, monkeypatch):
-    result = sweeps.SweepResult("vote", ("a", "b"), ({"theta_v": 0.2}, {"theta_v": 0.4}),
-                               np.array([[0.5, 0.7], [0.6, 0.2]]), np.array([[0.9, 1.0], [0.8, 0.3]]))
+    result = sweeps.SweepResult(
+        "vote",
+        ("a", "b"),
+        ({"theta_v": 0.2}, {"theta_v": 0.4}),
+        np.array([[0.5, 0.7], [0.6, 0.2]]),
+        np.array([[0.9, 1.0], [0.8, 0.3]]),
+    )
+
     def no_backend_switch(*args, **kwargs):
         raise AssertionError("write_sweep must leave the matplotlib backend alone")
 

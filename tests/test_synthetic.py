@@ -1,11 +1,19 @@
 """The embedded synthetic sequence: deterministic, exact ground truth, and hard enough."""
+
 import cv2
 import numpy as np
 import pytest
 
 from jvtrack.evaluation import sequence_metrics
 from jvtrack.sequences import iter_frames, load_frames
-from jvtrack.synthetic import DISTRACTOR_RGB, PILLAR_RGB, SPOT_RGB, TARGET_RGB, make_sequence, synthetic_sequence
+from jvtrack.synthetic import (
+    DISTRACTOR_RGB,
+    PILLAR_RGB,
+    SPOT_RGB,
+    TARGET_RGB,
+    make_sequence,
+    synthetic_sequence,
+)
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +30,9 @@ def test_shapes_and_determinism(seq):
     np.testing.assert_array_equal(again.boxes, boxes)
     other = make_sequence(num_frames=20, height=120, width=160, seed=1)
     assert other.frames.shape == (20, 120, 160, 3)
-    assert not np.array_equal(other.frames[0], make_sequence(num_frames=20, height=120, width=160).frames[0])
+    assert not np.array_equal(
+        other.frames[0], make_sequence(num_frames=20, height=120, width=160).frames[0]
+    )
     with pytest.raises(ValueError, match="num_frames"):
         make_sequence(num_frames=1)
 
@@ -83,5 +93,7 @@ def test_occlusion_illumination_and_distractor(seq):
 
 def test_as_sequence():
     s = synthetic_sequence(num_frames=10, height=96, width=128)
-    assert s.name == "synthetic" and s.frames.shape == (10, 96, 128, 3) and s.boxes.dtype == np.float64
+    assert (
+        s.name == "synthetic" and s.frames.shape == (10, 96, 128, 3) and s.boxes.dtype == np.float64
+    )
     assert len(list(iter_frames(s))) == 10 and load_frames(s).shape == (10, 96, 128, 3)

@@ -1,7 +1,7 @@
 """``jvtrack train-localizer --data DIR --out DIR``: train the concept tracker's localizer.
 
 Writes into ``--out`` the trained weights ``localizer.npz`` (use them with
-``jvtrack.trackers.concept.load_weights(path)``, or copy them to
+``jvtrack.trackers.concept.load_weights(localizer_path=path)``, or copy them to
 ``networks/weights/localizer.npz`` to ship them), ``loss.png``, ``history.json``, a resumable
 ``checkpoint.npz`` and the cached samples under ``cache/`` (see
 :mod:`jvtrack.training.loop`). Running it again with the same settings resumes from the

@@ -25,7 +25,7 @@ WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth i
 def _rows(pose, t, smoothed):
     for i in range(len(t)):
         yield track.pose_row(i, t[i], pose.ok[i], pose.reason[i], pose.tip[i],
-                             pose.direction[i], pose.leds[i], smoothed[i])
+                             pose.direction[i], pose.leds[i], smoothed=smoothed[i])
 
 
 def _rms(x):
@@ -59,8 +59,8 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     fps = 30.0
 
     reg_l, reg_r = renderer.registration_pair()
-    reg = table_mod.register(scene.rig, reg_l, reg_r, scene.layout)
-    table_mod.save(out / "table.json", reg, scene.layout)
+    reg = table_mod.register(scene.rig, reg_l, reg_r, layout=scene.layout)
+    table_mod.save(out / "table.json", reg, layout=scene.layout)
     true_m = np.eye(4)
     r_l, t_l = scene.poses[0]
     true_m[:3, :3], true_m[:3, 3] = r_l.T, -r_l.T @ t_l
@@ -69,7 +69,7 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     log(f"registration: {reg.left.rms:.3f} / {reg.right.rms:.3f} px rms, left camera centre "
         f"{reg_err:.2f} mm from the truth")
 
-    prot, ptip = simulate.pivot_path(min(90, frames))
+    prot, ptip = simulate.pivot_path(n=min(90, frames))
     pl, pr = renderer.sequence(prot, ptip, progress=progress)
     geom0 = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left)
     ppose, _, _ = track_timed(pl, pr, geom0, repeats=0)
@@ -80,9 +80,9 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     log(f"pivot: D = {float(cal.tip_holder[2]):.3f} mm (true {d_true}), rms "
         f"{float(cal.rms):.3f} mm over {int(cal.used)} pairs")
 
-    rot, tip, t = simulate.tracing_path(frames, fps=fps)
+    rot, tip, t = simulate.tracing_path(n=frames, fps=fps)
     hidden = simulate.default_hidden(frames)
-    truth = simulate.truth(scene, rot, tip, hidden)
+    truth = simulate.truth(scene, rot, tip, hidden=hidden)
     lefts, rights = renderer.sequence(rot, tip, hidden, progress=progress)
     geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left,
                                   tip_holder=np.asarray(cal.tip_holder))

@@ -132,7 +132,7 @@ def default_rig_geometry():
     return poses[0], poses[1], intr
 
 
-def rig_from_poses(left, right, intrinsics, image_size=(1280, 720)) -> StereoRig:
+def rig_from_poses(left, right, intrinsics, *, image_size=(1280, 720)) -> StereoRig:
     """The stereo calibration of two table -> camera poses ``(R, t)``: R = R_r R_l^T,
     T = t_r - R t_l."""
     (rl, tl), (rr, tr) = left, right

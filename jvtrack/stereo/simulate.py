@@ -40,7 +40,7 @@ class Holder(NamedTuple):
     led_radius: float  # emitting disc radius, mm
 
 
-def default_holder(radius=35.0, tip_offset=90.0) -> Holder:
+def default_holder(*, radius=35.0, tip_offset=90.0) -> Holder:
     """Red at 90 deg, green at 210, blue at 330 on a circle: T of (7.5) is +z."""
     ang = np.radians([90.0, 210.0, 330.0])
     leds = np.stack([radius * np.cos(ang), radius * np.sin(ang), np.zeros(3)], axis=-1)
@@ -139,7 +139,7 @@ def arm_height(x, y, *, radius=40.0, axis_y=-150.0):
     return np.sqrt(radius**2 - d**2) * (np.abs(np.asarray(y) - axis_y) < radius)
 
 
-def tracing_path(n=300, *, fps=30.0):
+def tracing_path(*, n=300, fps=30.0):
     """The tip tracing an oval cut line on the arm (10 s at 30 fps by default), with a tilt
     that varies between 10 and 30 degrees and a slowly turning holder.
 
@@ -180,7 +180,7 @@ def _k_dist(intr):
     return k, np.asarray(intr[4:], np.float64)
 
 
-def truth(scene: Scene, rotation, tip, hidden=None) -> Truth:
+def truth(scene: Scene, rotation, tip, *, hidden=None) -> Truth:
     """Ground truth for holder poses (T, 3, 3), tips (T, 3) and occlusions (T, 2, 3)."""
     leds = pose_leds(scene.holder, rotation, tip)
     n = leds.shape[0]
@@ -368,7 +368,7 @@ class Renderer:
         return img.astype(np.uint8)
 
 
-def pivot_path(n=90, *, pivot=(250.0, -150.0, 0.0)):
+def pivot_path(*, n=90, pivot=(250.0, -150.0, 0.0)):
     """A pivot recording: the tip on one point while the holder tilts (8 to 30 degrees) and
     turns about it. Returns (rotation (n, 3, 3), tip (n, 3))."""
     s = np.linspace(0.0, 1.0, n)

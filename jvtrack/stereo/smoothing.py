@@ -33,7 +33,7 @@ class MeanState(NamedTuple):
     head: jax.Array  # () int32 next slot
 
 
-def mean_init(n=TEXT_N) -> MeanState:
+def mean_init(*, n=TEXT_N) -> MeanState:
     return MeanState(jnp.zeros((n + 1, 3), jnp.float32), jnp.int32(0), jnp.int32(0))
 
 
@@ -60,7 +60,7 @@ class KalmanParams(NamedTuple):
     r: jax.Array  # () measurement noise std, unit
 
 
-def kalman_params(dt=1 / 30, q=2.0e4, r=0.2) -> KalmanParams:
+def kalman_params(*, dt=1 / 30, q=2.0e4, r=0.2) -> KalmanParams:
     """Defaults for a hand-held scalpel in mm at 30 pairs/s (q chosen so that the demo's
     tracing motion is followed with under a pair of lag)."""
     return KalmanParams(jnp.float32(dt), jnp.float32(q), jnp.float32(r))
@@ -103,7 +103,7 @@ def moving_mean(positions, ok, *, n=TEXT_N):
     def body(s, inp):
         return mean_update(s, inp[0], inp[1])
 
-    return lax.scan(body, mean_init(n), (positions, ok))[1]
+    return lax.scan(body, mean_init(n=n), (positions, ok))[1]
 
 
 @jax.jit

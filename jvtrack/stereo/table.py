@@ -56,7 +56,7 @@ DEFAULT_LAYOUT = FiducialLayout(
 )
 
 
-def detect_fiducials(image_rgb, layout: FiducialLayout = DEFAULT_LAYOUT) -> np.ndarray:
+def detect_fiducials(image_rgb, *, layout: FiducialLayout = DEFAULT_LAYOUT) -> np.ndarray:
     """The four fiducials' corners in an image.
 
     image_rgb: (H, W, 3) uint8 RGB (or (H, W) gray). Returns (4, 4, 2) float64 pixels, the
@@ -96,7 +96,7 @@ class TableRegistration(NamedTuple):
     calibration: str  # rig.fingerprint of the calibration used
 
 
-def register_camera(corners_px, intrinsics, layout=DEFAULT_LAYOUT) -> CameraRegistration:
+def register_camera(corners_px, intrinsics, *, layout=DEFAULT_LAYOUT) -> CameraRegistration:
     """LM registration of one camera from its detected fiducial corners (4, 4, 2) px."""
     world = layout.corners().reshape(-1, 3)
     image = np.asarray(corners_px, np.float64).reshape(-1, 2)
@@ -134,7 +134,7 @@ def _matrix(rvec, tvec):
     return m
 
 
-def register(stereo_rig, left_rgb, right_rgb, layout=DEFAULT_LAYOUT) -> TableRegistration:
+def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT) -> TableRegistration:
     """Register a calibrated rig to the table from one image per camera (fiducials visible).
 
     The tracker's transform comes from the left camera (triangulated points are in its frame);
@@ -143,10 +143,10 @@ def register(stereo_rig, left_rgb, right_rgb, layout=DEFAULT_LAYOUT) -> TableReg
     regs, corners = [], []
     for side, img, intr in zip(("left", "right"), (left_rgb, right_rgb), stereo_rig.intrinsics):
         try:
-            corners.append(detect_fiducials(img, layout))
+            corners.append(detect_fiducials(img, layout=layout))
         except ValueError as e:
             raise ValueError(f"{side} image: {e}") from None
-        regs.append(register_camera(corners[-1], intr, layout))
+        regs.append(register_camera(corners[-1], intr, layout=layout))
     m_l, m_r = _matrix(regs[0].rvec, regs[0].tvec), _matrix(regs[1].rvec, regs[1].tvec)
     rel = m_r @ np.linalg.inv(m_l)  # left camera -> right camera, from the registration
     cos = (np.trace(rel[:3, :3] @ stereo_rig.R.T) - 1.0) / 2.0
@@ -170,7 +170,7 @@ def register(stereo_rig, left_rgb, right_rgb, layout=DEFAULT_LAYOUT) -> TableReg
     )
 
 
-def save(path, reg: TableRegistration, layout=DEFAULT_LAYOUT) -> None:
+def save(path, reg: TableRegistration, *, layout=DEFAULT_LAYOUT) -> None:
     """Write table.json: the transform, both poses with their residuals, the calibration's
     fingerprint and the fiducial layout."""
     cams = {

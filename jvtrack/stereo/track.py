@@ -22,7 +22,7 @@ _mean_step = jax.jit(smoothing.mean_update)
 _kalman_step = jax.jit(smoothing.kalman_update)
 
 
-def pose_row(frame, t, ok, reason, tip, direction, leds, smoothed=None) -> dict:
+def pose_row(frame, t, ok, reason, tip, direction, leds, *, smoothed=None) -> dict:
     """A traj.csv row (``messages.write_trajectory``) from one pose: leds (3, 3) red, green,
     blue; smoothed (3,) or None (no smooth_* columns)."""
     row = {"frame": int(frame), "ok": bool(ok), "reason": reasons.name(reason), "t": float(t)}
@@ -64,7 +64,7 @@ class StreamTracker:
                                                self.kparams)
             tip = smoothed = np.asarray(sm)
         row = pose_row(self.frame, t, pose.ok, pose.reason, pose.tip, pose.direction,
-                       pose.leds, smoothed)
+                       pose.leds, smoothed=smoothed)
         leds = {c: pose.leds[k] for k, c in enumerate(messages.COLORS)}
         msg = messages.pose_message(self.frame, t, pose.ok, row["reason"], tip,
                                     pose.direction, leds)

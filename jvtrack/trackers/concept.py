@@ -98,14 +98,14 @@ class ConceptWeights(NamedTuple):
     localizer: dict  # localization network flax params
 
 
-def load_weights(localizer_path=None, backbone_path=None) -> ConceptWeights:
+def load_weights(*, localizer_path=None, backbone_path=None) -> ConceptWeights:
     """The pretrained backbone and the shipped (or a given) localizer.
 
     Raises:
       WeightsError: a file is missing, truncated or of another architecture (naming it).
     """
     path = LOCALIZER_FILE if localizer_path is None else localizer_path
-    return ConceptWeights(weight_files.load_backbone(backbone_path),
+    return ConceptWeights(weight_files.load_backbone(path=backbone_path),
                           weight_files.load_tree(path, localizer.shapes()))
 
 

@@ -90,7 +90,7 @@ def _resampled(x, rect, motion):
     return moved, concept.to_fractions(true, wbox)
 
 
-def loss_fn(params, backbone, data: dataset.Samples, index, flip, motions=None):
+def loss_fn(params, backbone, data: dataset.Samples, index, flip, *, motions=None):
     """Mean L1 corner error of the samples ``index`` (B,) of ``data`` (device arrays); with
     ``motions`` (a batch of :class:`~jvtrack.training.sampler.Motion`) each search window is
     first resampled around its true box (:func:`_resampled`)."""
@@ -118,7 +118,7 @@ def _train_step(params, opt_state, backbone, data, key, *, optimizer, batch):
     index = jax.random.randint(k_idx, (batch,), 0, data.rect.shape[0])
     flip = jax.random.bernoulli(k_flip, 0.5, (batch,))
     motions = jax.vmap(sampler.sample_motion)(jax.random.split(k_motion, batch))
-    loss, grads = jax.value_and_grad(loss_fn)(params, backbone, data, index, flip, motions)
+    loss, grads = jax.value_and_grad(loss_fn)(params, backbone, data, index, flip, motions=motions)
     updates, opt_state = optimizer.update(grads, opt_state, params)
     return optax.apply_updates(params, updates), opt_state, loss
 

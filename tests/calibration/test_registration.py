@@ -1,5 +1,6 @@
 """Registration (7.3.1): camera pose from ground control points vs cv2.solvePnP; rigid and
 similarity transforms between frames."""
+
 import cv2
 import jax
 import jax.numpy as jnp
@@ -28,7 +29,9 @@ def _observe(world, noise, seed):
 def test_four_coplanar_fiducials_match_solvepnp_and_truth():
     world = np.array([[0.0, 0, 0], [50, 0, 0], [50, 40, 0], [0, 40, 0]])  # table corners
     intr = jnp.asarray(camera.from_opencv(K, D))
-    exact = registration.register_camera(jnp.asarray(world), jnp.asarray(_observe(world, 0.0, 0)), intr)
+    exact = registration.register_camera(
+        jnp.asarray(world), jnp.asarray(_observe(world, 0.0, 0)), intr
+    )
     np.testing.assert_allclose(np.asarray(exact.opk), OPK, atol=1e-9)
     np.testing.assert_allclose(np.asarray(exact.center), CENTER, atol=1e-7)
     uv = _observe(world, 0.3, 1)
@@ -43,7 +46,9 @@ def test_non_coplanar_points_match_solvepnp():
     rng = np.random.default_rng(2)
     world = np.c_[rng.uniform(0, 50, (8, 2)), rng.uniform(0, 10, 8)]
     uv = _observe(world, 0.3, 3)
-    ours = registration.register_camera(jnp.asarray(world), jnp.asarray(uv), jnp.asarray(camera.from_opencv(K, D)))
+    ours = registration.register_camera(
+        jnp.asarray(world), jnp.asarray(uv), jnp.asarray(camera.from_opencv(K, D))
+    )
     _, rvec, tvec = cv2.solvePnP(world, uv, K, D, flags=cv2.SOLVEPNP_ITERATIVE)
     np.testing.assert_allclose(np.asarray(ours.rvec), rvec.ravel(), atol=1e-5)
     np.testing.assert_allclose(np.asarray(ours.tvec), tvec.ravel(), atol=1e-3)

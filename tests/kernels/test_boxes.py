@@ -20,8 +20,12 @@ def test_mask_matches_numpy_on_fractional_boxes():
     rng = np.random.default_rng(0)
     cy, cx = np.mgrid[0:7, 0:9].astype(np.float32)
     for box in rng.uniform([-2, -2, 0.5, 0.5], [8, 6, 7, 6], (20, 4)).astype(np.float32):
-        ref = ((cx >= box[0] - 0.5) & (cx < box[0] + box[2] - 0.5)
-               & (cy >= box[1] - 0.5) & (cy < box[1] + box[3] - 0.5))
+        ref = (
+            (cx >= box[0] - 0.5)
+            & (cx < box[0] + box[2] - 0.5)
+            & (cy >= box[1] - 0.5)
+            & (cy < box[1] + box[3] - 0.5)
+        )
         np.testing.assert_array_equal(np.asarray(boxes.mask(box, shape=(7, 9))), ref)
 
 
@@ -29,7 +33,9 @@ def test_scale_keeps_the_centre():
     box = jnp.array([10.0, 20.0, 7.0, 4.0])
     for f in (2.0, jnp.array([1.5, 3.0])):
         out = boxes.scale(box, f)
-        np.testing.assert_allclose(np.asarray(boxes.centre(out)), np.asarray(boxes.centre(box)), atol=1e-5)
+        np.testing.assert_allclose(
+            np.asarray(boxes.centre(out)), np.asarray(boxes.centre(box)), atol=1e-5
+        )
         np.testing.assert_allclose(np.asarray(out[2:]), np.asarray(box[2:] * f), atol=1e-5)
 
 
@@ -44,8 +50,11 @@ def test_window_maps_agree_with_cv2_resize():
     np.testing.assert_allclose(cv2.resize(ramp_x, (ow, oh))[0], np.asarray(xs), atol=1e-4)
     np.testing.assert_allclose(cv2.resize(ramp_y, (ow, oh))[:, 0], np.asarray(ys), atol=1e-4)
     pts = jnp.array([[0.0, 0.0], [3.0, 5.0]])
-    np.testing.assert_allclose(np.asarray(boxes.points_to_image(pts, whole, out_hw=(oh, ow))),
-                               [[xs[0], ys[0]], [xs[3], ys[5]]], atol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(boxes.points_to_image(pts, whole, out_hw=(oh, ow))),
+        [[xs[0], ys[0]], [xs[3], ys[5]]],
+        atol=1e-5,
+    )
 
 
 def test_points_and_boxes_map_the_same_way():
@@ -55,14 +64,20 @@ def test_points_and_boxes_map_the_same_way():
     win = boxes.to_window(box, wbox, out_hw=out_hw)
     np.testing.assert_allclose(np.asarray(win[2:]), [13 * 2, 9 * 3], atol=1e-5)
     # the centre of the mapped box is the mapped centre; the window box itself is [0, 0, ow, oh]
-    np.testing.assert_allclose(np.asarray(boxes.centre(win)),
-                               np.asarray(boxes.points_to_window(boxes.centre(box)[None], wbox,
-                                                                 out_hw=out_hw)[0]), atol=1e-4)
-    np.testing.assert_allclose(np.asarray(boxes.to_window(wbox, wbox, out_hw=out_hw)), [0, 0, 120, 90])
-    np.testing.assert_allclose(np.asarray(boxes.to_image(win, wbox, out_hw=out_hw)), np.asarray(box),
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        np.asarray(boxes.centre(win)),
+        np.asarray(boxes.points_to_window(boxes.centre(box)[None], wbox, out_hw=out_hw)[0]),
+        atol=1e-4,
+    )
+    np.testing.assert_allclose(
+        np.asarray(boxes.to_window(wbox, wbox, out_hw=out_hw)), [0, 0, 120, 90]
+    )
+    np.testing.assert_allclose(
+        np.asarray(boxes.to_image(win, wbox, out_hw=out_hw)), np.asarray(box), atol=1e-4
+    )
     pts = jnp.array([[0.0, 0.0], [119.0, 89.0], [59.5, 44.5]])
     img = boxes.points_to_image(pts, wbox, out_hw=out_hw)
     np.testing.assert_allclose(np.asarray(img[2]), [10 - 0.5 + 30, 20 - 0.5 + 15], atol=1e-5)
-    np.testing.assert_allclose(np.asarray(boxes.points_to_window(img, wbox, out_hw=out_hw)),
-                               np.asarray(pts), atol=1e-4)
+    np.testing.assert_allclose(
+        np.asarray(boxes.points_to_window(img, wbox, out_hw=out_hw)), np.asarray(pts), atol=1e-4
+    )

@@ -27,10 +27,14 @@ def test_nearest_equals_cv2_inter_nearest_exact():
     # sizes whose sample centres never fall exactly on a pixel edge (where rounding may differ)
     for oh, ow in [(16, 24), (64, 80)]:
         ref = cv2.resize(img, (ow, oh), interpolation=cv2.INTER_NEAREST_EXACT)
-        got, _ = crop_jit(img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow), interpolation="nearest")
+        got, _ = crop_jit(
+            img, jnp.array([0.0, 0.0, 56.0, 40.0]), out_hw=(oh, ow), interpolation="nearest"
+        )
         np.testing.assert_array_equal(np.asarray(got), ref.astype(np.float32))
     with pytest.raises(ValueError, match="interpolation"):
-        crops.crop_resize(img, jnp.array([0.0, 0.0, 8.0, 8.0]), out_hw=(4, 4), interpolation="cubic")
+        crops.crop_resize(
+            img, jnp.array([0.0, 0.0, 8.0, 8.0]), out_hw=(4, 4), interpolation="cubic"
+        )
 
 
 def test_channels_first_is_the_transposed_crop():
@@ -38,7 +42,9 @@ def test_channels_first_is_the_transposed_crop():
     box = jnp.array([3.3, -2.1, 30.7, 25.2])
     for interpolation in ("linear", "nearest"):
         hwc, inside = crop_jit(img, box, out_hw=(9, 11), interpolation=interpolation)
-        chw, inside2 = crop_jit(img, box, out_hw=(9, 11), interpolation=interpolation, channels_first=True)
+        chw, inside2 = crop_jit(
+            img, box, out_hw=(9, 11), interpolation=interpolation, channels_first=True
+        )
         np.testing.assert_array_equal(np.asarray(chw), np.moveaxis(np.asarray(hwc), -1, 0))
         np.testing.assert_array_equal(np.asarray(inside), np.asarray(inside2))
 

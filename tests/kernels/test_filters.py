@@ -10,7 +10,9 @@ from jvtrack.kernels import filters
 def test_kernel_matches_cv2():
     for sigma, r in [(1.0, 3), (2.5, 7), (0.8, 2)]:
         ref = cv2.getGaussianKernel(2 * r + 1, sigma)[:, 0]
-        np.testing.assert_allclose(np.asarray(filters.gaussian_kernel1d(sigma, radius=r)), ref, atol=1e-6)
+        np.testing.assert_allclose(
+            np.asarray(filters.gaussian_kernel1d(sigma, radius=r)), ref, atol=1e-6
+        )
 
 
 @pytest.mark.parametrize("shape", [(21, 30), (18, 25, 3)])
@@ -45,7 +47,10 @@ def test_gaussian_window():
 def test_separable_filter_matches_cv2_borders():
     x = np.random.default_rng(2).random((15, 17)).astype(np.float32)
     taps = np.array([0.1, 0.5, 0.3, 0.2, -0.1], np.float32)
-    for border, cv_border in (("reflect", cv2.BORDER_REFLECT_101), ("constant", cv2.BORDER_CONSTANT)):
+    for border, cv_border in (
+        ("reflect", cv2.BORDER_REFLECT_101),
+        ("constant", cv2.BORDER_CONSTANT),
+    ):
         ref = cv2.sepFilter2D(x, -1, taps, taps, borderType=cv_border)
         got = np.asarray(filters.separable_filter(x, jnp.asarray(taps), border=border))
         np.testing.assert_allclose(got, ref, atol=1e-5)

@@ -25,7 +25,7 @@ def _votes_reference(weights, offsets):
 def _scores_reference(votes, sigma, radius):
     """5.5 / 5.6 as a direct double sum over each candidate's (2r+1)^2 neighbourhood."""
     h, w = votes.shape
-    g = np.exp(-np.arange(-radius, radius + 1) ** 2 / (2 * sigma**2))
+    g = np.exp(-(np.arange(-radius, radius + 1) ** 2) / (2 * sigma**2))
     g /= g.sum()
     out = np.zeros((h, w))
     for y in range(h):
@@ -55,9 +55,12 @@ def test_vote_map_matches_scatter_reference(weights):
 def test_gaussian_scores_match_reference(weights):
     votes = _votes_reference(weights, OFFSETS).astype(np.float32)
     ref = _scores_reference(votes, 1.7, 3)
-    np.testing.assert_allclose(np.asarray(SCORE(votes, sigma=1.7, radius=3)), ref, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(np.asarray(hough.gaussian_scores(votes, sigma=1.7, radius=3)), ref,
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(SCORE(votes, sigma=1.7, radius=3)), ref, rtol=1e-5, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        np.asarray(hough.gaussian_scores(votes, sigma=1.7, radius=3)), ref, rtol=1e-5, atol=1e-6
+    )
 
 
 def test_template_votes_for_its_center():

@@ -102,22 +102,22 @@ def test_truncated_and_missing(tmp_path):
     cut = tmp_path / "cut.pth"
     cut.write_bytes(data[: len(data) // 2])
     with pytest.raises(weights.WeightsError, match=r"cut\.pth.*truncated"):
-        weights.load_backbone(cut)
+        weights.load_backbone(path=cut)
     with pytest.raises(weights.WeightsError, match=r"nope\.pth: weights file not found"):
-        weights.load_backbone(tmp_path / "nope.pth")
+        weights.load_backbone(path=tmp_path / "nope.pth")
     junk = tmp_path / "junk.pth"
     junk.write_bytes(b"not a pickle at all")
     with pytest.raises(weights.WeightsError, match=r"junk\.pth"):
-        weights.load_backbone(junk)
+        weights.load_backbone(path=junk)
 
 
 def test_other_architecture(tmp_path, monkeypatch, state_dict):
     other = tmp_path / "other.pth"
     _write_legacy(other, {"conv1.weight": np.zeros((8, 3, 3, 3))}, monkeypatch)
     with pytest.raises(weights.WeightsError, match=r"other\.pth: not EfficientNet-Lite0"):
-        weights.load_backbone(other)
+        weights.load_backbone(path=other)
     wide = dict(state_dict)
     wide["_fc.weight"] = np.zeros((10, 1280), np.float32)
     wide["_fc.bias"] = np.zeros(10, np.float32)
     with pytest.raises(weights.WeightsError, match=r"x\.pth: weights of another architecture"):
-        weights.convert(wide, "x.pth")
+        weights.convert(wide, path="x.pth")

@@ -19,7 +19,7 @@ def renderer(scene):
 @pytest.fixture(scope="session")
 def registration(scene, renderer):
     left, right = renderer.registration_pair()
-    return table.register(scene.rig, left, right, scene.layout)
+    return table.register(scene.rig, left, right, layout=scene.layout)
 
 
 @pytest.fixture(scope="session")
@@ -39,11 +39,11 @@ def geom(scene, true_table_left):
 @pytest.fixture(scope="session")
 def tracked(scene, renderer, geom):
     """24 pairs of the tracing path, the red LED hidden in the left camera at pairs 10-12."""
-    rot, tip, _ = simulate.tracing_path(240)
+    rot, tip, _ = simulate.tracing_path(n=240)
     rot, tip = rot[:24], tip[:24]  # the first 0.8 s of the demo's path
     hidden = np.zeros((24, 2, 3), bool)
     hidden[10:13, 0, 0] = True
-    truth = simulate.truth(scene, rot, tip, hidden)
+    truth = simulate.truth(scene, rot, tip, hidden=hidden)
     lefts, rights = renderer.sequence(rot, tip, hidden)
     pose = pipeline.track_sequence(lefts, rights, geom)
     return truth, pose, lefts, rights

@@ -25,7 +25,7 @@ def files(tmp_path_factory, scene, renderer):
     calib.write_text(json.dumps(rig.rig_to_dict(scene.rig)))
     reg_l, reg_r = renderer.registration_pair()
     _write(root / "reg", [reg_l, reg_r])
-    rot, tips, _ = simulate.tracing_path(240)
+    rot, tips, _ = simulate.tracing_path(n=240)
     truth = simulate.truth(scene, rot[:6], tips[:6])
     lefts, rights = renderer.sequence(rot[:6], tips[:6])
     _write(root / "L", lefts)

@@ -89,7 +89,7 @@ def test_kalman_predicts_through_failures():
 
 
 def test_pivot_recovers_the_tip_in_the_holder_frame(scene):
-    rot, tips = simulate.pivot_path(40)
+    rot, tips = simulate.pivot_path(n=40)
     holder = scene.holder
     off = np.array([1.5, -2.0, 0.0])  # a tip off the LED normal: not (7.7)'s (0, 0, D)
     leds = simulate.pose_leds(holder, rot, tips) + (rot @ off)[:, None, :]
@@ -136,7 +136,7 @@ def test_rig_file_and_its_geometry(tmp_path):
 
 
 def test_simulator_truth_and_rendering(scene, renderer):
-    rot, tips, _ = simulate.tracing_path(240)
+    rot, tips, _ = simulate.tracing_path(n=240)
     tr = simulate.truth(scene, rot[:2], tips[:2])
     # projections agree with jvtrack's camera model (an independent implementation)
     for c in (0, 1):

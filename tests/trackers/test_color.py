@@ -1,5 +1,6 @@
 """The chapter-4 color tracker: accuracy on the synthetic and a real sequence, jit == eager, no
 retracing, padded batches == single runs, the track-ability verdict."""
+
 from pathlib import Path
 
 import jax
@@ -21,8 +22,13 @@ def _track(frames, box, hw=None, length=None, tracker=color.TRACKER):
     hw = frames.shape[1:3] if hw is None else hw
     length = frames.shape[0] if length is None else length
     return driver.track_sequence(
-        tracker, frames, jnp.asarray(box, jnp.float32), jnp.int32(length),
-        jnp.asarray(hw, jnp.int32), config=CFG, params=PARAMS,
+        tracker,
+        frames,
+        jnp.asarray(box, jnp.float32),
+        jnp.int32(length),
+        jnp.asarray(hw, jnp.int32),
+        config=CFG,
+        params=PARAMS,
     )
 
 
@@ -50,7 +56,9 @@ def synthetic_out(synthetic):
 
 def test_synthetic_auc(synthetic, synthetic_out):
     out = synthetic_out
-    assert out.box.shape == (T - 1, 4) and out.score.shape == (T - 1,) and out.lost.dtype == jnp.bool_
+    assert (
+        out.box.shape == (T - 1, 4) and out.score.shape == (T - 1,) and out.lost.dtype == jnp.bool_
+    )
     boxes = np.concatenate([synthetic.boxes[:1], np.asarray(out.box)])
     # measured 0.424 (40 frames, 96 x 128, DEFAULT, default_params)
     assert float(sequence_metrics(boxes, synthetic.boxes).auc) > 0.35
@@ -94,9 +102,13 @@ def test_batch_equals_single_runs(synthetic, synthetic_out):
     batch[0] = synthetic.frames
     batch[1, :30, :80, :110] = short_frames
     out = driver.track_batch(
-        COUNTING, jnp.asarray(batch), jnp.asarray(np.stack([synthetic.boxes[0], short_box])),
-        jnp.asarray([T, 30], jnp.int32), jnp.asarray([[H, W], [80, 110]], jnp.int32),
-        config=CFG, params=PARAMS,
+        COUNTING,
+        jnp.asarray(batch),
+        jnp.asarray(np.stack([synthetic.boxes[0], short_box])),
+        jnp.asarray([T, 30], jnp.int32),
+        jnp.asarray([[H, W], [80, 110]], jnp.int32),
+        config=CFG,
+        params=PARAMS,
     )
     single = _track(short_frames, short_box, tracker=COUNTING)
     # vmapped and unbatched steps differ by float rounding that tracking amplifies (driver's
@@ -105,8 +117,9 @@ def test_batch_equals_single_runs(synthetic, synthetic_out):
     np.testing.assert_allclose(np.asarray(out.box[1, :29]), np.asarray(single.box), atol=1.0)
     np.testing.assert_array_equal(np.asarray(out.status[1, :29]), np.asarray(single.status))
     # padding frames repeat the last real output
-    np.testing.assert_array_equal(np.asarray(out.box[1, 29:]),
-                                  np.repeat(np.asarray(out.box[1, 28:29]), 10, 0))
+    np.testing.assert_array_equal(
+        np.asarray(out.box[1, 29:]), np.repeat(np.asarray(out.box[1, 28:29]), 10, 0)
+    )
 
 
 def test_trackability_verdicts():
@@ -123,8 +136,9 @@ def test_trackability_verdicts():
     t = check(noise, box)
     assert float(t.score) < 0.2 and int(t.verdict) == trackability.CANNOT_BE_TRACKED
     # the score is kept in the state from init
-    state = jax.jit(color.init, static_argnames="config")(jnp.asarray(easy), box, hw, config=CFG,
-                                                          params=PARAMS)
+    state = jax.jit(color.init, static_argnames="config")(
+        jnp.asarray(easy), box, hw, config=CFG, params=PARAMS
+    )
     assert float(state.trackability) > 0.9
 
 

@@ -110,16 +110,16 @@ def test_jit_equals_eager(sequence, weights):
 
 def test_bad_weights_files(tmp_path):
     with pytest.raises(weight_files.WeightsError, match=r"gone\.npz: weights file not found"):
-        concept.load_weights(tmp_path / "gone.npz")
+        concept.load_weights(localizer_path=tmp_path / "gone.npz")
     data = concept.LOCALIZER_FILE.read_bytes()
     cut = tmp_path / "cut.npz"
     cut.write_bytes(data[: len(data) // 3])
     with pytest.raises(weight_files.WeightsError, match=r"cut\.npz: not a readable weights file"):
-        concept.load_weights(cut)
+        concept.load_weights(localizer_path=cut)
     other = tmp_path / "other.npz"
     small = jax.tree.map(lambda s: np.zeros(s.shape[:-1] + (3,), np.float32), localizer.shapes())
     weight_files.save_tree(other, small)
     with pytest.raises(weight_files.WeightsError, match=r"other\.npz: weights of another archit"):
-        concept.load_weights(other)
+        concept.load_weights(localizer_path=other)
     with pytest.raises(weight_files.WeightsError, match=r"none\.pth: weights file not found"):
         concept.load_weights(backbone_path=tmp_path / "none.pth")

@@ -1,4 +1,5 @@
 """The scan/vmap/chunk driver and the public ``track`` API, on a tiny centroid tracker."""
+
 from typing import NamedTuple
 
 import jax
@@ -34,8 +35,9 @@ def _step(box, frame, image_hw, *, config, params, weights):
     return new, Out(new, total, lost, jnp.where(lost, driver.LOST, driver.TRACKED))
 
 
-TOY = driver.Tracker(name="toy", init=_init, step=_step, default_config=None,
-                     default_params=lambda: jnp.float32(0.0))
+TOY = driver.Tracker(
+    name="toy", init=_init, step=_step, default_config=None, default_params=lambda: jnp.float32(0.0)
+)
 
 
 def _blob_sequence(t, h, w, seed):
@@ -43,7 +45,7 @@ def _blob_sequence(t, h, w, seed):
     frames = np.zeros((t, h, w, 3), np.uint8)
     centers = np.cumsum(rng.uniform(-2, 2, size=(t, 2)), 0) + [w / 2, h / 2]
     for i, (cx, cy) in enumerate(centers):
-        frames[i, int(cy) - 2:int(cy) + 3, int(cx) - 2:int(cx) + 3] = 200
+        frames[i, int(cy) - 2 : int(cy) + 3, int(cx) - 2 : int(cx) + 3] = 200
     return frames, np.array([centers[0, 0] - 4, centers[0, 1] - 4, 8, 8], np.float32)
 
 
@@ -80,23 +82,28 @@ def test_track_outputs_rows_and_frame_zero():
     array = api.track_outputs(long_frames, long_box, method="toy")
     for got, want in zip(stream, array):
         np.testing.assert_allclose(got, want, rtol=1e-5)
-    for one in (api.track_outputs(frames[:1], box, method="toy"),
-                api.track_outputs(iter(frames[:1]), box, method="toy")):
+    for one in (
+        api.track_outputs(frames[:1], box, method="toy"),
+        api.track_outputs(iter(frames[:1]), box, method="toy"),
+    ):
         np.testing.assert_array_equal(one.box, box[None])
         assert one.score.tolist() == [1.0] and one.status.tolist() == [driver.TRACKED]
 
 
 def test_stream_equals_array_across_chunks():
     frames, box = _blob_sequence(api.CHUNK + 7, 30, 40, 1)
-    np.testing.assert_allclose(api.track(iter(frames), box, method="toy"),
-                               api.track(frames, box, method="toy"), atol=1e-5)
+    np.testing.assert_allclose(
+        api.track(iter(frames), box, method="toy"), api.track(frames, box, method="toy"), atol=1e-5
+    )
 
 
 def test_track_many_equals_loop():
     """More sequences than threads, a one-frame sequence, different image sizes: each sequence
     gets exactly the boxes of ``track`` on it alone, in the given order."""
-    seqs = [_blob_sequence(t, h, w, 10 + t) for t, h, w in
-            [(11, 30, 40), (3, 24, 50), (1, 30, 40), (7, 20, 20), (9, 36, 30)]]
+    seqs = [
+        _blob_sequence(t, h, w, 10 + t)
+        for t, h, w in [(11, 30, 40), (3, 24, 50), (1, 30, 40), (7, 20, 20), (9, 36, 30)]
+    ]
     frames, boxes = [f for f, _ in seqs], [b for _, b in seqs]
     for workers in (1, 2, 8):
         batch = api.track_many(frames, boxes, method="toy", workers=workers)
@@ -107,7 +114,11 @@ def test_track_many_equals_loop():
 
 
 def test_track_many_does_not_retrace():
-    seqs = [_blob_sequence(6, 30, 40, 20), _blob_sequence(8, 30, 40, 21), _blob_sequence(5, 30, 40, 22)]
+    seqs = [
+        _blob_sequence(6, 30, 40, 20),
+        _blob_sequence(8, 30, 40, 21),
+        _blob_sequence(5, 30, 40, 22),
+    ]
     api.track_many([f for f, _ in seqs], [b for _, b in seqs], method="toy")
     before = driver.track_sequence._cache_size()
     api.track_many([f[::-1].copy() for f, _ in seqs[::-1]], [b + 1 for _, b in seqs], method="toy")
@@ -145,12 +156,15 @@ def test_same_shapes_do_not_retrace():
     assert driver.track_sequence._cache_size() == before
 
 
-@pytest.mark.parametrize("box, message", [
-    ([1, 2, 3], "4 finite numbers"),
-    ([1, 2, 0, 5], "positive width and height"),
-    ([100, 2, 5, 5], "does not overlap"),
-    ([1, np.nan, 5, 5], "4 finite numbers"),
-])
+@pytest.mark.parametrize(
+    "box, message",
+    [
+        ([1, 2, 3], "4 finite numbers"),
+        ([1, 2, 0, 5], "positive width and height"),
+        ([100, 2, 5, 5], "does not overlap"),
+        ([1, np.nan, 5, 5], "4 finite numbers"),
+    ],
+)
 def test_bad_boxes(box, message):
     frames, _ = _blob_sequence(3, 30, 40, 5)
     with pytest.raises(ValueError, match=message):

@@ -19,12 +19,18 @@ def test_score_counts_box_and_surround_votes():
     # every box pixel votes target and no surround pixel: 1 (tracked); an empty box does not
     # divide by zero
     assert float(trackability.score(in_box, in_box, inside)) == 1.0
-    assert float(trackability.score(votes, np.zeros_like(in_box), inside)) == -np.sum(votes & inside)
+    assert float(trackability.score(votes, np.zeros_like(in_box), inside)) == -np.sum(
+        votes & inside
+    )
 
 
 def test_verdicts_at_the_thresholds():
     verdicts = [int(trackability.from_score(s).verdict) for s in (0.51, 0.5, 0.21, 0.2, -1.0)]
-    assert verdicts == [trackability.TRACKABLE, trackability.MAY_BE_TRACKED,
-                        trackability.MAY_BE_TRACKED, trackability.CANNOT_BE_TRACKED,
-                        trackability.CANNOT_BE_TRACKED]
+    assert verdicts == [
+        trackability.TRACKABLE,
+        trackability.MAY_BE_TRACKED,
+        trackability.MAY_BE_TRACKED,
+        trackability.CANNOT_BE_TRACKED,
+        trackability.CANNOT_BE_TRACKED,
+    ]
     assert trackability.describe(trackability.from_score(0.532)) == "0.532 (tracked)"

@@ -1,5 +1,6 @@
 """The unique feature vote tracker (chapter 5): accuracy on the synthetic and a shared sequence,
 jit == eager, batch == loop, no retracing, the track-ability check."""
+
 from pathlib import Path
 
 import jax
@@ -27,8 +28,9 @@ JIT_STEP = jax.jit(lambda s, f, hw, p: vote.step(s, f, hw, config=CFG, params=p)
 def _track(frames, box, params=None):
     params = TRACKER.default_params() if params is None else params
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-    out = driver.track_sequence(TRACKER, frames, box, jnp.int32(frames.shape[0]), hw, config=CFG,
-                                params=params)
+    out = driver.track_sequence(
+        TRACKER, frames, box, jnp.int32(frames.shape[0]), hw, config=CFG, params=params
+    )
     return out, np.concatenate([np.asarray(box, np.float32)[None], np.asarray(out.box)])
 
 
@@ -74,11 +76,13 @@ def test_init_history_matches_step_coordinates(small):
     box = jnp.asarray(seq.boxes[0], jnp.float32)
     state = JIT_INIT(seq.frames[0], box, hw, TRACKER.default_params())
     center, size = state.history[-1, :2], state.history[-1, 2:]
-    unmoved = box_geometry.points_to_image(vote._window_center(CFG)[None], vote._window_box(box, CFG),
-                                           out_hw=(CFG.window, CFG.window))[0]
+    unmoved = box_geometry.points_to_image(
+        vote._window_center(CFG)[None], vote._window_box(box, CFG), out_hw=(CFG.window, CFG.window)
+    )[0]
     np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
-    np.testing.assert_allclose(np.asarray(box_geometry.from_centre(center, size)), np.asarray(box),
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        np.asarray(box_geometry.from_centre(center, size)), np.asarray(box), atol=1e-4
+    )
 
 
 def test_first_box_is_the_map_state_of_the_first_frame(small):
@@ -121,7 +125,9 @@ def test_scan_equals_jitted_steps(small):
     state = JIT_INIT(seq.frames[0], seq.boxes[0], hw, params)
     for t in range(1, 4):
         state, step_out = JIT_STEP(state, seq.frames[t], hw, params)
-        np.testing.assert_allclose(np.asarray(step_out.box), np.asarray(out.box[t - 1]), rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(
+            np.asarray(step_out.box), np.asarray(out.box[t - 1]), rtol=1e-4, atol=1e-3
+        )
         np.testing.assert_allclose(float(step_out.score), float(out.score[t - 1]), atol=1e-4)
 
 
@@ -133,11 +139,16 @@ def test_batch_equals_loop_and_no_retracing(small):
     params = TRACKER.default_params()
     batch = driver.track_batch(TRACKER, frames, boxes, lengths, hws, config=CFG, params=params)
     for i, n in enumerate((12, 9)):  # same shapes as test_jit_equals_eager's run: one compile
-        one = driver.track_sequence(TRACKER, frames[i], boxes[i], jnp.int32(n), hws[i], config=CFG,
-                                    params=params)
-        np.testing.assert_allclose(np.asarray(batch.box[i]), np.asarray(one.box), rtol=1e-4, atol=1e-3)
+        one = driver.track_sequence(
+            TRACKER, frames[i], boxes[i], jnp.int32(n), hws[i], config=CFG, params=params
+        )
+        np.testing.assert_allclose(
+            np.asarray(batch.box[i]), np.asarray(one.box), rtol=1e-4, atol=1e-3
+        )
     # padding frames repeat the last real output
-    np.testing.assert_allclose(np.asarray(batch.box[1, 8:]), np.repeat(np.asarray(batch.box[1, 7:8]), 3, 0))
+    np.testing.assert_allclose(
+        np.asarray(batch.box[1, 8:]), np.repeat(np.asarray(batch.box[1, 7:8]), 3, 0)
+    )
     before = driver.track_batch._cache_size()
     driver.track_batch(TRACKER, frames[::-1], boxes[::-1], lengths, hws, config=CFG, params=params)
     assert driver.track_batch._cache_size() == before
@@ -152,8 +163,9 @@ def test_trackability_verdicts(small):
     assert trackability.VERDICTS[int(check.verdict)] in ("tracked", "may be tracked")
     # a box on a uniform gray image: no unique colors
     gray = np.full((96, 128, 3), 120, np.uint8)
-    flat = vote.trackability(gray, np.array([40, 30, 20, 20], np.float32), hw, config=CFG,
-                             params=params)
+    flat = vote.trackability(
+        gray, np.array([40, 30, 20, 20], np.float32), hw, config=CFG, params=params
+    )
     assert float(flat.score) <= 0.0 and int(flat.verdict) == trackability.CANNOT_BE_TRACKED
 
 

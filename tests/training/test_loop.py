@@ -111,7 +111,7 @@ def test_train_writes_files_and_resumes(tmp_path, monkeypatch, backbone):
     assert h["train_sequences"] == ["a", "b"] and h["val_sequences"] == ["c"]
     assert h["step"] == [2, 4] and len(h["val"]) == 2 and h["best_step"] in (2, 4)
     # the weights load as the tracker's localizer
-    weights = concept.load_weights(out / "localizer.npz")
+    weights = concept.load_weights(localizer_path=out / "localizer.npz")
     assert jax.tree.structure(weights.localizer) == jax.tree.structure(localizer.shapes())
     # a longer run with the same settings continues from the checkpoint and the cache
     monkeypatch.setattr(dataset, "build", lambda *a, **k: pytest.fail("samples rebuilt"))

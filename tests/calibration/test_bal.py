@@ -1,4 +1,5 @@
 """BAL loader and camera model: hand-checked projection (cv2.Rodrigues), real files, bad files."""
+
 from pathlib import Path
 
 import cv2
@@ -10,7 +11,7 @@ from jax.test_util import check_grads
 
 from jvtrack.calibration.bal import BALFormatError, bal_project, bal_residuals, load_bal
 
-BAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "bal"
+BAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "bal"
 DUBROVNIK = BAL / "dubrovnik" / "dubrovnik-3-7-pre.txt"
 LADYBUG = BAL / "ladybug_49_7776" / "problem-49-7776-pre.txt"
 
@@ -32,7 +33,7 @@ def _hand_residual(camera, point, observed):
     p_cam = rotation @ point + camera[3:6]
     p = -p_cam[:2] / p_cam[2]
     r2 = p @ p
-    return camera[6] * (1 + camera[7] * r2 + camera[8] * r2 ** 2) * p - observed
+    return camera[6] * (1 + camera[7] * r2 + camera[8] * r2**2) * p - observed
 
 
 def test_dubrovnik_loads(dubrovnik):
@@ -55,7 +56,7 @@ def test_residuals_match_hand_check(dubrovnik):
         hand = _hand_residual(dubrovnik.cameras[cam], dubrovnik.points[pt], dubrovnik.obs[m])
         np.testing.assert_allclose(res[m], hand, rtol=1e-10, atol=1e-9)
     # SOURCE.txt: "Initial RMS is 12.06 px for 3-7" (RMS over the 2M residual components)
-    assert np.sqrt(np.mean(res ** 2)) == pytest.approx(12.06, abs=0.005)
+    assert np.sqrt(np.mean(res**2)) == pytest.approx(12.06, abs=0.005)
 
 
 def test_ladybug_initial_cost():
@@ -72,13 +73,16 @@ def test_project_jit_vmap_and_gradients(dubrovnik):
     with jax.enable_x64(True):
         cams = jnp.asarray(dubrovnik.cameras)
         pts = jnp.asarray(dubrovnik.points)
-        looped = np.stack([project(cams[c], pts[p])
-                           for c, p in zip(dubrovnik.cam_idx, dubrovnik.pt_idx)])
-        np.testing.assert_allclose(looped - dubrovnik.obs, jax.jit(bal_residuals)(*dubrovnik),
-                                   rtol=1e-12)
+        looped = np.stack(
+            [project(cams[c], pts[p]) for c, p in zip(dubrovnik.cam_idx, dubrovnik.pt_idx)]
+        )
+        np.testing.assert_allclose(
+            looped - dubrovnik.obs, jax.jit(bal_residuals)(*dubrovnik), rtol=1e-12
+        )
         # camera 1 sees all 7 points: the (7, 3) batch equals the loop
-        np.testing.assert_allclose(project(cams[1], pts), looped[dubrovnik.cam_idx == 1],
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            project(cams[1], pts), looped[dubrovnik.cam_idx == 1], rtol=1e-12
+        )
         # finite, correct gradients at the zero rotation (the Taylor branch)
         zero_rot = cams[1].at[:3].set(0.0)
         at_point = jax.jit(lambda c: bal_project(c, pts[2]))
@@ -97,22 +101,25 @@ def test_good_synthetic_file_parses(tmp_path):
     np.testing.assert_array_equal(prob.pt_idx, [0, 1])
 
 
-@pytest.mark.parametrize("text, line, words", [
-    ("", None, "empty file"),
-    ("1 2\n", 1, "three integers"),
-    ("1 x 2\n", 1, "three integers"),
-    ("0 2 2\n", 1, "positive"),
-    ("1 2 3\n0 0 1.0 2.0\n0 1 3.0 4.0\n", None, "announces 3 observations"),
-    (GOOD.replace("0 1 3.0 4.0", "0 1 3.0"), 3, "needs 4 values"),
-    (GOOD.replace("0 1 3.0 4.0", "0 1 3.0 abc"), 3, "not 'int int float float'"),
-    (GOOD.replace("0 1 3.0 4.0", "1 1 3.0 4.0"), 3, "camera index 1 outside [0, 1)"),
-    (GOOD.replace("0 1 3.0 4.0", "0 2 3.0 4.0"), 3, "point index 2 outside [0, 2)"),
-    (GOOD.replace("0 1 3.0 4.0", "0 1 nan 4.0"), 3, "non-finite"),
-    (GOOD.rsplit("1.0\n", 1)[0], None, "expected 15 camera and point values"),
-    (GOOD + "7.0\n", 19, "trailing data"),
-    (GOOD.replace("0.1\n1.0", "0.1\nbad"), 13, "'bad' is not a number"),
-    (GOOD.replace("0.1\n1.0", "0.1\ninf"), 13, "non-finite parameter"),
-])
+@pytest.mark.parametrize(
+    "text, line, words",
+    [
+        ("", None, "empty file"),
+        ("1 2\n", 1, "three integers"),
+        ("1 x 2\n", 1, "three integers"),
+        ("0 2 2\n", 1, "positive"),
+        ("1 2 3\n0 0 1.0 2.0\n0 1 3.0 4.0\n", None, "announces 3 observations"),
+        (GOOD.replace("0 1 3.0 4.0", "0 1 3.0"), 3, "needs 4 values"),
+        (GOOD.replace("0 1 3.0 4.0", "0 1 3.0 abc"), 3, "not 'int int float float'"),
+        (GOOD.replace("0 1 3.0 4.0", "1 1 3.0 4.0"), 3, "camera index 1 outside [0, 1)"),
+        (GOOD.replace("0 1 3.0 4.0", "0 2 3.0 4.0"), 3, "point index 2 outside [0, 2)"),
+        (GOOD.replace("0 1 3.0 4.0", "0 1 nan 4.0"), 3, "non-finite"),
+        (GOOD.rsplit("1.0\n", 1)[0], None, "expected 15 camera and point values"),
+        (GOOD + "7.0\n", 19, "trailing data"),
+        (GOOD.replace("0.1\n1.0", "0.1\nbad"), 13, "'bad' is not a number"),
+        (GOOD.replace("0.1\n1.0", "0.1\ninf"), 13, "non-finite parameter"),
+    ],
+)
 def test_malformed_files_name_file_and_line(tmp_path, text, line, words):
     path = tmp_path / "problem.txt"
     path.write_text(text)

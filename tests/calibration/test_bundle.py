@@ -4,6 +4,7 @@ solution, SciPy's robust losses, exactly fixed parameters, the Schur solve again
 Every bundle_adjust call here has the shapes of dubrovnik-3-7 (3 cameras, 7 points, 19
 observations) and the default static options, so the whole file compiles the solver once.
 """
+
 from pathlib import Path
 
 import jax
@@ -16,8 +17,15 @@ from jvtrack.calibration import bundle, schur
 from jvtrack.calibration.bal import bal_project, bal_residuals, load_bal
 from jvtrack.calibration.bundle import bundle_adjust, robust_residuals, robust_rho
 
-DUBROVNIK = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "bal" / "dubrovnik"
-             / "dubrovnik-3-7-pre.txt")
+DUBROVNIK = (
+    Path(__file__).resolve().parents[2]
+    / ".."
+    / "shared"
+    / "data"
+    / "bal"
+    / "dubrovnik"
+    / "dubrovnik-3-7-pre.txt"
+)
 
 
 @pytest.fixture(scope="module")
@@ -34,11 +42,21 @@ def _numpy_cost(cameras, points, prob, *, loss="linear", f_scale=1.0):
 
     def fun(x):
         with jax.enable_x64(True):
-            return np.asarray(bal_residuals(x[:9 * c].reshape(c, 9), x[9 * c:].reshape(-1, 3),
-                                            prob.cam_idx, prob.pt_idx, prob.obs)).ravel()
+            return np.asarray(
+                bal_residuals(
+                    x[: 9 * c].reshape(c, 9),
+                    x[9 * c :].reshape(-1, 3),
+                    prob.cam_idx,
+                    prob.pt_idx,
+                    prob.obs,
+                )
+            ).ravel()
 
-    return fun, x0, least_squares(fun, x0, method="trf", loss=loss, f_scale=f_scale,
-                                  max_nfev=1).cost
+    return (
+        fun,
+        x0,
+        least_squares(fun, x0, method="trf", loss=loss, f_scale=f_scale, max_nfev=1).cost,
+    )
 
 
 def _synthetic():
@@ -69,7 +87,7 @@ def test_dubrovnik_cost_drops_and_is_what_it_says(dubrovnik):
     assert result.cameras.dtype == jnp.float64 and result.cameras.shape == (3, 9)
     # initial cost by hand: 0.5 * SSE of the numpy-checked residuals (12.06 px RMS, 38 values)
     assert float(result.initial_cost) == pytest.approx(start, rel=1e-12)
-    assert start == pytest.approx(0.5 * 38 * 12.06 ** 2, rel=1e-3)
+    assert start == pytest.approx(0.5 * 38 * 12.06**2, rel=1e-3)
     # underdetermined (38 residuals, 48 parameters): SciPy's trf reaches ~1e-17 after 85
     # evaluations; 20 LM iterations here bring 2764 below 0.2 (measured 0.199)
     assert float(result.final_cost) < 2e-4 * start
@@ -84,11 +102,25 @@ def test_dubrovnik_points_match_scipy(dubrovnik):
 
     def fun(x):
         with jax.enable_x64(True):
-            return np.asarray(bal_residuals(dubrovnik.cameras, x.reshape(-1, 3), dubrovnik.cam_idx,
-                                            dubrovnik.pt_idx, dubrovnik.obs)).ravel()
+            return np.asarray(
+                bal_residuals(
+                    dubrovnik.cameras,
+                    x.reshape(-1, 3),
+                    dubrovnik.cam_idx,
+                    dubrovnik.pt_idx,
+                    dubrovnik.obs,
+                )
+            ).ravel()
 
-    scipy = least_squares(fun, dubrovnik.points.ravel(), method="trf", x_scale="jac",
-                          ftol=1e-15, xtol=1e-15, gtol=1e-15)
+    scipy = least_squares(
+        fun,
+        dubrovnik.points.ravel(),
+        method="trf",
+        x_scale="jac",
+        ftol=1e-15,
+        xtol=1e-15,
+        gtol=1e-15,
+    )
     assert scipy.cost > 1.0  # a real residual remains
     assert float(result.final_cost) == pytest.approx(scipy.cost, rel=1e-9)
     np.testing.assert_allclose(result.points, scipy.x.reshape(-1, 3), rtol=1e-6, atol=1e-6)
@@ -107,8 +139,15 @@ def test_synthetic_recovers_known_solution_with_fixed_parameters():
     start_pts[np.arange(7) != 5] += np.random.default_rng(4).normal(0.0, 0.05, (6, 3))
     start_cams[:2, 6] += 7.0  # wrong but held: the fit may not move them
 
-    result = bundle_adjust(start_cams, start_pts, cam_idx, pt_idx, obs,
-                           fixed_cameras=fixed_cameras, fixed_points=fixed_points)
+    result = bundle_adjust(
+        start_cams,
+        start_pts,
+        cam_idx,
+        pt_idx,
+        obs,
+        fixed_cameras=fixed_cameras,
+        fixed_points=fixed_points,
+    )
     out_cams, out_pts = np.asarray(result.cameras), np.asarray(result.points)
     np.testing.assert_array_equal(out_cams[fixed_cameras], start_cams[fixed_cameras])
     np.testing.assert_array_equal(out_pts[5], start_pts[5])
@@ -116,8 +155,15 @@ def test_synthetic_recovers_known_solution_with_fixed_parameters():
 
     # with only the correct values held, the noise-free problem is solved exactly
     start_cams[:2, 6] -= 7.0
-    result = bundle_adjust(start_cams, start_pts, cam_idx, pt_idx, obs,
-                           fixed_cameras=fixed_cameras, fixed_points=fixed_points)
+    result = bundle_adjust(
+        start_cams,
+        start_pts,
+        cam_idx,
+        pt_idx,
+        obs,
+        fixed_cameras=fixed_cameras,
+        fixed_points=fixed_points,
+    )
     assert float(result.initial_cost) > 100.0
     assert float(result.final_cost) < 1e-9  # from 659: converged (gradient below tol)
     # f against depth is the weakest direction (narrow field of view): 3e-6 relative measured
@@ -128,12 +174,14 @@ def test_synthetic_recovers_known_solution_with_fixed_parameters():
 
 @pytest.mark.parametrize("loss", ["huber", "cauchy"])
 def test_robust_cost_matches_scipy(dubrovnik, loss):
-    _, _, scipy_start = _numpy_cost(dubrovnik.cameras, dubrovnik.points, dubrovnik,
-                                    loss=loss, f_scale=3.0)
+    _, _, scipy_start = _numpy_cost(
+        dubrovnik.cameras, dubrovnik.points, dubrovnik, loss=loss, f_scale=3.0
+    )
     result = bundle_adjust(*dubrovnik, loss=loss, f_scale=3.0)
     assert float(result.initial_cost) == pytest.approx(scipy_start, rel=1e-12)
-    _, _, scipy_end = _numpy_cost(np.asarray(result.cameras), np.asarray(result.points),
-                                  dubrovnik, loss=loss, f_scale=3.0)
+    _, _, scipy_end = _numpy_cost(
+        np.asarray(result.cameras), np.asarray(result.points), dubrovnik, loss=loss, f_scale=3.0
+    )
     assert float(result.final_cost) == pytest.approx(scipy_end, rel=1e-9)
     assert float(result.final_cost) < 0.01 * scipy_start
 
@@ -143,11 +191,16 @@ def _robust_values(z, f):
     """rho(z), the rewritten-residual cost, the SciPy-form cost and its gradient, per loss."""
     values = {}
     for loss in bundle.LOSSES:
+
         def cost(g, loss=loss):
             return 0.5 * jnp.sum(robust_residuals(g, 2.0, loss=loss) ** 2)
-        values[loss] = (robust_rho(z, loss=loss), cost(f),
-                        0.5 * 4.0 * jnp.sum(robust_rho((f / 2.0) ** 2, loss=loss)),
-                        jax.grad(cost)(f))
+
+        values[loss] = (
+            robust_rho(z, loss=loss),
+            cost(f),
+            0.5 * 4.0 * jnp.sum(robust_rho((f / 2.0) ** 2, loss=loss)),
+            jax.grad(cost)(f),
+        )
     return values
 
 
@@ -169,8 +222,7 @@ def test_robust_rho_definitions_and_gradients():
 def _schur_steps(jc, jp, r, diag_c, diag_p, cam_idx, pt_idx, pairs):
     blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=3, num_points=7)
     dense = schur.dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs)
-    pcg = schur.pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, maxiter=200,
-                         tol=1e-14)
+    pcg = schur.pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, maxiter=200, tol=1e-14)
     return blocks, dense, pcg
 
 
@@ -183,20 +235,28 @@ def test_schur_steps_match_dense_solve():
     jc, jp, r = rng.normal(size=(m, 2, 9)), rng.normal(size=(m, 2, 3)), rng.normal(size=(m, 2))
     jac = np.zeros((2 * m, 27 + 21))
     for k, (c, p) in enumerate(zip(cam_idx, pt_idx)):
-        jac[2 * k:2 * k + 2, 9 * c:9 * c + 9] = jc[k]
-        jac[2 * k:2 * k + 2, 27 + 3 * p:27 + 3 * p + 3] = jp[k]
+        jac[2 * k : 2 * k + 2, 9 * c : 9 * c + 9] = jc[k]
+        jac[2 * k : 2 * k + 2, 27 + 3 * p : 27 + 3 * p + 3] = jp[k]
     damping = rng.uniform(0.1, 1.0, 48)
     want = np.linalg.solve(jac.T @ jac + np.diag(damping), -jac.T @ r.ravel())
     pairs = schur.observation_pairs(cam_idx, pt_idx, num_cameras=3, num_points=7)
     assert len(pairs.first) == 64 and np.sum(pairs.weight > 0) == 19 + sum(
-        n * (n - 1) // 2 for n in np.bincount(pt_idx))
+        n * (n - 1) // 2 for n in np.bincount(pt_idx)
+    )
     with jax.enable_x64(True):
         blocks, (dc, dp), (pc, pp, iterations) = _schur_steps(
-            jc, jp, r, damping[:27].reshape(3, 9), damping[27:].reshape(7, 3), cam_idx, pt_idx,
-            pairs)
+            jc,
+            jp,
+            r,
+            damping[:27].reshape(3, 9),
+            damping[27:].reshape(7, 3),
+            cam_idx,
+            pt_idx,
+            pairs,
+        )
     jtj = jac.T @ jac
     np.testing.assert_allclose(blocks.u[1], jtj[9:18, 9:18], rtol=1e-12)
-    np.testing.assert_allclose(blocks.v[4], jtj[27 + 12:27 + 15, 27 + 12:27 + 15], rtol=1e-12)
+    np.testing.assert_allclose(blocks.v[4], jtj[27 + 12 : 27 + 15, 27 + 12 : 27 + 15], rtol=1e-12)
     np.testing.assert_allclose(np.hstack([np.ravel(dc), np.ravel(dp)]), want, rtol=1e-9)
     np.testing.assert_allclose(np.hstack([np.ravel(pc), np.ravel(pp)]), want, rtol=1e-8)
     assert 0 < int(iterations) <= 27  # CG converges in at most n steps (27 camera unknowns)

@@ -1,5 +1,6 @@
 """Mono calibration: cv2.calibrateCamera on the shared OpenCV set, synthetic recovery, vmap,
 implicit-diff gradients, degenerate and too-few views."""
+
 import glob
 from pathlib import Path
 
@@ -12,7 +13,14 @@ from jax.test_util import check_grads
 
 from jvtrack.calibration import camera, chessboard, mono
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "calibration" / "opencv_stereo_9x6"
+DATA = (
+    Path(__file__).resolve().parents[2]
+    / ".."
+    / "shared"
+    / "data"
+    / "calibration"
+    / "opencv_stereo_9x6"
+)
 BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
 TRUE = np.array([540.0, 530.0, 331.0, 246.0, -0.25, 0.08, 0.001, -0.0015, -0.01])
@@ -42,8 +50,10 @@ def synthetic_views(board, intrinsics, num_views, *, seed, noise=0.0, tilt=0.5):
 def shared_detections():
     if not DATA.is_dir():
         pytest.skip(f"shared calibration data not found at {DATA}")
-    return {side: chessboard.detect(sorted(glob.glob(str(DATA / f"{side}*.jpg"))), BOARD)
-            for side in ("left", "right")}
+    return {
+        side: chessboard.detect(sorted(glob.glob(str(DATA / f"{side}*.jpg"))), BOARD)
+        for side in ("left", "right")
+    }
 
 
 @pytest.mark.parametrize("side", ["left", "right"])
@@ -54,7 +64,11 @@ def test_shared_set_matches_cv2(shared_detections, side):
     ours = mono.calibrate_views(obj, det.corners, det.image_size)
     rms, k, d, _, _ = cv2.calibrateCamera(
         [obj.astype(np.float32)] * len(det.corners),
-        [c.astype(np.float32)[:, None] for c in det.corners], det.image_size, None, None)
+        [c.astype(np.float32)[:, None] for c in det.corners],
+        det.image_size,
+        None,
+        None,
+    )
     assert bool(ours.converged)
     assert abs(ours.rms - rms) <= 0.01 * rms
     ref = np.array([k[0, 0], k[1, 1], k[0, 2], k[1, 2]])
@@ -72,8 +86,11 @@ def test_synthetic_recovers_known_parameters():
     np.testing.assert_allclose(result.intrinsics, TRUE, rtol=1e-6, atol=1e-8)
     assert result.rms < 1e-6 and bool(result.converged)
     init, _, _, _ = jax.jit(mono.initial_estimate)(
-        jnp.asarray(BOARD.object_points()), jnp.asarray(corners), jnp.asarray(SIZE, dtype=float))
-    np.testing.assert_allclose(np.asarray(init[:4]), TRUE[:4], rtol=0.15)  # Zhang ignores distortion
+        jnp.asarray(BOARD.object_points()), jnp.asarray(corners), jnp.asarray(SIZE, dtype=float)
+    )
+    np.testing.assert_allclose(
+        np.asarray(init[:4]), TRUE[:4], rtol=0.15
+    )  # Zhang ignores distortion
 
 
 SMALL = chessboard.Board(5, 4, 1.0)
@@ -91,8 +108,9 @@ def test_vmap_over_independent_problems():
     batched = jax.jit(jax.vmap(mono.calibrate, in_axes=(None, 0, None)))(obj, corners, size)
     for i, (_, c, _) in enumerate(problems):
         single = mono.calibrate(obj, c, size)
-        np.testing.assert_allclose(np.asarray(batched.intrinsics[i]), np.asarray(single.intrinsics),
-                                   rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(
+            np.asarray(batched.intrinsics[i]), np.asarray(single.intrinsics), rtol=1e-6, atol=1e-7
+        )
         assert bool(batched.converged[i])
 
 
@@ -104,7 +122,9 @@ def test_gradients_wrt_observations_implicit_diff():
 
     # eps 3e-3 px: this small problem is ill-conditioned (k3 is barely observable), so its
     # optimum is only accurate to ~1e-6 px in float64 and smaller steps measure that noise.
-    check_grads(focal_and_center, (corners,), order=1, modes=("rev",), eps=3e-3, atol=1e-4, rtol=1e-4)
+    check_grads(
+        focal_and_center, (corners,), order=1, modes=("rev",), eps=3e-3, atol=1e-4, rtol=1e-4
+    )
     # Against central finite differences on one corner coordinate.
     _, vjp = jax.vjp(focal_and_center, corners)
     (grad,) = vjp(jnp.array([1.0, 0.0, 0.0, 0.0]))

@@ -1,4 +1,5 @@
-"""Stereo calibration against cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS) and synthetic truth."""
+"""Stereo calibration against cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS) and the truth."""
+
 import glob
 from pathlib import Path
 
@@ -8,7 +9,14 @@ import pytest
 
 from jvtrack.calibration import camera, chessboard, stereo
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "calibration" / "opencv_stereo_9x6"
+DATA = (
+    Path(__file__).resolve().parents[2]
+    / ".."
+    / "shared"
+    / "data"
+    / "calibration"
+    / "opencv_stereo_9x6"
+)
 BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
 
@@ -41,14 +49,17 @@ def test_shared_set_matches_cv2_stereo_calibrate(shared_pairs):
     _, k2, d2, _, _ = cv2.calibrateCamera(o32, r32, SIZE, None, None)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     rms, k1, d1, k2, d2, r, t, _, _ = cv2.stereoCalibrate(
-        o32, l32, r32, k1, d1, k2, d2, SIZE, flags=cv2.CALIB_USE_INTRINSIC_GUESS, criteria=criteria)
+        o32, l32, r32, k1, d1, k2, d2, SIZE, flags=cv2.CALIB_USE_INTRINSIC_GUESS, criteria=criteria
+    )
     assert bool(ours.converged)
     assert abs(ours.rms - rms) <= 0.01 * rms
     assert abs(np.linalg.norm(ours.T) - np.linalg.norm(t)) <= 0.005 * np.linalg.norm(t)
     assert _angle_deg(ours.R, r) <= 0.05
     # Same cost and optimum: the agreement is much tighter than the targets.
     np.testing.assert_allclose(ours.T, t.ravel(), atol=1e-5)
-    np.testing.assert_allclose(ours.intrinsics_left[:4], [k1[0, 0], k1[1, 1], k1[0, 2], k1[1, 2]], rtol=1e-6)
+    np.testing.assert_allclose(
+        ours.intrinsics_left[:4], [k1[0, 0], k1[1, 1], k1[0, 2], k1[1, 2]], rtol=1e-6
+    )
     np.testing.assert_allclose(ours.intrinsics_right[4:], d2.ravel(), atol=1e-5)
     assert ours.T[0] < 0  # the right camera sits at +x of the left: X_r = R X_l + T
     assert ours.per_view_rms.shape == (13, 2)
@@ -66,7 +77,10 @@ def test_synthetic_stereo_recovers_relative_pose():
     cl, cr = [], []
     for _ in range(13):
         rvec = np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(-0.3, 0.3)]
-        tvec = -cv2.Rodrigues(rvec)[0] @ obj.mean(0) + np.r_[rng.uniform(-1, 1, 2) + [1.6, 0], rng.uniform(9, 13)]
+        tvec = (
+            -cv2.Rodrigues(rvec)[0] @ obj.mean(0)
+            + np.r_[rng.uniform(-1, 1, 2) + [1.6, 0], rng.uniform(9, 13)]
+        )
         rr, tr = cv2.composeRT(rvec, tvec, r_true, t_true)[:2]
         cl.append(cv2.projectPoints(obj, rvec, tvec, kl, dl)[0][:, 0])
         cr.append(cv2.projectPoints(obj, rr, tr, kr, dr)[0][:, 0])
