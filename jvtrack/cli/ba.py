@@ -2,8 +2,11 @@
 
 Writes ``{"initial_cost", "final_cost", "iterations", "converged", "compile_seconds",
 "solve_seconds"}`` (a contract: these names are relied on). ``converged`` is whether LM stopped
-on its gradient tolerance (``tol``) rather than at the ``--maxiter`` cap, with finite costs
-(:attr:`jvtrack.calibration.bundle.BundleResult.converged`). Costs are
+on one of its tolerances (relative cost change, gradient or step, as Ceres) rather than at the
+``--maxiter`` cap, with finite costs (:attr:`jvtrack.calibration.bundle.BundleResult.converged`);
+the reason is printed. Compiled solves are kept in jax's persistent compilation cache
+(:func:`jvtrack.calibration.compilation_cache.enable_compilation_cache`), so a second run on a
+problem of the same sizes skips the compile. Costs are
 ``0.5 * sum(residuals ** 2)`` in pixels^2 (the robust cost with ``--loss``); seconds are
 wall-clock, the compile apart from the solve. The problem file may be compressed (``.bz2``,
 ``.gz``, as BAL problems are distributed). The command warns on stderr when the solve stopped at
@@ -37,18 +40,21 @@ def register(subparsers) -> None:
     p.add_argument("--loss", choices=LOSSES, default="linear", help="robust loss (default: linear)")
     p.add_argument("--f-scale", type=float, default=1.0,
                    help="inlier scale of the robust loss in pixels (default: 1.0)")
-    p.add_argument("--maxiter", type=int, default=20, help="LM iteration cap (default: 20)")
+    p.add_argument("--maxiter", type=int, default=50,
+                   help="LM step cap, accepted and rejected steps (default: 50, as Ceres)")
     p.set_defaults(func=run_ba)
 
 
 def run_ba(args) -> int:
     """Run the ``ba`` command from parsed arguments; returns the exit status (0)."""
     from jvtrack.calibration.bal import load_bal
-    from jvtrack.calibration.bundle import timed_bundle_adjust
+    from jvtrack.calibration.bundle import TERMINATIONS, timed_bundle_adjust
+    from jvtrack.calibration.compilation_cache import enable_compilation_cache
 
     if args.maxiter < 1:
         raise ValueError(f"--maxiter must be at least 1, got {args.maxiter}")
     out = outputs.check_file(args.out)
+    enable_compilation_cache()
     with progress.ticking(f"reading {args.problem}"):
         problem = load_bal(args.problem)
     print(f"{args.problem}: {len(problem.cameras)} cameras, {len(problem.points)} points, "
@@ -72,10 +78,10 @@ def run_ba(args) -> int:
     }
     print(f"cost {summary['initial_cost']:.6g} -> {summary['final_cost']:.6g} after "
           f"{summary['iterations']} iterations (compile {compile_seconds:.1f} s, "
-          f"solve {solve_seconds:.1f} s)")
+          f"solve {solve_seconds:.1f} s); stopped on {TERMINATIONS[int(result.termination)]}")
     if not summary["converged"]:
         print(f"jvtrack ba: warning: stopped at the iteration cap (--maxiter {args.maxiter}) "
-              f"before the gradient tolerance; the cost may still fall with a larger --maxiter",
+              "before a tolerance was met; the cost may still fall with a larger --maxiter",
               file=sys.stderr)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=2) + "\n")

@@ -122,11 +122,13 @@ def _report_rejected(what, total, kept, failed, board):
 def run_mono(args) -> int:
     """Handler of ``calibrate mono``; returns 0, raises ValueError on bad input."""
     from jvtrack.calibration import chessboard, mono
+    from jvtrack.calibration.compilation_cache import enable_compilation_cache
 
     board = chessboard.parse_board(args.board, square=args.square)
     out_path = outputs.check_file(args.out)
     if not args.images:
         raise ValueError("calibrate mono: no images given")
+    enable_compilation_cache()
     det = _detect(args.images, board)
     if len(det.found) < mono.MIN_VIEWS:
         raise _too_few("calibrate mono", len(det.found), det.failed)
@@ -193,6 +195,7 @@ def run_stereo(args) -> int:
     import jax.numpy as jnp
 
     from jvtrack.calibration import chessboard, epipolar, stereo
+    from jvtrack.calibration.compilation_cache import enable_compilation_cache
 
     board = chessboard.parse_board(args.board, square=args.square)
     out_path = outputs.check_file(args.out)
@@ -201,6 +204,7 @@ def run_stereo(args) -> int:
     if args.yaml:
         outputs.check_file(args.yaml, option="--yaml", suffixes=(".yml", ".yaml"))
     cl, cr, pairs, failed, size = _pairs(args.left, args.right, board)
+    enable_compilation_cache()
     with progress.ticking(f"calibrating the pair ({len(pairs)} views, Levenberg-Marquardt)"):
         result = stereo.calibrate_views(board.object_points(), cl, cr, size)
     kl, dl = _to_opencv(result.intrinsics_left)

@@ -39,7 +39,7 @@ def test_ba_writes_contract_fields(tmp_path, run_cli):
     compressed = tmp_path / "dubrovnik-3-7-pre.txt.bz2"  # as BAL problems are distributed
     compressed.write_bytes(bz2.compress(_dubrovnik().read_bytes()))
     out = tmp_path / "sub" / "ba.json"
-    ran = run_cli("ba", compressed, "--out", out)
+    ran = run_cli("ba", compressed, "--out", out, "--maxiter", "20")
     assert ran.status == 0, ran.err
     summary = json.loads(out.read_text())
     assert set(summary) == CONTRACT
@@ -65,7 +65,7 @@ def test_ba_converged_says_nothing_of_the_cap(tmp_path, run_cli):
         r = np.asarray(bal_residuals(problem.cameras, problem.points, problem.cam_idx,
                                      problem.pt_idx, problem.obs))
     exact = _write_bal(tmp_path / "exact.txt", problem._replace(obs=problem.obs + r))
-    ran = run_cli("ba", exact, "--out", tmp_path / "ba.json")
+    ran = run_cli("ba", exact, "--out", tmp_path / "ba.json", "--maxiter", "20")
     assert ran.status == 0, ran.err
     summary = json.loads((tmp_path / "ba.json").read_text())
     assert summary["converged"] is True and summary["iterations"] < 20
