@@ -75,7 +75,7 @@ import jax.numpy as jnp
 from jvtrack.kernels import boxes, color, components, crops, histogram, integral, morphology
 from jvtrack.kernels.materialize import materialize
 from jvtrack.trackers import trackability as trackability_check
-from jvtrack.trackers.driver import LOST, PARTIAL, TRACKED, Tracker
+from jvtrack.trackers.driver import LOST, PARTIAL, TRACKED, Tracker, params_from
 from jvtrack.trackers.trackability import Trackability
 
 SURROUND_4_2_1 = (2.0, 1.5)  # (short-time surround = search window, long-time surround) x box
@@ -150,11 +150,7 @@ def make_params(**overrides) -> ColorParams:
         partial_follow=1.0,
         inbox_background=1.0,
     )
-    unknown = set(overrides) - set(values)
-    if unknown:
-        raise ValueError(f"make_params: unknown ColorParams fields {sorted(unknown)}")
-    values.update(overrides)
-    return ColorParams(**{k: jnp.float32(v) for k, v in values.items()})
+    return params_from(ColorParams, values, overrides)
 
 
 def paper_params() -> ColorParams:

@@ -42,7 +42,7 @@ from jvtrack.networks import concept as cam
 from jvtrack.networks import efficientnet, localizer
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import trackability as trackability_check
-from jvtrack.trackers.driver import LOST, TRACKED, Tracker
+from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
 
 LOCALIZER_FILE = Path(weight_files.__file__).parent / "weights" / "localizer.npz"
 MIN_SIDE = 4.0  # px, smallest box side the tracker reports
@@ -80,11 +80,7 @@ def default_params(**overrides) -> ConceptParams:
     """The dissertation's a = 0.5 and threshold 0.3 (6.6.1); size change within +-0.4 per frame
     (the range the localizer is trained on, 6.4)."""
     values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4)
-    unknown = set(overrides) - set(values)
-    if unknown:
-        raise ValueError(f"unknown ConceptParams fields: {sorted(unknown)}")
-    values.update(overrides)
-    return ConceptParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+    return params_from(ConceptParams, values, overrides)
 
 
 PAPER = ConceptConfig()

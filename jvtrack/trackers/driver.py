@@ -60,6 +60,16 @@ def initial_output(out, box):
                           status=jnp.full_like(zeros.status, TRACKED))
 
 
+def params_from(cls, defaults: dict, overrides: dict):
+    """``cls`` (a NamedTuple of () float32 fields) of ``defaults`` with ``overrides`` replacing
+    fields; ValueError naming any field ``cls`` does not have."""
+    unknown = set(overrides) - set(defaults)
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} fields: {sorted(unknown)}")
+    values = {**defaults, **overrides}
+    return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+
+
 class Carry(NamedTuple):
     """The scan carry: the tracker state and the last real frame's output."""
 

@@ -74,7 +74,7 @@ from jvtrack.kernels.crops import crop_resize
 from jvtrack.kernels.histogram import weighted_histogram
 from jvtrack.kernels.materialize import materialize
 from jvtrack.trackers import trackability as trackability_check
-from jvtrack.trackers.driver import LOST, TRACKED, Tracker
+from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
 from jvtrack.trackers.trackability import Trackability
 
 
@@ -141,11 +141,7 @@ def default_params(**overrides) -> VoteParams:
         conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7, center_floor=0.5,
         scale_floor=0.02, learn_power=2.0, occlusion=0.3,
     )
-    unknown = set(overrides) - set(values)
-    if unknown:
-        raise ValueError(f"unknown VoteParams fields: {sorted(unknown)}")
-    values.update(overrides)
-    return VoteParams(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+    return params_from(VoteParams, values, overrides)
 
 
 # 5.3.1: window 2.8 x the box, 16^3 cells, scales 0.9..1.1, 10 frames of motion
