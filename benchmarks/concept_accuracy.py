@@ -1,6 +1,7 @@
 """Accuracy of a tracker on the six evaluation sequences with one compiled function.
 
     python benchmarks/concept_accuracy.py [METHOD] [LOCALIZER.npz] [--data DIR --only A,B]
+        [--localizer correlation|regression]
 
 Every sequence's frames are zero-padded into the largest frame shape and tracked in 32-frame
 chunks (``driver.init_state`` + ``driver.track_chunk``, the real ``image_hw`` per sequence), so
@@ -8,11 +9,13 @@ the tracker compiles once instead of once per frame shape; prints the OTB AUC an
 per sequence and the mean AUC. METHOD defaults to ``concept``; LOCALIZER.npz replaces the
 shipped localizer weights (e.g. a ``jvtrack train-localizer`` output). ``--data`` reads
 another folder of sequences (e.g. ``../shared/data/train`` as a sanity check: the localizer was
-trained on most of those) and ``--only`` keeps the named ones.
+trained on most of those) and ``--only`` keeps the named ones. ``--localizer`` picks the concept
+tracker's localizer (``ConceptConfig.localizer``; default its default, ``correlation``).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -35,6 +38,8 @@ def main() -> int:
     parser.add_argument("localizer", nargs="?", default=None, help="localizer weights (.npz)")
     parser.add_argument("--data", default=str(ROOT / ".." / "shared" / "data" / "tracking"))
     parser.add_argument("--only", default=None, help="comma-separated sequence names")
+    parser.add_argument("--localizer", choices=concept.LOCALIZERS, default=None,
+                        help="the concept tracker's localizer")
     args = parser.parse_args()
     method, path = args.method, args.localizer
     six = sequences.find_sequences(args.data)
@@ -46,7 +51,10 @@ def main() -> int:
     weights = None
     if tracker.load_weights is not None:
         weights = concept.load_weights(localizer_path=path) if path else tracker.load_weights()
-    kw = dict(config=tracker.default_config, params=tracker.default_params(), weights=weights)
+    config = tracker.default_config
+    if args.localizer:
+        config = dataclasses.replace(config, localizer=args.localizer)
+    kw = dict(config=config, params=tracker.default_params(), weights=weights)
     aucs = []
     start = time.perf_counter()
     for seq, f in zip(six, frames):

@@ -4,13 +4,15 @@
 
 Prints the median time (ms) of each stage of one step, each jitted on its own with the inputs
 of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
-the two window crops, the backbone (EfficientNet-Lite0 at the configured window size), the
-heat map and its localizer channel, the localizer (search embedding and box regression) and the
-concept update with the quality check; beside them the whole jitted step, and the grouped
-convolution the backbone avoids (the same network with ``feature_group_count`` depthwise
-convolutions). Then the OTB AUC and tracking-only FPS of :func:`jvtrack.track_timed` per
-sequence, and the aggregate FPS of :func:`jvtrack.track_many` over all of them against
-tracking them one by one.
+the two window crops, the backbone (EfficientNet-Lite0 at the configured window size, its last
+map and the correlation tower's map from one pass), the heat map, the correlation localizer
+(response, peak and size change with the heat map's centre of mass), the trained regression
+localizer (``ConceptConfig(localizer="regression")``: heat channel, search embedding, box
+regression) and the concept update with the quality check; beside them the whole jitted step,
+and the grouped convolution the backbone avoids (the same network with
+``feature_group_count`` depthwise convolutions). Then the OTB AUC and tracking-only FPS of
+:func:`jvtrack.track_timed` per sequence, and the aggregate FPS of :func:`jvtrack.track_many`
+over all of them against tracking them one by one.
 For the other trackers in the same run: ``python benchmarks/trackers.py``.
 """
 from __future__ import annotations
@@ -71,11 +73,15 @@ def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
     wbox = concept.window_box(state.box, config)
     crop = jax.jit(lambda f, w: concept.window_crops(f, w, hw, config))
     big, small = crop(frame, wbox)
-    backbone = jax.jit(efficientnet.features)
-    feats = backbone(weights.backbone, big[None])[0]
-    heat = jax.jit(lambda f, c: concept.heat_input(cam.heat_map(f, c)))
+    backbone = jax.jit(efficientnet.features_and_mid)
+    feats, mid = backbone(weights.backbone, big[None])
+    win = concept.Window(feats[0], mid[0], small)
+    feats = feats[0]
+    heat = jax.jit(cam.heat_map)
+    corr = jax.jit(lambda w, h, t: concept.correlated(w, h, t, params))
     loc = jax.jit(lambda w, rgb, h, t: localizer.regress(
-        w, t[None], localizer.embed(w, localizer.window_input(rgb, h)[None], weights.backbone)))
+        w, t[None], localizer.embed(w, localizer.window_input(rgb, concept.heat_input(h))[None],
+                                    weights.backbone)))
     fc = weights.backbone["fc"]["kernel"].T
 
     def update(feats, c, classes, rect):
@@ -91,7 +97,9 @@ def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
         "crops": median_ms(crop, frame, wbox, repeats=repeats),
         "backbone": median_ms(backbone, weights.backbone, big[None], repeats=repeats),
         "heat map": median_ms(heat, feats, state.concept, repeats=repeats),
-        "localizer": median_ms(loc, weights.localizer, small, h, state.target, repeats=repeats),
+        "correlation localizer": median_ms(corr, win, h, state.template, repeats=repeats),
+        "regression localizer": median_ms(loc, weights.localizer, small, h, state.target,
+                                          repeats=repeats),
         "concept update + quality": median_ms(jax.jit(update), feats, state.concept,
                                               state.classes, rect, repeats=repeats),
         "whole step": median_ms(step, state, frame, repeats=repeats),

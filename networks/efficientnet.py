@@ -50,6 +50,8 @@ STEM = 32  # stem channels
 FEATURES = 1280  # channels of the last feature map (the head conv)
 CLASSES = 1000
 STRIDE = 32  # input pixels per feature-map cell
+MID_BLOCK = 10  # the last stride-16 block (112 channels): the correlation tower's output
+MID_STRIDE = 16
 MEAN = (0.485, 0.456, 0.406)  # RGB normalization of the weights' training (x/255 - mean) / std
 STD = (0.229, 0.224, 0.225)
 
@@ -142,6 +144,8 @@ class EfficientNetLite0(nn.Module):
     last feature map (B, ceil(H/32), ceil(W/32), 1280) float32 (after the head's ReLU6).
     ``classify(features)``: (B, h, w, 1280) -> logits (B, 1000): global average pool, then FC.
     ``logits(x)``: both (used to initialize every parameter).
+    ``with_mid(x)``: the last feature map and block :data:`MID_BLOCK`'s output (B, ceil(H/16),
+    ceil(W/16), 112) from one pass.
     """
 
     def setup(self):
@@ -151,10 +155,15 @@ class EfficientNetLite0(nn.Module):
         self.fc = Pointwise(CLASSES)
 
     def __call__(self, x):
+        return self.with_mid(x)[0]
+
+    def with_mid(self, x):
         x = self.stem(x)
-        for block in self.blocks:
+        mid = None
+        for i, block in enumerate(self.blocks):
             x = block(x)
-        return relu6(self.head(x))
+            mid = x if i == MID_BLOCK else mid
+        return relu6(self.head(x)), mid
 
     def classify(self, features):
         return self.fc(features.mean(axis=(-3, -2)))
@@ -182,6 +191,12 @@ def features(weights, rgb):
       (B, ceil(H/32), ceil(W/32), 1280) float32, non-negative.
     """
     return MODEL.apply({"params": weights}, normalize(rgb))
+
+
+def features_and_mid(weights, rgb):
+    """:func:`features` and block :data:`MID_BLOCK`'s output (B, ceil(H/16), ceil(W/16), 112)
+    float32, from one pass."""
+    return MODEL.apply({"params": weights}, normalize(rgb), method=EfficientNetLite0.with_mid)
 
 
 def classify(weights, feats):

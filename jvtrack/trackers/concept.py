@@ -5,22 +5,25 @@ Per frame, on one search window twice the previous box (6.5):
 
 1. **Features.** The window is resampled to ``config.backbone_size`` pixels and goes through
    EfficientNet-Lite0 (:mod:`jvtrack.networks.efficientnet`; GoogLeNet in the dissertation) to
-   its last feature map ``M`` (h, w, 1280), h = backbone_size / 32.
-2. **Heat map (6.3).** ``H = max(M . concept, 0)``, scaled to [0, 1] and resized to the
-   localizer's input (:func:`heat_input`).
-3. **Localizer (6.4).** The search window (RGB at 48 x 48 plus ``H``) and the fixed target window
-   of the first frame (its RGB plus its heat map, embedded once at init) give a box in the
-   search window (:mod:`jvtrack.networks.localizer`, trained by ``jvtrack train-localizer``).
+   its last feature map ``M`` (h, w, 1280), h = backbone_size / 32, and, from the same pass, the
+   stride-16 map of block ``MID_BLOCK`` (2h, 2w, 112).
+2. **Heat map (6.3).** ``H = max(M . concept, 0)``.
+3. **Localizer (6.4), ``config.localizer``.** A Siamese network of the first frame's target
+   window and the search window gives the box in the search window. ``"correlation"`` (the
+   default): both windows go through the same frozen backbone to its stride-16 map; the target
+   window's box cells are the template, its normalized cross-correlation with the search map
+   gives the centre and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
+   reading). ``"regression"``: the trained GOTURN-like network
+   (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``) regresses the box from the
+   two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
-   both").** Reading chosen: the new centre is the mean of the localizer's box centre and the
-   heat map's centre of mass (:func:`jvtrack.networks.concept.mass_centre`), each with the same
+   both").** Reading chosen: the new centre is the mean of the localizer's centre and the heat
+   map's centre of mass (:func:`jvtrack.networks.concept.mass_centre`), each with the same
    weight; the new size follows the localizer's at the (6.7) blending rate,
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
-   a), bounded per frame by ``params.max_scale_change`` (the training range). Measured
-   (docs/decisions.md): the localizer alone, from the true previous box, is no better than not
-   moving (mean IoU 0.78 vs 0.80 on Crossing, 0.70 vs 0.66 on Football1), its size drifts (boxes
-   2-10x the target's after 100 frames); the mean with the heat map's mass holds the targets
-   longer on all six evaluation sequences.
+   a) (:func:`correlated`, :func:`combined`). Measured (docs/decisions.md): the trained
+   regression localizer, from the true previous box, is no better than not moving, and its size
+   drifts; the correlation localizer holds the targets (mean AUC 0.36 -> 0.6 on the six).
 5. **Quality (6.5, 6.3.3).** ``score`` is the rescaled (6.4) score of the concept's heat map for
    the new box (:func:`jvtrack.networks.concept.quality`). Reading chosen for the gate: "the
    predict scores are proportional to initial scores ... we can use the initial score to
@@ -54,13 +57,14 @@ import jax.numpy as jnp
 
 from jvtrack.kernels import boxes, crops
 from jvtrack.networks import concept as cam
-from jvtrack.networks import efficientnet, localizer
+from jvtrack.networks import correlation, efficientnet, localizer
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
 
 LOCALIZER_FILE = Path(weight_files.__file__).parent / "weights" / "localizer.npz"
 MIN_SIDE = 4.0  # px, smallest box side the tracker reports
+LOCALIZERS = ("correlation", "regression")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,13 +72,15 @@ class ConceptConfig:
     """Static configuration (shapes and code paths)."""
 
     n: int = 100  # top classes combined into the target concept (6.3.3)
-    backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 32)
+    backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 64)
     context: float = 2.0  # window side / box side (6.3.3, 6.5)
+    localizer: str = "correlation"  # 6.4's network: "correlation" or the trained "regression"
 
     def __post_init__(self):
-        if not 1 <= self.n <= efficientnet.CLASSES or self.backbone_size % efficientnet.STRIDE \
-                or self.backbone_size < 64 or self.context <= 1:
-            raise ValueError(f"ConceptConfig: invalid {self}")
+        if not 1 <= self.n <= efficientnet.CLASSES or self.backbone_size % 64 \
+                or self.backbone_size < 64 or self.context <= 1 \
+                or self.localizer not in LOCALIZERS:
+            raise ValueError(f"ConceptConfig: invalid {self} (localizer one of {LOCALIZERS})")
 
     @property
     def heat_hw(self) -> tuple[int, int]:
@@ -88,15 +94,21 @@ class ConceptParams(NamedTuple):
 
     update_rate: jax.Array  # a of (6.7): the old concept's share
     quality_threshold: jax.Array  # Lambda of 6.5: below it the box and the concept are kept
-    max_scale_change: jax.Array  # largest relative size change per frame (the training range)
+    max_scale_change: jax.Array  # regression: largest relative size change per frame
     size_rate: jax.Array  # the old box size's share when the localizer's size is blended in
+    window_influence: jax.Array  # correlation: weight of the cosine window on the response
+    scale_step: jax.Array  # correlation: the size change tried each frame (and its inverse)
+    scale_penalty: jax.Array  # correlation: factor on a size change's response peak
 
 
 def default_params(**overrides) -> ConceptParams:
     """The dissertation's a = 0.5 and threshold 0.3 (6.6.1, the threshold relative to the first
-    frame's quality); size change within +-0.4 per frame (the range the localizer is trained
-    on, 6.4), blended in at the rate a = 0.5 of 6.7."""
-    values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4, size_rate=0.5)
+    frame's quality); the localizer's size blended in at the rate a = 0.5 of 6.7. Correlation:
+    SiamFC's published window influence 0.176, scale step 1.0375 and penalty 0.9745 (Bertinetto
+    et al. 2016, not fitted here). Regression: size change within +-0.4 per frame (the range the
+    localizer is trained on, 6.4)."""
+    values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4, size_rate=0.5,
+                  window_influence=0.176, scale_step=1.0375, scale_penalty=0.9745)
     return params_from(ConceptParams, values, overrides)
 
 
@@ -128,7 +140,8 @@ class ConceptState(NamedTuple):
     box: jax.Array  # (4,) float32 [x, y, w, h] image px
     concept: jax.Array  # (1280,) float32 the target concept (FC weight vector)
     classes: jax.Array  # (n,) int32 the first window's top-n classes
-    target: jax.Array  # (576,) float32 localizer embedding of the first window
+    target: jax.Array  # (576,) float32 regression localizer's embedding of the first window
+    template: jax.Array  # (h/2, w/2, 112) float32 correlation template: the first box's cells
     quality: jax.Array  # () float32 quality of the last accepted frame
     first_quality: jax.Array  # () float32 q0: the first concept's quality on its own window
 
@@ -146,6 +159,7 @@ class Window(NamedTuple):
     """What the networks see of one window."""
 
     feats: jax.Array  # (h, w, 1280) float32 last feature map
+    mid: jax.Array  # (2h, 2w, 112) float32 the correlation tower's map (stride 16)
     rgb: jax.Array  # (SIZE, SIZE, 3) float32 [0, 255] the localizer's resampling of the window
 
 
@@ -178,7 +192,8 @@ def window_crops(frame, wbox, image_hw, config: ConceptConfig):
 def observe(frame, wbox, image_hw, backbone, config: ConceptConfig) -> Window:
     """Features and localizer RGB of the window ``wbox`` (4,) of ``frame`` (H, W, 3) uint8."""
     big, small = window_crops(frame, wbox, image_hw, config)
-    return Window(efficientnet.features(backbone, big[None])[0], small)
+    feats, mid = efficientnet.features_and_mid(backbone, big[None])
+    return Window(feats[0], mid[0], small)
 
 
 def heat_input(heat):
@@ -193,13 +208,14 @@ def localizer_input(win: Window, heat):
     return localizer.window_input(win.rgb, heat_input(heat))
 
 
-def first_concept(win: Window, backbone, config: ConceptConfig):
-    """``(concept (1280,), classes (n,) int32)`` of a window twice the target box."""
-    logits = efficientnet.classify(backbone, win.feats[None])[0]
+def first_concept(feats, backbone, config: ConceptConfig):
+    """``(concept (1280,), classes (n,) int32)`` of a window twice the target box, from its last
+    feature map (h, w, 1280)."""
+    logits = efficientnet.classify(backbone, feats[None])[0]
     classes = cam.top_classes(logits, config.n)
     fc, _ = efficientnet.class_weights(backbone)
     rect = jnp.asarray(localizer.CENTERED, jnp.float32)
-    concept, _ = cam.target_concept(win.feats, fc[classes], rect)
+    concept, _ = cam.target_concept(feats, fc[classes], rect)
     return concept, classes
 
 
@@ -209,12 +225,28 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
     box (4,) float32)."""
     box = jnp.asarray(box, jnp.float32)
     win = observe(frame, window_box(box, config), image_hw, weights.backbone, config)
-    concept, classes = first_concept(win, weights.backbone, config)
+    concept, classes = first_concept(win.feats, weights.backbone, config)
     heat = cam.heat_map(win.feats, concept)
     target = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                              weights.backbone)[0]
     q = cam.heat_quality(heat, jnp.asarray(localizer.CENTERED, jnp.float32))
-    return ConceptState(box, concept, classes, target, q, q)
+    return ConceptState(box, concept, classes, target, correlation.template(win.mid), q, q)
+
+
+def correlated(win: Window, heat, template, params: ConceptParams):
+    """The new box ``[u0, v0, u1, v1]`` (window fractions) from the correlation localizer and the
+    heat map (h, w) >= 0: centre the mean of the response's peak and the heat map's centre of
+    mass (6.4: "we use both"); half sides ``0.25 * (b + (1 - b) * s)``, ``s`` the best of the
+    three size changes (:func:`jvtrack.networks.correlation.scale_change`), ``b =
+    params.size_rate``."""
+    resp = correlation.response(win.mid, template)
+    c = 0.5 * (correlation.peak(resp, window_influence=params.window_influence)
+               + cam.mass_centre(heat))
+    s = correlation.scale_change(win.mid, template, step=params.scale_step,
+                                 penalty=params.scale_penalty)
+    b = params.size_rate
+    half = jnp.full((2,), 0.25 * (b + (1.0 - b) * s), jnp.float32)
+    return jnp.concatenate([c - half, c + half])
 
 
 def combined(rect, heat, params: ConceptParams):
@@ -243,10 +275,13 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
     heat = cam.heat_map(win.feats, state.concept)
-    search = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
-                             weights.backbone)
-    rect = localizer.regress(weights.localizer, state.target[None], search)[0]
-    rect = combined(rect, heat, params)
+    if config.localizer == "correlation":
+        rect = correlated(win, heat, state.template, params)
+    else:
+        search = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
+                                 weights.backbone)
+        rect = localizer.regress(weights.localizer, state.target[None], search)[0]
+        rect = combined(rect, heat, params)
     q = cam.heat_quality(heat, rect)
     ok = q >= params.quality_threshold * state.first_quality
     fc, _ = efficientnet.class_weights(weights.backbone)

@@ -81,7 +81,7 @@ def _targets(backbone, big, small, *, config):
     feats = efficientnet.features(backbone, big)
 
     def one(f, rgb):
-        c, _ = concept.first_concept(concept.Window(f, rgb), backbone, config)
+        c, _ = concept.first_concept(f, backbone, config)
         return _rgb8(rgb), cam.heat_map(f, c), c
 
     return jax.vmap(one)(feats, small)

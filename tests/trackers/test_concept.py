@@ -1,5 +1,7 @@
 """The deep concept tracker (chapter 6): the synthetic sequence, jit == eager, the update rule and
 the quality gate, and weights files that must be refused with a message naming them."""
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,13 +9,13 @@ import pytest
 
 import jvtrack
 from jvtrack import evaluation, synthetic
-from jvtrack.networks import localizer
+from jvtrack.networks import correlation, localizer
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import METHODS, concept, driver, get_tracker
 
 TRACKER = get_tracker("concept")
 CFG = concept.DEFAULT
-SYNTHETIC_AUC = 0.07  # measured 0.087 (30 frames of make_sequence(), shipped weights): weak
+SYNTHETIC_AUC = 0.35  # measured 0.410 (30 frames of make_sequence(), correlation localizer)
 
 
 @pytest.fixture(scope="module")
@@ -114,6 +116,55 @@ def test_combined_box():
     np.testing.assert_allclose((got[2:] - got[:2]) / 2, [0.275, 0.225], atol=1e-6)
     kept = np.asarray(concept.combined(rect, heat, concept.default_params(size_rate=1.0)))
     np.testing.assert_allclose((kept[2:] - kept[:2]) / 2, [0.25, 0.25], atol=1e-6)
+
+
+def test_correlated_box(sequence, weights):
+    """Centre: the mean of the correlation peak and the heat map's mass centre; half sides
+    ``0.25 * (b + (1 - b) * s)`` with the correlation's size change s; an unmoved frame (the
+    first frame again) keeps its box."""
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    params = concept.default_params()
+    state = concept.init(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
+    win = concept.observe(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
+                          CFG)
+    heat = concept.cam.heat_map(win.feats, state.concept)
+    got = np.asarray(concept.correlated(win, heat, state.template, params))
+    resp = correlation.response(win.mid, state.template)
+    c = 0.5 * (np.asarray(correlation.peak(resp, window_influence=params.window_influence))
+               + np.asarray(concept.cam.mass_centre(heat)))
+    s = float(correlation.scale_change(win.mid, state.template, step=params.scale_step,
+                                       penalty=params.scale_penalty))
+    half = 0.25 * (0.5 + 0.5 * s)
+    np.testing.assert_allclose(got, np.concatenate([c - half, c + half]), atol=1e-6)
+    first = concept.observe(frames[0], concept.window_box(state.box, CFG), hw, weights.backbone,
+                            CFG)
+    resp = correlation.response(first.mid, state.template)
+    np.testing.assert_allclose(correlation.peak(resp, window_influence=0.0), [0.5, 0.5])
+    assert float(correlation.scale_change(first.mid, state.template, step=params.scale_step,
+                                          penalty=params.scale_penalty)) == 1.0
+
+
+def test_regression_localizer(sequence, weights):
+    """``ConceptConfig(localizer="regression")``: the trained network's box through
+    :func:`concept.combined`, its own boxes; an unknown localizer is refused."""
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    cfg = dataclasses.replace(CFG, localizer="regression")
+    params = concept.default_params()
+    state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
+    _, out = jax.jit(lambda s, f: concept.step(s, f, hw, config=cfg, params=params,
+                                               weights=weights))(state, frames[1])
+    wbox = concept.window_box(state.box, cfg)
+    win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
+    heat = concept.cam.heat_map(win.feats, state.concept)
+    search = localizer.embed(weights.localizer, concept.localizer_input(win, heat)[None],
+                             weights.backbone)
+    rect = concept.combined(localizer.regress(weights.localizer, state.target[None], search)[0],
+                            heat, params)
+    np.testing.assert_allclose(out.box, concept.from_fractions(rect, wbox), atol=1e-2)
+    with pytest.raises(ValueError, match="localizer one of"):
+        concept.ConceptConfig(localizer="template")
 
 
 def test_jit_equals_eager(sequence, weights):

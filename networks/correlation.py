@@ -1,0 +1,102 @@
+"""Siamese correlation of backbone feature maps: where the target's window is in the search
+window, and how much it grew (the concept tracker's localizer, 6.4, read as a correlation).
+
+Both windows go through the same frozen tower (EfficientNet-Lite0 up to
+:data:`jvtrack.networks.efficientnet.MID_BLOCK`, stride 16: the Siamese network with shared
+weights of 6.4). The *template* is the target's cells of the first window's map (its centre
+half, the window being twice the box); its normalized cross-correlation with the search map is
+the *response*. The response's peak, after a cosine window that favours small moves, gives the
+centre; the best of three resampled search maps (the target grown by ``1 / step``, 1,
+``step``; the changes penalized by ``penalty``) gives the size change. This is SiamFC's
+reading of a Siamese localizer (Bertinetto et al., "Fully-convolutional Siamese networks for
+object tracking", 2016), whose published constants are the defaults of
+:class:`jvtrack.trackers.concept.ConceptParams`.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jvtrack.kernels import integral
+
+EPS = 1e-6
+UPSAMPLE = 4  # points per response cell at which the peak is looked for (cubic)
+
+
+def template(feats):
+    """The target's cells (h/2, w/2, C) of a window's map (h, w, C) twice the box (h, w
+    multiples of 4, so the template's sides are even)."""
+    h, w = feats.shape[:2]
+    if h % 4 or w % 4:
+        raise ValueError(f"correlation.template: map sides {h} x {w} are not multiples of 4")
+    return feats[h // 4: h - h // 4, w // 4: w - w // 4]
+
+
+def response(search, templ):
+    """Normalized cross-correlation (h + 1, w + 1) in [-1, 1] of the template (k, kw, C), k and
+    kw even, with each (k, kw) patch of the search map (h, w, C) (zeros beyond it), both made
+    zero-mean per channel: element (i, j) is the patch centred on the cell corner (i, j),
+    window fraction ``(j / w, i / h)``, so an unmoved target peaks at the centre (h/2, w/2)."""
+    k, kw = templ.shape[:2]
+    if k % 2 or kw % 2:
+        raise ValueError(f"correlation.response: template sides {k} x {kw} are not even")
+    h, w = search.shape[:2]
+    t = templ - templ.mean(axis=(0, 1))
+    xt = jax.lax.conv_general_dilated(search[None], t[..., None], (1, 1),
+                                      ((k // 2, k // 2), (kw // 2, kw // 2)),
+                                      dimension_numbers=("NHWC", "HWIO", "NHWC"))[0, ..., 0]
+    # patch sums per channel and of squares, from integral images; x . t = x0 . t (t zero-mean)
+    i, j = jnp.arange(h + 1)[:, None], jnp.arange(w + 1)[None, :]
+
+    def patch_sums(x):
+        return integral.box_sums(integral.integral_image(x), j - kw // 2, i - k // 2,
+                                 j + kw // 2, i + k // 2)
+
+    sums = jax.vmap(patch_sums, in_axes=2, out_axes=2)(search)
+    energy = patch_sums(jnp.sum(search * search, axis=-1)) - jnp.sum(sums**2, -1) / (k * kw)
+    return xt / (jnp.sqrt(jnp.maximum(energy, 0.0)) * jnp.linalg.norm(t) + EPS)
+
+
+def cosine_window(h: int, w: int):
+    """(h, w) Hann window (zero one element beyond each border, one at the centre for odd
+    sides)."""
+    return jnp.outer(jnp.hanning(h + 2)[1:-1], jnp.hanning(w + 2)[1:-1])
+
+
+def peak(resp, *, window_influence):
+    """Centre ``[u, v]`` (2,) in window fractions of the maximum of a :func:`response` (h + 1,
+    w + 1): the response interpolated (cubic) at UPSAMPLE points per cell, its own samples
+    among them, scaled to [0, 1] and mixed with a cosine window, ``(1 - w) * r + w * hann``
+    (SiamFC's motion prior)."""
+    n = resp.shape
+    out = (UPSAMPLE * (n[0] - 1) + 1, UPSAMPLE * (n[1] - 1) + 1)
+    # output element j samples the response at j / UPSAMPLE
+    up = jax.image.scale_and_translate(
+        resp, out, (0, 1), jnp.full((2,), UPSAMPLE, jnp.float32),
+        jnp.full((2,), 0.5 - UPSAMPLE / 2, jnp.float32), "cubic")
+    up = (up - up.min()) / (up.max() - up.min() + EPS)
+    hann = jnp.outer(jnp.hanning(out[0]), jnp.hanning(out[1]))
+    i = jnp.argmax((1.0 - window_influence) * up + window_influence * hann)
+    return jnp.stack([(i % out[1]) / (out[1] - 1), (i // out[1]) / (out[0] - 1)]).astype(
+        jnp.float32)
+
+
+def zoomed(feats, factor):
+    """The map (h, w, C) magnified ``factor`` about its centre (bilinear, same shape): a target
+    that grew by s looks as in the template after a zoom of 1 / s."""
+    h, w = feats.shape[:2]
+    f = jnp.asarray(factor, jnp.float32)
+    return jax.image.scale_and_translate(
+        feats, feats.shape, (0, 1), jnp.stack([f, f]),
+        jnp.stack([h / 2 * (1 - f), w / 2 * (1 - f)]), "linear", antialias=False)
+
+
+def scale_change(search, templ, *, step, penalty):
+    """The target's size change () float32 in {1 / step, 1, step}: the one whose zoomed search
+    map (``zoomed(search, 1 / s)``) peaks highest in the cosine-windowed response, a change's
+    peak multiplied by ``penalty`` (< 1)."""
+    hann = cosine_window(search.shape[0] + 1, search.shape[1] + 1)
+    scales = jnp.stack([1.0 / step, jnp.ones_like(step), step])
+    peaks = jax.vmap(lambda s: (response(zoomed(search, 1.0 / s), templ) * hann).max())(scales)
+    peaks = peaks * jnp.stack([penalty, jnp.ones_like(penalty), penalty])
+    return scales[jnp.argmax(peaks)]

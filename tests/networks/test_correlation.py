@@ -1,0 +1,112 @@
+"""The Siamese correlation localizer: response against a numpy reference, the peak's
+coordinates, the zoom and the size change."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jvtrack.networks import correlation
+
+
+def _smooth_map(seed, n=12, channels=8):
+    """A random (n, n, channels) float32 map smoothed over cells (features vary smoothly)."""
+    x = np.random.default_rng(seed).normal(size=(n + 4, n + 4, channels))
+    k = np.array([1.0, 2.0, 3.0, 2.0, 1.0]) / 9.0
+    x = np.apply_along_axis(lambda a: np.convolve(a, k, "valid"), 0, x)
+    x = np.apply_along_axis(lambda a: np.convolve(a, k, "valid"), 1, x)
+    return x.astype(np.float32)
+
+
+def _np_response(search, templ):
+    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centred on
+    a cell corner."""
+    h, w, _ = search.shape
+    k, kw, _ = templ.shape
+    t = templ - templ.mean(axis=(0, 1))
+    pad = np.pad(search, ((k // 2, k // 2), (kw // 2, kw // 2), (0, 0)))
+    out = np.zeros((h + 1, w + 1))
+    for i in range(h + 1):
+        for j in range(w + 1):
+            patch = pad[i:i + k, j:j + kw]
+            patch = patch - patch.mean(axis=(0, 1))
+            out[i, j] = (patch * t).sum() / (np.linalg.norm(patch) * np.linalg.norm(t) + 1e-6)
+    return out
+
+
+def test_response_matches_numpy():
+    search = _smooth_map(0)
+    templ = _smooth_map(1)[3:9, 2:8]
+    got = jax.jit(correlation.response)(search, templ)
+    np.testing.assert_allclose(got, _np_response(search, templ), atol=1e-5)
+    assert got.shape == (13, 13)
+
+
+def test_unmoved_and_shifted_targets_peak_where_they_are():
+    """The template of a map peaks on itself at the window's centre, and a target moved by
+    (-3, +2) cells peaks 3/12 left of it and 2/12 below (window fractions)."""
+    m = _smooth_map(2)
+    templ = correlation.template(m)
+    assert templ.shape == (6, 6, 8)
+    np.testing.assert_allclose(
+        correlation.peak(correlation.response(m, templ), window_influence=0.0), [0.5, 0.5])
+    moved = np.roll(m, (2, -3), axis=(0, 1))
+    got = correlation.peak(correlation.response(moved, templ), window_influence=0.0)
+    np.testing.assert_allclose(got, [0.5 - 3 / 12, 0.5 + 2 / 12], atol=1e-6)
+    # a cosine window of weight 1 overrides the response: the centre
+    np.testing.assert_allclose(correlation.peak(correlation.response(moved, templ),
+                                                window_influence=1.0), [0.5, 0.5])
+
+
+def test_peak_between_cells():
+    """A smooth bump centred between cells is found within a quarter cell (UPSAMPLE = 4)."""
+    n = 13
+    yy, xx = np.mgrid[0:n, 0:n]
+    bump = np.exp(-((xx - 7.5) ** 2 + (yy - 3.25) ** 2) / 4.0).astype(np.float32)
+    got = np.asarray(correlation.peak(jnp.asarray(bump), window_influence=0.0))
+    np.testing.assert_allclose(got, [7.5 / 12, 3.25 / 12], atol=0.25 / 12)
+
+
+def test_zoom_about_the_centre():
+    m = _smooth_map(3)
+    np.testing.assert_allclose(correlation.zoomed(m, 1.0), m, atol=1e-5)
+    point = np.zeros((12, 12, 1), np.float32)
+    point[6:8, 6:8] = 1.0  # centred on the corner (7, 7): a cell from the centre (6, 6)
+    big = np.asarray(correlation.zoomed(point, 1.5))[..., 0]
+    yy, xx = np.mgrid[0:12, 0:12] + 0.5
+    centre = [(big * xx).sum() / big.sum(), (big * yy).sum() / big.sum()]
+    np.testing.assert_allclose(centre, [7.5, 7.5], atol=0.05)  # 6 + 1.5 * 1
+    small = np.asarray(correlation.zoomed(point, 0.5))[..., 0]
+    centre = [(small * xx).sum() / small.sum(), (small * yy).sum() / small.sum()]
+    np.testing.assert_allclose(centre, [6.5, 6.5], atol=0.05)  # 6 + 1 / 2
+
+
+def _blobs(seed, zoom=1.0, n=12, channels=8, count=10):
+    """(n, n, channels) float32 samples of a continuous map (each channel a sum of Gaussian
+    blobs, sigma one cell) magnified ``zoom`` times about the map's centre."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, n, size=(channels, count, 2))
+    amp = rng.uniform(0.5, 1.5, size=(channels, count))
+    yy, xx = np.mgrid[0:n, 0:n] + 0.5
+    x, y = n / 2 + (xx - n / 2) / zoom, n / 2 + (yy - n / 2) / zoom
+    d2 = (x - pos[..., 0, None, None]) ** 2 + (y - pos[..., 1, None, None]) ** 2
+    return (amp[..., None, None] * np.exp(-d2 / 2)).sum(1).transpose(1, 2, 0).astype(np.float32)
+
+
+@pytest.mark.parametrize("change", [1 / 1.25, 1.0, 1.25])
+def test_scale_change_finds_a_grown_or_shrunk_target(change):
+    templ = correlation.template(_blobs(4))
+    search = _blobs(4, change)
+    got = correlation.scale_change(search, templ, step=jnp.float32(1.25),
+                                   penalty=jnp.float32(0.99))
+    assert float(got) == pytest.approx(change)
+    # a penalty of 0 keeps the size whatever the response says
+    kept = correlation.scale_change(search, templ, step=jnp.float32(1.25),
+                                    penalty=jnp.float32(0.0))
+    assert float(kept) == 1.0
+
+
+def test_odd_shapes_are_refused():
+    with pytest.raises(ValueError, match="not multiples of 4"):
+        correlation.template(np.zeros((10, 12, 3), np.float32))
+    with pytest.raises(ValueError, match="not even"):
+        correlation.response(np.zeros((12, 12, 3), np.float32), np.zeros((5, 6, 3), np.float32))
