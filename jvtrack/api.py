@@ -15,7 +15,8 @@ from jvtrack import sequences
 from jvtrack.trackers import driver, get_tracker
 from jvtrack.trackers.trackability import describe
 
-CHUNK = 64  # frames per compiled chunk when tracking a stream of frames
+CHUNK = 64  # frames per compiled chunk when tracking a stream of frames (at most)
+CHUNK_BYTES = 32 * 2**20  # and at most this many bytes of frames per chunk (one frame at least)
 
 
 def check_box(box, image_hw, *, what: str = "box") -> np.ndarray:
@@ -54,10 +55,13 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
 
     Args:
       frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames (tracked
-        as a stream in chunks of :data:`CHUNK` frames, so decoding can overlap tracking). An
+        as a stream in chunks of at most :data:`CHUNK` frames and :data:`CHUNK_BYTES`, so
+        decoding can overlap tracking). An
         array with 64-byte aligned data (as :func:`jvtrack.sequences.load_frames` returns, or
         :func:`jvtrack.sequences.empty_frames` makes) is read in place; any other is copied
-        once first (measured: 0.19x the tracking speed for 1440 x 960 frames).
+        into aligned chunks as a stream is, each while the one before it is tracked (the same
+        boxes; ``benchmarks/frames_in_place.py`` measures both), or at once when it holds at
+        most :data:`CHUNK` frames.
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).
@@ -94,10 +98,22 @@ def track_outputs(frames, box, *, method: str = "color", config=None, params=Non
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     if frames.shape[0] == 1:
         return _first_row(tracker, frames[0], box, hw, options)
-    # in place when 64-byte aligned (sequences.empty_frames); the call blocks until done with it
+    if not in_place(frames):
+        if len(frames) > CHUNK:  # copied into aligned chunks, each while the last is tracked
+            return _track_stream(iter(frames), box, tracker, options)
+        aligned = sequences.empty_frames(frames.shape)  # short: one copy
+        aligned[...] = frames
+        frames = aligned
+    # read in place (sequences.empty_frames); the call blocks until done with it
     frames = jax.device_put(frames, may_alias=True)
     outs = driver.track_sequence(tracker, frames, box, jnp.int32(frames.shape[0]), hw, **options)
     return _with_first_row(box, outs)
+
+
+def in_place(frames: np.ndarray) -> bool:
+    """Whether ``jax.device_put`` on the CPU reads ``frames`` in place: C-contiguous data
+    starting on a 64-byte boundary (:func:`jvtrack.sequences.empty_frames`)."""
+    return frames.flags.c_contiguous and frames.ctypes.data % 64 == 0
 
 
 def _first_row(tracker, frame, box, image_hw, options):
@@ -126,20 +142,25 @@ def trackability(frame, box, *, method: str = "color", config=None, params=None,
     return describe(tracker.trackability(frame, box, hw, **options))
 
 
-def _track_stream(frames: Iterable, box, tracker, options, chunk: int = CHUNK):
+def _track_stream(frames: Iterable, box, tracker, options):
     first = next(frames, None)
     if first is None:
         raise ValueError("frames holds no frames")
     first = check_frames(np.asarray(first)[None], what="frame 0")[0]
+    chunk = max(1, min(CHUNK, CHUNK_BYTES // first.nbytes))
     box = check_box(box, first.shape[:2])
     hw = jnp.asarray(first.shape[:2], jnp.int32)
     carry = driver.init_state(tracker, first, box, hw, **options)
-    # Each chunk goes to a fresh buffer and its result stays on the device until the end: the
-    # dispatch is asynchronous, so the next chunk is decoded while this one is tracked.
+    # Two buffers take turns: the dispatch is asynchronous, so one chunk is filled while the
+    # other is tracked; a buffer is refilled once the chunk read from it is done (fresh buffers
+    # for every chunk cost a page fault per 4 KiB written: 0.4x the tracking speed at 720p).
+    buffers = [sequences.empty_frames((chunk, *first.shape)) for _ in range(2)]
     chunks = []
     done = False
     while not done:
-        buffer = sequences.empty_frames((chunk, *first.shape))
+        buffer = buffers[len(chunks) % 2]
+        if len(chunks) >= 2:
+            jax.block_until_ready(chunks[-2][0])
         n = 0
         for frame in frames:
             if frame.shape != first.shape or frame.dtype != np.uint8:
@@ -152,7 +173,7 @@ def _track_stream(frames: Iterable, box, tracker, options, chunk: int = CHUNK):
         done = n < chunk
         if n:
             buffer[n:] = 0
-            # used in place: each chunk has its own buffer, never written again
+            # used in place, so not written again before this chunk is tracked
             chunk_frames = jax.device_put(buffer, may_alias=True)
             carry, outs = driver.track_chunk(tracker, carry, chunk_frames, jnp.int32(n), hw,
                                              **options)

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack import api
+from jvtrack import api, sequences
 from jvtrack.trackers import driver
 
 
@@ -95,6 +95,44 @@ def test_stream_equals_array_across_chunks():
     np.testing.assert_allclose(
         api.track(iter(frames), box, method="toy"), api.track(frames, box, method="toy"), atol=1e-5
     )
+
+
+def test_stream_chunks_bounded_in_bytes(monkeypatch):
+    """Chunks hold at most CHUNK_BYTES of frames (here 3 frames: 7 chunks through the two
+    buffers that take turns), with the array's boxes."""
+    frames, box = _blob_sequence(20, 30, 40, 4)
+    monkeypatch.setattr(api, "CHUNK_BYTES", 3 * frames[0].nbytes + 5)
+    calls = []
+    chunk = driver.track_chunk
+    monkeypatch.setattr(driver, "track_chunk",
+                        lambda *a, **k: calls.append(a[2].shape[0]) or chunk(*a, **k))
+    np.testing.assert_array_equal(api.track(iter(frames), box, method="toy"),
+                                  api.track(frames, box, method="toy"))
+    assert calls == [3] * 7  # frames 1..19 after the first
+
+
+def test_ordinary_arrays_are_tracked_in_aligned_chunks(monkeypatch):
+    """An array XLA cannot read in place (off a 64-byte boundary, or not contiguous) of more
+    than CHUNK frames goes through the chunked copy, with the aligned array's boxes."""
+    frames, box = _blob_sequence(api.CHUNK + 5, 30, 40, 2)
+    aligned = sequences.empty_frames(frames.shape)
+    aligned[...] = frames
+    shifted = sequences.empty_frames((frames.size + 1,))[1:].reshape(frames.shape)
+    shifted[...] = frames
+    strided = np.zeros((frames.shape[0], 30, 80, 3), np.uint8)[:, :, ::2]
+    strided[...] = frames
+    assert api.in_place(aligned) and not api.in_place(shifted) and not api.in_place(strided)
+    calls = []
+    stream = api._track_stream
+    monkeypatch.setattr(api, "_track_stream", lambda *a, **k: calls.append(1) or stream(*a, **k))
+    want = api.track(aligned, box, method="toy")
+    assert not calls
+    for frames in (shifted, strided):
+        np.testing.assert_array_equal(api.track(frames, box, method="toy"), want)
+    assert len(calls) == 2
+    # at most CHUNK frames: copied at once, tracked as one sequence
+    np.testing.assert_array_equal(api.track(shifted[:9], box, method="toy"), want[:9])
+    assert len(calls) == 2
 
 
 def test_track_many_equals_loop():
