@@ -70,7 +70,7 @@ def vmapped_fps(method, seqs, frames):
         jnp.asarray(lengths),
         jnp.asarray(hws),
     )
-    options = dict(config=tracker.default_config, params=tracker.default_params())
+    _, options = api.tracker_options(method, None, None, None)  # with the weights, if any
     jax.block_until_ready(driver.track_batch(*args, **options))
     start = time.perf_counter()
     jax.block_until_ready(driver.track_batch(*args, **options))
