@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -45,11 +46,11 @@ def median_ms(fn, *args, repeats: int) -> float:
     return 1e3 * float(np.median(times))
 
 
-def _grouped_features(weights, rgb):
-    """The backbone with depthwise layers as XLA grouped convolutions (for comparison only)."""
-    original = efficientnet.Depthwise.__call__
+class _GroupedDepthwise(efficientnet.Depthwise):
+    """A depthwise layer as an XLA grouped convolution (same parameters)."""
 
-    def grouped(self, x):
+    @nn.compact
+    def __call__(self, x):
         k, s, c = self.kernel_size, self.stride, x.shape[-1]
         kernel = self.param("kernel", jax.nn.initializers.zeros, (k, k, c))
         bias = self.param("bias", jax.nn.initializers.zeros, (c,))
@@ -58,11 +59,16 @@ def _grouped_features(weights, rgb):
                                             feature_group_count=c,
                                             dimension_numbers=("NHWC", "HWIO", "NHWC")) + bias
 
-    efficientnet.Depthwise.__call__ = grouped
+
+def _grouped_features(weights, rgb):
+    """The backbone compiled with depthwise layers as grouped convolutions (comparison only):
+    the blocks look ``Depthwise`` up in their module when traced."""
+    original = efficientnet.Depthwise
+    efficientnet.Depthwise = _GroupedDepthwise
     try:
         return jax.jit(efficientnet.features).lower(weights, rgb).compile()
     finally:
-        efficientnet.Depthwise.__call__ = original
+        efficientnet.Depthwise = original
 
 
 def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:

@@ -17,8 +17,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jvtrack.kernels import integral
-
 EPS = 1e-6
 UPSAMPLE = 4  # points per response cell at which the peak is looked for (cubic)
 
@@ -32,28 +30,33 @@ def template(feats):
     return feats[h // 4: h - h // 4, w // 4: w - w // 4]
 
 
+def _band(n: int, k: int):
+    """(n + 1, n) float32 0/1: row i selects the cells [i - k/2, i + k/2) of an axis of n."""
+    i, y = jnp.arange(n + 1)[:, None], jnp.arange(n)[None, :]
+    return ((y >= i - k // 2) & (y < i + k // 2)).astype(jnp.float32)
+
+
 def response(search, templ):
     """Normalized cross-correlation (h + 1, w + 1) in [-1, 1] of the template (k, kw, C), k and
     kw even, with each (k, kw) patch of the search map (h, w, C) (zeros beyond it), both made
     zero-mean per channel: element (i, j) is the patch centred on the cell corner (i, j),
-    window fraction ``(j / w, i / h)``, so an unmoved target peaks at the centre (h/2, w/2)."""
+    window fraction ``(j / w, i / h)``, so an unmoved target peaks at the centre (h/2, w/2).
+
+    Written as matrix products (XLA:CPU runs this small convolution and window sums several
+    times slower): every padded cell against every template cell in one product, then the 36
+    shifted diagonals summed; patch sums through 0/1 band matrices."""
     k, kw = templ.shape[:2]
     if k % 2 or kw % 2:
         raise ValueError(f"correlation.response: template sides {k} x {kw} are not even")
-    h, w = search.shape[:2]
+    h, w, c = search.shape
     t = templ - templ.mean(axis=(0, 1))
-    xt = jax.lax.conv_general_dilated(search[None], t[..., None], (1, 1),
-                                      ((k // 2, k // 2), (kw // 2, kw // 2)),
-                                      dimension_numbers=("NHWC", "HWIO", "NHWC"))[0, ..., 0]
-    # patch sums per channel and of squares, from integral images; x . t = x0 . t (t zero-mean)
-    i, j = jnp.arange(h + 1)[:, None], jnp.arange(w + 1)[None, :]
-
-    def patch_sums(x):
-        return integral.box_sums(integral.integral_image(x), j - kw // 2, i - k // 2,
-                                 j + kw // 2, i + k // 2)
-
-    sums = jax.vmap(patch_sums, in_axes=2, out_axes=2)(search)
-    energy = patch_sums(jnp.sum(search * search, axis=-1)) - jnp.sum(sums**2, -1) / (k * kw)
+    padded = jnp.pad(search, ((k // 2, k // 2), (kw // 2, kw // 2), (0, 0)))
+    pairs = (padded.reshape(-1, c) @ t.reshape(-1, c).T).reshape(h + k, w + kw, k, kw)
+    xt = sum(pairs[dy:dy + h + 1, dx:dx + w + 1, dy, dx] for dy in range(k) for dx in range(kw))
+    # x . t = x0 . t (t is zero-mean); |x0|^2 from the patch sums of x^2 and of each channel
+    rows, cols = _band(h, k), _band(w, kw)
+    sums = jnp.einsum("iy,yxc,jx->ijc", rows, search, cols)
+    energy = rows @ jnp.sum(search * search, axis=-1) @ cols.T - jnp.sum(sums**2, -1) / (k * kw)
     return xt / (jnp.sqrt(jnp.maximum(energy, 0.0)) * jnp.linalg.norm(t) + EPS)
 
 
