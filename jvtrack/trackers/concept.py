@@ -23,7 +23,7 @@ Per frame, on one search window twice the previous box (6.5):
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
    a) (:func:`correlated`, :func:`combined`). Measured (docs/decisions.md): the trained
    regression localizer, from the true previous box, is no better than not moving, and its size
-   drifts; the correlation localizer holds the targets (mean AUC 0.36 -> 0.6 on the six).
+   drifts; the correlation localizer holds the targets (mean AUC 0.362 -> 0.631 on the six).
 5. **Quality (6.5, 6.3.3).** ``score`` is the rescaled (6.4) score of the concept's heat map for
    the new box (:func:`jvtrack.networks.concept.quality`). Reading chosen for the gate: "the
    predict scores are proportional to initial scores ... we can use the initial score to
