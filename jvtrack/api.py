@@ -56,12 +56,11 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
     Args:
       frames: (T, H, W, 3) uint8 RGB array, or an iterable of (H, W, 3) uint8 RGB frames (tracked
         as a stream in chunks of at most :data:`CHUNK` frames and :data:`CHUNK_BYTES`, so
-        decoding can overlap tracking). An
-        array with 64-byte aligned data (as :func:`jvtrack.sequences.load_frames` returns, or
-        :func:`jvtrack.sequences.empty_frames` makes) is read in place; any other is copied
-        into aligned chunks as a stream is, each while the one before it is tracked (the same
-        boxes; ``benchmarks/frames_in_place.py`` measures both), or at once when it holds at
-        most :data:`CHUNK` frames.
+        decoding can overlap tracking). An array with 64-byte aligned data (as
+        :func:`jvtrack.sequences.load_frames` returns, or :func:`jvtrack.sequences.empty_frames`
+        makes) is read in place; any other is copied into aligned chunks as a stream is, each
+        while the one before it is tracked (the same boxes; ``benchmarks/frames_in_place.py``
+        measures both), or at once when it holds at most :data:`CHUNK` frames.
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).

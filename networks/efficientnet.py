@@ -51,7 +51,6 @@ FEATURES = 1280  # channels of the last feature map (the head conv)
 CLASSES = 1000
 STRIDE = 32  # input pixels per feature-map cell
 MID_BLOCK = 10  # the last stride-16 block (112 channels): the correlation tower's output
-MID_STRIDE = 16
 MEAN = (0.485, 0.456, 0.406)  # RGB normalization of the weights' training (x/255 - mean) / std
 STD = (0.229, 0.224, 0.225)
 
