@@ -43,7 +43,7 @@ def response(search, templ):
     window fraction ``(j / w, i / h)``, so an unmoved target peaks at the centre (h/2, w/2).
 
     Written as matrix products (XLA:CPU runs this small convolution and window sums several
-    times slower): every padded cell against every template cell in one product, then the 36
+    times slower): every padded cell against every template cell in one product, then the k * kw
     shifted diagonals summed; patch sums through 0/1 band matrices."""
     k, kw = templ.shape[:2]
     if k % 2 or kw % 2:
@@ -94,12 +94,14 @@ def zoomed(feats, factor):
         jnp.stack([h / 2 * (1 - f), w / 2 * (1 - f)]), "linear", antialias=False)
 
 
-def scale_change(search, templ, *, step, penalty):
+def scale_change(search, templ, resp, *, step, penalty):
     """The target's size change () float32 in {1 / step, 1, step}: the one whose zoomed search
     map (``zoomed(search, 1 / s)``) peaks highest in the cosine-windowed response, a change's
-    peak multiplied by ``penalty`` (< 1)."""
+    peak multiplied by ``penalty`` (< 1). ``resp`` is :func:`response` of ``search`` itself
+    (the unchanged size, whose peak the caller also needs): only the two changes are zoomed."""
     hann = cosine_window(search.shape[0] + 1, search.shape[1] + 1)
     scales = jnp.stack([1.0 / step, jnp.ones_like(step), step])
-    peaks = jax.vmap(lambda s: (response(zoomed(search, 1.0 / s), templ) * hann).max())(scales)
-    peaks = peaks * jnp.stack([penalty, jnp.ones_like(penalty), penalty])
+    changed = jax.vmap(lambda f: (response(zoomed(search, f), templ) * hann).max())(
+        jnp.stack([step, 1.0 / step]))  # the zooms 1 / s of s = 1 / step and s = step
+    peaks = jnp.stack([changed[0] * penalty, (resp * hann).max(), changed[1] * penalty])
     return scales[jnp.argmax(peaks)]

@@ -242,7 +242,7 @@ def correlated(win: Window, heat, template, params: ConceptParams):
     resp = correlation.response(win.mid, template)
     c = 0.5 * (correlation.peak(resp, window_influence=params.window_influence)
                + cam.mass_centre(heat))
-    s = correlation.scale_change(win.mid, template, step=params.scale_step,
+    s = correlation.scale_change(win.mid, template, resp, step=params.scale_step,
                                  penalty=params.scale_penalty)
     b = params.size_rate
     half = jnp.full((2,), 0.25 * (b + (1.0 - b) * s), jnp.float32)

@@ -96,11 +96,12 @@ def _blobs(seed, zoom=1.0, n=12, channels=8, count=10):
 def test_scale_change_finds_a_grown_or_shrunk_target(change):
     templ = correlation.template(_blobs(4))
     search = _blobs(4, change)
-    got = correlation.scale_change(search, templ, step=jnp.float32(1.25),
+    resp = correlation.response(search, templ)
+    got = correlation.scale_change(search, templ, resp, step=jnp.float32(1.25),
                                    penalty=jnp.float32(0.99))
     assert float(got) == pytest.approx(change)
     # a penalty of 0 keeps the size whatever the response says
-    kept = correlation.scale_change(search, templ, step=jnp.float32(1.25),
+    kept = correlation.scale_change(search, templ, resp, step=jnp.float32(1.25),
                                     penalty=jnp.float32(0.0))
     assert float(kept) == 1.0
 

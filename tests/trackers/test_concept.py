@@ -133,7 +133,7 @@ def test_correlated_box(sequence, weights):
     resp = correlation.response(win.mid, state.template)
     c = 0.5 * (np.asarray(correlation.peak(resp, window_influence=params.window_influence))
                + np.asarray(concept.cam.mass_centre(heat)))
-    s = float(correlation.scale_change(win.mid, state.template, step=params.scale_step,
+    s = float(correlation.scale_change(win.mid, state.template, resp, step=params.scale_step,
                                        penalty=params.scale_penalty))
     half = 0.25 * (0.5 + 0.5 * s)
     np.testing.assert_allclose(got, np.concatenate([c - half, c + half]), atol=1e-6)
@@ -141,7 +141,7 @@ def test_correlated_box(sequence, weights):
                             CFG)
     resp = correlation.response(first.mid, state.template)
     np.testing.assert_allclose(correlation.peak(resp, window_influence=0.0), [0.5, 0.5])
-    assert float(correlation.scale_change(first.mid, state.template, step=params.scale_step,
+    assert float(correlation.scale_change(first.mid, state.template, resp, step=params.scale_step,
                                           penalty=params.scale_penalty)) == 1.0
 
 
