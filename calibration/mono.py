@@ -6,7 +6,7 @@ Pipeline (all JAX, float64): per-view homographies by normalized DLT; intrinsics
 intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``,
 minimizing pixel reprojection error - the same model and cost as ``cv2.calibrateCamera`` with
 flags 0. ``calibrate`` is jitted, vmappable over independent problems of the same shape, and
-differentiable (reverse mode) w.r.t. the observed corners through jaxopt's implicit diff.
+differentiable (reverse mode) w.r.t. the observed corners (implicit differentiation).
 
 ``calibrate`` does not switch on float64: call it under ``jax.enable_x64(True)`` (as
 ``calibrate_views`` and the CLI do) and pass float64 arrays; in float32 it runs but is not
@@ -188,6 +188,23 @@ def residuals(x, object_points, corners):
     return (project_views(intrinsics, rvecs, tvecs, object_points) - corners).ravel()
 
 
+def _view_residuals(intrinsics, pose, object_points, corners):
+    """One view's residuals (N * 2,) px: intrinsics (9,), pose (6,) [rvec, tvec]."""
+    return (camera.project(object_points, pose[:3], pose[3:], intrinsics) - corners).ravel()
+
+
+def linearize(x, object_points, corners):
+    """``lm.Linearization`` of ``residuals`` from per-view Jacobian blocks (15 tangents a view:
+    the intrinsics and the view's pose; ``lm.shared_and_views``)."""
+    intrinsics, rvecs, tvecs = unpack(x)
+    poses = jnp.concatenate([rvecs, tvecs], axis=-1)
+    in_axes = (None, 0, None, 0)
+    r = jax.vmap(_view_residuals, in_axes)(intrinsics, poses, object_points, corners)
+    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), in_axes)(
+        intrinsics, poses, object_points, corners)
+    return lm.shared_and_views(r, j_shared, j_views)
+
+
 @functools.partial(jax.jit, static_argnames=("maxiter",))
 def calibrate(object_points, corners, image_size, *, maxiter=100):
     """Calibrate one camera from V views of a planar board.
@@ -204,12 +221,12 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         raise ValueError(f"corners: need at least {MIN_VIEWS} views, got {corners.shape[0]}")
     intrinsics0, rvecs0, tvecs0, homographies = initial_estimate(object_points, corners, image_size)
     x0 = pack(intrinsics0, rvecs0, tvecs0)
-    result = lm.solve(
-        residuals, x0, object_points, corners, maxiter=maxiter, stop_criterion="madsen-nielsen"
-    )
+    result = lm.solve(residuals, x0, object_points, corners, linearize=linearize,
+                      maxiter=maxiter)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)
-    cov = lm.covariance(residuals, result.params, object_points, corners)
+    cov = lm.covariance(linearize(result.params, object_points, corners),
+                        camera.INTRINSICS_SIZE, view_size=camera.POSE_SIZE)
     angle = max_board_angle(homographies, image_size)
     return MonoCalibration(
         intrinsics=intrinsics,
@@ -217,7 +234,7 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         tvecs=tvecs,
         rms=jnp.sqrt(jnp.mean(sq)),
         per_view_rms=jnp.sqrt(jnp.mean(sq, axis=-1)),
-        covariance=cov[: camera.INTRINSICS_SIZE, : camera.INTRINSICS_SIZE],
+        covariance=cov,
         converged=result.converged,
         iterations=result.iterations,
         degenerate=angle < MIN_BOARD_ANGLE_DEG,

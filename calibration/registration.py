@@ -100,7 +100,7 @@ def register_camera(world_points, image_points, intrinsics, *, init=None, maxite
         init = jnp.concatenate([opk, center])
     result = lm.solve(
         collinearity_residuals, init, world_points, image_points, intrinsics,
-        maxiter=maxiter, stop_criterion="madsen-nielsen",
+        maxiter=maxiter,
     )
     opk, center = result.params[:3], result.params[3:]
     r, tvec = rotation.opk_to_opencv(opk, center)

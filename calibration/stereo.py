@@ -78,6 +78,28 @@ def residuals(x, object_points, corners_left, corners_right):
     return jnp.concatenate([left.ravel(), right.ravel()])
 
 
+def _view_residuals(shared, pose, object_points, corners_left, corners_right):
+    """One view's residuals (4N,) px, left then right: shared (24,) [intr_left, intr_right,
+    rvec, tvec], pose (6,) the board in the left camera."""
+    n = camera.INTRINSICS_SIZE
+    left = camera.project(object_points, pose[:3], pose[3:], shared[:n]) - corners_left
+    r = rotation.rodrigues_to_matrix(shared[2 * n : 2 * n + 3])
+    cam = camera.transform(object_points, pose[:3], pose[3:]) @ r.T + shared[2 * n + 3 :]
+    right = camera.project_camera_points(cam, shared[n : 2 * n]) - corners_right
+    return jnp.concatenate([left.ravel(), right.ravel()])
+
+
+def linearize(x, object_points, corners_left, corners_right):
+    """``lm.Linearization`` of the same residuals (ordered by view) from per-view Jacobian
+    blocks: 30 tangents a view (``lm.shared_and_views``)."""
+    poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
+    in_axes = (None, 0, None, 0, 0)
+    data = (x[:_N_CAMERA], poses, object_points, corners_left, corners_right)
+    r = jax.vmap(_view_residuals, in_axes)(*data)
+    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), in_axes)(*data)
+    return lm.shared_and_views(r, j_shared, j_views)
+
+
 def initial_relative_pose(rvecs_left, tvecs_left, rvecs_right, tvecs_right):
     """Relative pose (rvec (3,), tvec (3,)) from per-view board poses of both cameras."""
     rl = rotation.rodrigues_to_matrix(rvecs_left)
@@ -99,13 +121,12 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
     object_points: (N, 3); corners_left, corners_right: (V, N, 2) px; degenerate: () bool
     carried into the result. Returns StereoCalibration.
     """
-    result = lm.solve(
-        residuals, x0, object_points, corners_left, corners_right,
-        maxiter=maxiter, stop_criterion="madsen-nielsen",
-    )
+    result = lm.solve(residuals, x0, object_points, corners_left, corners_right,
+                      linearize=linearize, maxiter=maxiter)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
-    cov = lm.covariance(residuals, result.params, object_points, corners_left, corners_right)
+    cov = lm.covariance(linearize(result.params, object_points, corners_left, corners_right),
+                        _N_CAMERA, view_size=camera.POSE_SIZE)
     return StereoCalibration(
         intrinsics_left=il,
         intrinsics_right=ir,
@@ -118,7 +139,7 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
         rms_left=jnp.sqrt(jnp.mean(sq[0])),
         rms_right=jnp.sqrt(jnp.mean(sq[1])),
         per_view_rms=jnp.sqrt(jnp.mean(sq, axis=-1)).T,
-        covariance=cov[:_N_CAMERA, :_N_CAMERA],
+        covariance=cov,
         converged=result.converged,
         iterations=result.iterations,
         degenerate=degenerate,

@@ -72,7 +72,7 @@ def triangulate(uv, intrinsics, rvecs, tvecs, *, visible=None, maxiter=20):
     def refine(x0, uv_n, vis_n):
         return lm.solve(
             reprojection_residuals, x0, uv_n, intrinsics, rvecs, tvecs, vis_n,
-            maxiter=maxiter, stop_criterion="madsen-nielsen",
+            maxiter=maxiter,
         )
 
     result = jax.vmap(refine, in_axes=(0, 1, 1))(start, uv, visible)

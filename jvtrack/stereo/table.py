@@ -123,7 +123,7 @@ def _stereo_residuals(x, world, obs_l, obs_r, intr_l, intr_r, r_lr, t_lr):
 @jax.jit
 def _refine_stereo(x0, world, obs_l, obs_r, intr_l, intr_r, r_lr, t_lr):
     return lm.solve(_stereo_residuals, x0, world, obs_l, obs_r, intr_l, intr_r, r_lr, t_lr,
-                    maxiter=50, stop_criterion="madsen-nielsen").params
+                    maxiter=50).params
 
 
 def _matrix(rvec, tvec):
