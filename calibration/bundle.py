@@ -36,7 +36,7 @@ through its optimality condition (below).
 
 Gradients (reverse mode: ``jax.grad``, ``jax.vjp``) reach ``obs``, ``f_scale`` and the initial
 values of fixed parameters, by implicit differentiation of ``grad cost(x*) = 0`` on the free
-parameters (``_implicit_solve``: a dense Hessian solve for small problems, CG beyond). They
+parameters (``lm.implicit_solve``: a dense Hessian solve for small problems, CG beyond). They
 need a problem without gauge freedom (hold enough cameras fixed): otherwise the Hessian is
 singular.
 
@@ -57,25 +57,20 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxopt import implicit_diff, linear_solve
+from jaxopt import implicit_diff
 
-from jvtrack.calibration import schur
+from jvtrack.calibration import lm, schur
 from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals, distort_project
+from jvtrack.calibration.lm import TERMINATIONS  # noqa: F401 (bundle.TERMINATIONS)
 from jvtrack.calibration.rotation import rodrigues_to_matrix
 
 LOSSES = ("linear", "huber", "cauchy")
 LINEAR_SOLVERS = ("auto", "dense", "pcg")
-TERMINATIONS = ("running", "function_tolerance", "gradient_tolerance", "parameter_tolerance",
-                "max_iterations", "no_progress")
 # "auto" takes the dense solve up to 1,800 camera unknowns and 2 pairs of observations of one
 # point per observation: forming S costs 81 multiply-adds x 3 per pair, so on long tracks PCG is
 # cheaper (ladybug, 3.9 pairs per observation: dense step 0.76 s, PCG step 0.11 s of CPU)
 DENSE_MAX_CAMERAS = 200
 DENSE_MAX_PAIRS_PER_OBSERVATION = 2.0
-MIN_RELATIVE_DECREASE = 1e-3  # Ceres' min_relative_decrease
-INITIAL_RADIUS, MAX_RADIUS, MIN_RADIUS = 1e4, 1e16, 1e-32  # Ceres' trust region defaults
-MIN_DIAGONAL, MAX_DIAGONAL = 1e-6, 1e32  # Ceres' min_lm_diagonal, max_lm_diagonal
-IMPLICIT_DENSE_MAX = 3000  # gradients: dense Hessian solve up to this many unknowns
 
 
 class BundleResult(NamedTuple):
@@ -209,7 +204,7 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
     gradient is that of the result.
     """
     num_points = (x0.shape[0] - CAMERA_SIZE * num_cameras) // POINT_SIZE
-    ftol, gtol, ptol, pcg_tol = tolerances
+    gtol, pcg_tol = tolerances[1], tolerances[3]
     data = (cam_idx, pt_idx, obs, f_scale, loss_code)
     free_c, free_p = _split(free, num_cameras)
     m = obs.shape[0]
@@ -237,10 +232,10 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
 
     def try_step(state):
         lin = state.lin
-        diag_c = jnp.clip(jnp.diagonal(lin.blocks.u, axis1=1, axis2=2), MIN_DIAGONAL,
-                          MAX_DIAGONAL) / state.radius
-        diag_p = jnp.clip(jnp.diagonal(lin.blocks.v, axis1=1, axis2=2), MIN_DIAGONAL,
-                          MAX_DIAGONAL) / state.radius
+        diag_c = jnp.clip(jnp.diagonal(lin.blocks.u, axis1=1, axis2=2), lm.MIN_DIAGONAL,
+                          lm.MAX_DIAGONAL) / state.radius
+        diag_p = jnp.clip(jnp.diagonal(lin.blocks.v, axis1=1, axis2=2), lm.MIN_DIAGONAL,
+                          lm.MAX_DIAGONAL) / state.radius
         if linear_solver == "dense":
             dc, dp = schur.dense_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
                                       pt_idx, pairs)
@@ -253,27 +248,13 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
         j_step = schur.mat_vec(lin.jc, dc[cam_idx]) + schur.mat_vec(lin.jp, dp[pt_idx])
         model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
                        + 0.5 * jnp.sum(j_step ** 2))
-        finite = jnp.isfinite(new_cost) & jnp.isfinite(model_drop) & jnp.all(jnp.isfinite(dx))
-        drop = state.cost - new_cost
-        rho = drop / jnp.where(model_drop > 0, model_drop, 1.0)
-        accepted = finite & (model_drop > 0) & (rho > MIN_RELATIVE_DECREASE)
-        radius = jnp.where(
-            accepted,
-            jnp.minimum(state.radius / jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3),
-                        MAX_RADIUS),
-            state.radius / state.nu)
-        iteration = state.iteration + 1
-        status = jnp.select(
-            [finite & (jnp.abs(drop) <= ftol * state.cost),
-             finite & (jnp.linalg.norm(dx) <= ptol * (jnp.linalg.norm(state.x) + ptol)),
-             radius < MIN_RADIUS,
-             iteration >= maxiter],
-            [1, 3, 5, 4], 0)
+        accepted, radius, nu, status = lm.trust_region_update(
+            state.radius, state.nu, state.cost, new_cost, model_drop, dx, state.x,
+            state.iteration, tolerances, maxiter=maxiter)
         return state._replace(
             x=jnp.where(accepted, candidate, state.x),
             cost=jnp.where(accepted, new_cost, state.cost),
-            stale=accepted, radius=radius, nu=jnp.where(accepted, 2.0, 2.0 * state.nu),
-            iteration=iteration, status=status)
+            stale=accepted, radius=radius, nu=nu, iteration=state.iteration + 1, status=status)
 
     def body(state):
         lin = jax.lax.cond(state.stale, relinearize, lambda s: s.lin, state)
@@ -291,22 +272,10 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
                            jnp.zeros((num_points, POINT_SIZE), dtype)),
         jnp.zeros((num_cameras, CAMERA_SIZE), dtype), jnp.zeros((num_points, POINT_SIZE), dtype))
     state = _State(x0, _cost(x0, *data, num_cameras=num_cameras), zeros_lin, jnp.asarray(True),
-                   jnp.asarray(INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
+                   jnp.asarray(lm.INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
                    jnp.asarray(0))
     state = jax.lax.while_loop(lambda s: (s.status == 0) | s.stale, body, state)
     return state.x, (state.iteration, state.status, gradient_max(state.lin))
-
-
-def _implicit_solve(matvec, b):
-    """The linear solve of implicit differentiation, ``A u = b`` with ``A`` the Hessian of the
-    cost on the free parameters (identity on the held ones). Dense LU up to
-    ``IMPLICIT_DENSE_MAX`` unknowns: the Hessian mixes focal lengths (~500 px) with ``k2``
-    (~1e-2) and unpreconditioned CG does not converge on it; CG beyond (large problems, then
-    only as accurate as CG gets)."""
-    n = b.shape[0]
-    if n <= IMPLICIT_DENSE_MAX:
-        return jnp.linalg.solve(jax.vmap(matvec)(jnp.eye(n, dtype=b.dtype)).T, b)
-    return linear_solve.solve_cg(matvec, b, maxiter=10 * n)
 
 
 @functools.partial(jax.jit, static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
@@ -330,7 +299,7 @@ def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_poi
                             num_cameras=num_cameras)
         return jnp.where(free, g, x - anchor)
 
-    @implicit_diff.custom_root(optimality, has_aux=True, solve=_implicit_solve)
+    @implicit_diff.custom_root(optimality, has_aux=True, solve=lm.implicit_solve)
     def solve(init, anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances):
         x0 = jnp.where(free, init, anchor)
         return _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances,
