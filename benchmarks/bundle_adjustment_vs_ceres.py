@@ -8,9 +8,9 @@ point behind its camera, so every solver runs on the problem without the points 
 that observes them (ladybug: 10 points, 31 observations) and every final cost is the same numpy
 BAL residual of the returned cameras and points. ``--full`` also runs jvtrack on the full
 problem (its own cost). Times are wall clock (and CPU time: this machine is shared) of the solve
-alone; jvtrack's compile is reported apart. Ceres runs LM with SPARSE_SCHUR and with
-ITERATIVE_SCHUR + SCHUR_JACOBI, one thread, function tolerance 1e-6 (as jvtrack's default);
-SciPy ``least_squares`` with ftol 1e-6.
+alone; jvtrack's compile is reported apart, and once more with XLA's default emitters. Ceres
+runs LM with SPARSE_SCHUR and with ITERATIVE_SCHUR + SCHUR_JACOBI, one thread, function
+tolerance 1e-6 (as jvtrack's default); SciPy ``least_squares`` with ftol 1e-6.
 
 Targets (issue 14): jvtrack solve <= 2x Ceres SPARSE_SCHUR, final cost within 0.5% of Ceres',
 compile <= 5 s.
@@ -25,11 +25,13 @@ import jax
 import numpy as np
 from bundle_adjustment_peers import bal_cost, front_subset, solve_ceres, solve_scipy
 
+from jvtrack.calibration import compiler_options
 from jvtrack.calibration.bal import load_bal
 from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust, timed_bundle_adjust
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 PROBLEM = DATA / "bal" / "ladybug_49_7776" / "problem-49-7776-pre.txt"
+XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
 
 
 def run_jvtrack(problem, **options):
@@ -94,6 +96,10 @@ def main() -> None:
           f"{cost_ratio:.5f} {'met' if abs(cost_ratio - 1) <= 5e-3 else 'MISSED'}; "
           f"compile <= 5 s: {jv['compile_seconds']:.2f} s "
           f"{'met' if jv['compile_seconds'] <= 5 else 'MISSED'}", flush=True)
+    _, default_s, _ = timed_bundle_adjust(*problem, xla_options=XLA_DEFAULT)
+    print(f"jvtrack's compile with XLA's default emitters instead of "
+          f"{compiler_options.options()}: {default_s:.2f} s "
+          f"({default_s / jv['compile_seconds']:.2f}x)", flush=True)
     if args.full:
         whole = run_jvtrack(full)
         print(f"jvtrack on the full problem: {whole['iterations']} steps, final cost "

@@ -6,7 +6,9 @@ DATA_DIR defaults to ../shared/data/calibration/opencv_stereo_9x6 (9x6 inner cor
 1.0). Prints, for each camera and for the stereo pair, the parameters of both, their
 differences, and wall times: jvtrack's first call (compile + solve) apart from the mean of
 later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
-(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results).
+(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); for the left camera also the LM alone,
+jaxopt's LevenbergMarquardt against ``lm.solve``; then the compile times of
+``mono.calibrate`` and ``stereo.calibrate`` with jvtrack's XLA options and with XLA's defaults.
 """
 
 import sys
@@ -16,11 +18,50 @@ from pathlib import Path
 import cv2
 import jax
 import jax.numpy as jnp
+import jaxopt
 import numpy as np
 
-from jvtrack.calibration import chessboard, mono, stereo
+from jvtrack.calibration import chessboard, compiler_options, lm, mono, stereo
 
 REPEATS = 5
+XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
+
+
+def _compile_seconds(jitted, args, options):
+    start = time.perf_counter()
+    jitted.lower(*args).compile(compiler_options=options)
+    return time.perf_counter() - start
+
+
+def _print_jaxopt_peer(jobj, corners, jsize):
+    """The LM that ``lm.solve`` replaced: jaxopt's LevenbergMarquardt (dense Jacobian by
+    jacfwd, Cholesky, the Madsen-Nielsen stop at xtol 1e-12, gtol 1e-10) on the same residuals
+    from the same closed-form start, against ``lm.solve`` with the per-view blocks."""
+    intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners, jsize)
+    x0 = mono.pack(intrinsics0, rvecs0, tvecs0)
+    solver = jaxopt.LevenbergMarquardt(
+        residual_fun=mono.residuals, maxiter=100, xtol=1e-12, gtol=1e-10,
+        stop_criterion="madsen-nielsen", solver="cholesky", materialize_jac=True, jit=True)
+    theirs = jax.jit(lambda x: solver.run(x, jobj, corners))
+    ours = jax.jit(lambda x: lm.solve(mono.residuals, x, jobj, corners,
+                                      linearize=mono.linearize))
+    for name, fn in (("jaxopt LevenbergMarquardt", theirs), ("lm.solve", ours)):
+        out, _, seconds = _timed(lambda f=fn: _block(f(x0)), REPEATS)
+        steps = out[1].iter_num if name.startswith("jaxopt") else out.iterations
+        cost = out[1].value if name.startswith("jaxopt") else out.cost
+        print(f"  LM alone, {name}: {int(steps)} steps to cost {float(cost):.9e}, "
+              f"{seconds * 1e3:.1f} ms ({seconds * 1e3 / int(steps):.2f} ms a step)")
+
+
+def _print_compiles(jobj, cl, cr, jsize):
+    """Compile times of the two jitted entry points, jvtrack's XLA options against XLA's
+    defaults (``jvtrack.calibration.compiler_options``), each compiled afresh."""
+    for name, jitted, args in (("mono.calibrate", mono.calibrate, (jobj, cl, jsize)),
+                               ("stereo.calibrate", stereo.calibrate, (jobj, cl, cr, jsize))):
+        ours = _compile_seconds(jitted, args, compiler_options.options())
+        default = _compile_seconds(jitted, args, XLA_DEFAULT)
+        print(f"  compile {name}: {ours:.2f} s with {compiler_options.options()}, "
+              f"{default:.2f} s with XLA's default emitters ({default / ours:.2f}x)")
 
 
 def _timed(fn, repeats):
@@ -84,14 +125,13 @@ def main(data_dir):
                 f"solve {solve_s * 1e3:.1f} ms; "
                 f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
             )
+            if side == "left":
+                _print_jaxopt_peer(jobj, corners, jsize)
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
         def ours_stereo():
-            left = mono.calibrate(jobj, cl, jsize)
-            right = mono.calibrate(jobj, cr, jsize)
-            x0 = jax.jit(stereo._initial_parameters)(left, right)
-            return _block(stereo.refine(x0, jobj, cl, cr, left.degenerate | right.degenerate))
+            return _block(stereo.calibrate(jobj, cl, cr, jsize))
 
         ours, first_s, solve_s = _timed(ours_stereo, REPEATS)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
@@ -129,10 +169,13 @@ def main(data_dir):
     )
     print(f"  LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}")
     print(
-        f"  time (both mono calibrations + stereo, each side): jvtrack first call {first_s:.2f} s "
+        f"  time (cv2: both mono calibrations + stereo; jvtrack: the one jitted stereo.calibrate): "
+        f"jvtrack first call {first_s:.2f} s "
         f"(compile + solve), solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
         f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
     )
+    with jax.enable_x64(True):
+        _print_compiles(jobj, cl, cr, jsize)
 
 
 if __name__ == "__main__":

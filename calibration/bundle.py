@@ -49,7 +49,6 @@ correction, the minimized function does not).
 """
 from __future__ import annotations
 
-import functools
 import inspect
 import time
 from typing import NamedTuple
@@ -59,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxopt import implicit_diff
 
-from jvtrack.calibration import lm, schur
+from jvtrack.calibration import compiler_options, lm, schur
 from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals, distort_project
 from jvtrack.calibration.lm import TERMINATIONS  # noqa: F401 (bundle.TERMINATIONS)
 from jvtrack.calibration.rotation import rodrigues_to_matrix
@@ -278,7 +277,7 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
     return state.x, (state.iteration, state.status, gradient_max(state.lin))
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
+@compiler_options.jit(static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
 def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_points, f_scale,
                    loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
     num_cameras = cameras.shape[0]
@@ -451,11 +450,13 @@ def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_sca
         return _bundle_adjust(*args, **static)
 
 
-def timed_bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, log=None, **options):
+def timed_bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, log=None, xla_options=None,
+                        **options):
     """``bundle_adjust`` compiled ahead of time, with the compile and the solve timed apart.
 
     Args and options: as ``bundle_adjust``; log: None or a callable taking a progress message
-      (str) before the compile and before the solve.
+      (str) before the compile and before the solve; xla_options: None, or XLA compiler options
+      for this compile over ``compiler_options.options()`` (benchmarks compare them).
     Returns:
       (BundleResult, compile_seconds, solve_seconds) wall-clock seconds; the solve is the
       compiled call alone, waited on until its results are ready.
@@ -470,7 +471,7 @@ def timed_bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, log=None, **op
         log(f"compiling bundle adjustment ({len(np.asarray(obs))} observations, "
             f"{static['linear_solver']} Schur solve)...")
         start = time.perf_counter()
-        compiled = _bundle_adjust.lower(*args, **static).compile()
+        compiled = _bundle_adjust.lower(*args, **static).compile(compiler_options=xla_options)
         compile_seconds = time.perf_counter() - start
         log(f"compiled in {compile_seconds:.1f} s; solving (at most {static['maxiter']} "
             f"LM steps)...")

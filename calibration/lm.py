@@ -52,6 +52,7 @@ class LMResult(NamedTuple):
     gradient_norm: jax.Array  # () ||J^T r||_2 at params
     converged: jax.Array  # () bool, a tolerance was met within maxiter
     termination: jax.Array  # () int index into TERMINATIONS
+    linearization: Linearization  # at params, for ``covariance``; not differentiated
 
 
 class Linearization(NamedTuple):
@@ -148,9 +149,10 @@ def _cost(residual_fn, x, *args):
 
 
 def _lm(residual_fn, linearize, x0, args, tolerances, maxiter):
-    """The loop of the module docstring: (x, (iterations, status))."""
-    def relinearize(state):
-        return linearize(state.x, *args)
+    """The loop of the module docstring: (x, (iterations, status, linearization at x))."""
+    def relinearize(state):  # the cost too: no separate residual evaluation before the loop
+        lin = linearize(state.x, *args)
+        return lin, 0.5 * jnp.sum(lin.residual**2)
 
     def try_step(state):
         lin = state.lin
@@ -168,21 +170,21 @@ def _lm(residual_fn, linearize, x0, args, tolerances, maxiter):
             nu=nu, iteration=state.iteration + 1, status=status)
 
     def body(state):
-        lin = jax.lax.cond(state.stale, relinearize, lambda s: s.lin, state)
+        lin, cost = jax.lax.cond(state.stale, relinearize, lambda s: (s.lin, s.cost), state)
         small = jnp.max(jnp.abs(lin.gradient)) <= tolerances[1]
-        state = state._replace(lin=lin, stale=jnp.asarray(False),
+        state = state._replace(lin=lin, cost=cost, stale=jnp.asarray(False),
                                status=jnp.where((state.status == 0) & small, 2, state.status))
         return jax.lax.cond(state.status == 0, try_step, lambda s: s, state)
 
     shapes = jax.eval_shape(linearize, x0, *args)
     zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
     dtype = x0.dtype
-    state = _State(x0, _cost(residual_fn, x0, *args), zeros, jnp.asarray(True),
+    state = _State(x0, jnp.asarray(jnp.inf, dtype), zeros, jnp.asarray(True),
                    jnp.asarray(INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
                    jnp.asarray(0))
     # runs once more after a stop to relinearize, so the gradient is that of the result
     state = jax.lax.while_loop(lambda s: (s.status == 0) | s.stale, body, state)
-    return state.x, (state.iteration, state.status, state.lin.gradient)
+    return state.x, (state.iteration, state.status, state.lin)
 
 
 def solve(
@@ -221,7 +223,9 @@ def solve(
     def run(init, tolerances, *args):
         return _lm(residual_fn, linearize, init, args, tolerances, maxiter)
 
-    params, (iterations, status, gradient) = run(jax.lax.stop_gradient(x0), tolerances, *args)
+    params, (iterations, status, lin) = run(jax.lax.stop_gradient(x0), tolerances, *args)
+    # custom_root passes no gradient to its auxiliary outputs: say so rather than give zeros
+    lin = jax.lax.stop_gradient(lin)
     residual = residual_fn(params, *args)
     cost = 0.5 * jnp.sum(residual**2)
     return LMResult(
@@ -229,9 +233,10 @@ def solve(
         cost=cost,
         residual=residual,
         iterations=iterations,
-        gradient_norm=jnp.linalg.norm(gradient),
+        gradient_norm=jnp.linalg.norm(lin.gradient),
         converged=(status >= 1) & (status <= 3) & jnp.isfinite(cost),
         termination=status,
+        linearization=lin,
     )
 
 
@@ -250,7 +255,8 @@ def null_vector(a: jax.Array) -> jax.Array:
 def covariance(lin: Linearization, size: int, *, view_size: int | None = None) -> jax.Array:
     """The leading (size, size) block of the covariance ``(J^T J)^-1 * s^2`` at an optimum.
 
-    lin: the linearization at the optimum (``linearize(params, *args)``); size: how many leading
+    lin: the linearization at the optimum (``LMResult.linearization``, which carries no
+    gradient: the covariance is a constant under ``jax.grad``); size: how many leading
     parameters to return the covariance of; view_size: None, or P when the parameters after
     the first ``size`` are views of P each that only the leading ones couple (the layout of
     ``shared_and_views``): they are eliminated by the Schur complement, ``cov = (A_ss - A_sp

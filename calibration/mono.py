@@ -18,14 +18,13 @@ center; parallel planes stay parallel under any K) and ``degenerate`` is set whe
 angle between any two is below ``MIN_BOARD_ANGLE_DEG``. ``calibrate_views`` raises then.
 """
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.calibration import camera, lm, rotation
+from jvtrack.calibration import camera, compiler_options, lm, rotation
 
 MIN_BOARD_ANGLE_DEG = 3.0  # below this largest pairwise angle between board planes: degenerate
 MIN_VIEWS = 3
@@ -205,7 +204,7 @@ def linearize(x, object_points, corners):
     return lm.shared_and_views(r, j_shared, j_views)
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter",))
+@compiler_options.jit(static_argnames=("maxiter",))
 def calibrate(object_points, corners, image_size, *, maxiter=100):
     """Calibrate one camera from V views of a planar board.
 
@@ -225,8 +224,7 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
                       maxiter=maxiter)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)
-    cov = lm.covariance(linearize(result.params, object_points, corners),
-                        camera.INTRINSICS_SIZE, view_size=camera.POSE_SIZE)
+    cov = lm.covariance(result.linearization, camera.INTRINSICS_SIZE, view_size=camera.POSE_SIZE)
     angle = max_board_angle(homographies, image_size)
     return MonoCalibration(
         intrinsics=intrinsics,

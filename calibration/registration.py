@@ -13,13 +13,12 @@ is made with ``jnp.where`` from the points' flatness. 4 or 5 non-coplanar points
 t``, optionally with the scale s.
 """
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from jvtrack.calibration import camera, lm, mono, rotation
+from jvtrack.calibration import camera, compiler_options, lm, mono, rotation
 
 _FLAT = 1e-6  # smallest/largest singular value of centered points below this: coplanar
 
@@ -81,7 +80,7 @@ def _initial_pose(world_points, xy):
     return r, t
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter",))
+@compiler_options.jit(static_argnames=("maxiter",))
 def register_camera(world_points, image_points, intrinsics, *, init=None, maxiter=50):
     """Camera pose in the world frame from ground control points.
 
@@ -124,7 +123,7 @@ class RigidTransform(NamedTuple):
     rms: jax.Array  # () RMS of the 3D residual distances, target units
 
 
-@functools.partial(jax.jit, static_argnames=("with_scale",))
+@compiler_options.jit(static_argnames=("with_scale",))
 def rigid_transform(source, target, *, with_scale=False):
     """Least-squares rigid (or similarity) transform between matched points (Umeyama 1991).
 

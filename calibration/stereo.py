@@ -7,23 +7,26 @@ left-camera coordinates to right-camera coordinates, as ``cv2.stereoCalibrate`` 
 The cost is the pixel reprojection error in both images, the same as cv2.stereoCalibrate with
 ``CALIB_USE_INTRINSIC_GUESS`` (all five distortion coefficients free).
 
-Initial values: a mono calibration of each camera (``mono.calibrate``), the relative pose from
-the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R_l,i^T``;
-translation: the per-axis median of ``t_r,i - R t_l,i``).
+Initial values: Zhang's closed form for each camera (``mono.initial_estimate``, zero
+distortion; as ``cv2.stereoCalibrate`` initializes the intrinsics itself), the relative pose
+from the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R_l,i^T``;
+translation: the per-axis median of ``t_r,i - R t_l,i``). A mono LM of each camera first is not
+needed: on OpenCV's 9x6 sample the joint LM from the closed form reaches the same optimum (RMS
+equal to 1e-14, intrinsics to 2e-8 px) in 18 steps instead of 16, and the one jitted function
+then holds one LM instead of three (its compile: ``benchmarks/calibration_vs_opencv.py``).
 
 Like ``mono.calibrate``, ``calibrate`` is jitted, expects float64 inputs under
 ``jax.enable_x64(True)`` (``calibrate_views`` sets it), works under vmap and is differentiable
 w.r.t. the corners (reverse mode).
 """
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.calibration import camera, lm, mono, rotation
+from jvtrack.calibration import camera, compiler_options, lm, mono, rotation
 
 _N_CAMERA = 2 * camera.INTRINSICS_SIZE + camera.POSE_SIZE  # 24 parameters before the views
 
@@ -109,12 +112,19 @@ def initial_relative_pose(rvecs_left, tvecs_left, rvecs_right, tvecs_right):
     return rotation.matrix_to_rodrigues(r), t
 
 
-def _initial_parameters(left, right):
-    rvec0, tvec0 = initial_relative_pose(left.rvecs, left.tvecs, right.rvecs, right.tvecs)
-    return pack(left.intrinsics, right.intrinsics, rvec0, tvec0, left.rvecs, left.tvecs)
+def initial_parameters(object_points, corners_left, corners_right, image_size):
+    """Closed-form start of the joint LM: (x0 (24 + 6V,) (see ``pack``), degenerate () bool,
+    boards nearly parallel in either camera). Arguments as ``calibrate``."""
+    both = jax.vmap(mono.initial_estimate, in_axes=(None, 0, None))(
+        object_points, jnp.stack([corners_left, corners_right]), image_size)
+    intrinsics, rvecs, tvecs, homographies = both
+    rvec0, tvec0 = initial_relative_pose(rvecs[0], tvecs[0], rvecs[1], tvecs[1])
+    angles = jax.vmap(mono.max_board_angle, in_axes=(0, None))(homographies, image_size)
+    x0 = pack(intrinsics[0], intrinsics[1], rvec0, tvec0, rvecs[0], tvecs[0])
+    return x0, jnp.any(angles < mono.MIN_BOARD_ANGLE_DEG)
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter",))
+@compiler_options.jit(static_argnames=("maxiter",))
 def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxiter=100):
     """Joint LM from initial parameters ``x0`` (24 + 6V,) (see ``pack``).
 
@@ -125,8 +135,7 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
                       linearize=linearize, maxiter=maxiter)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
-    cov = lm.covariance(linearize(result.params, object_points, corners_left, corners_right),
-                        _N_CAMERA, view_size=camera.POSE_SIZE)
+    cov = lm.covariance(result.linearization, _N_CAMERA, view_size=camera.POSE_SIZE)
     return StereoCalibration(
         intrinsics_left=il,
         intrinsics_right=ir,
@@ -154,22 +163,17 @@ def _check_shapes(corners_left, corners_right):
         )
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter",))
+@compiler_options.jit(static_argnames=("maxiter",))
 def calibrate(object_points, corners_left, corners_right, image_size, *, maxiter=100):
     """Calibrate a stereo pair from V views of a board seen by both cameras (one jitted
-    function: mono calibrations, initial relative pose, joint LM).
+    function: closed-form start, joint LM).
 
     object_points: (N, 3) float64 board corners (z = 0), board units; corners_left,
     corners_right: (V, N, 2) float64 pixels, view i of both taken at the same time;
     image_size: (2,) [width, height] px (both cameras). Returns StereoCalibration.
     """
     _check_shapes(corners_left, corners_right)
-    # both mono calibrations as one vmapped solve: traced and compiled once, not twice
-    both = jax.vmap(functools.partial(mono.calibrate, maxiter=maxiter), in_axes=(None, 0, None))(
-        object_points, jnp.stack([corners_left, corners_right]), image_size)
-    left, right = (jax.tree_util.tree_map(lambda a, i=i: a[i], both) for i in (0, 1))
-    x0 = _initial_parameters(left, right)
-    degenerate = left.degenerate | right.degenerate
+    x0, degenerate = initial_parameters(object_points, corners_left, corners_right, image_size)
     return refine(x0, object_points, corners_left, corners_right, degenerate, maxiter=maxiter)
 
 
@@ -189,15 +193,10 @@ def calibrate_views(object_points, corners_left, corners_right, image_size, *, m
             f"both images, got {corners_left.shape[0] if corners_left.ndim == 3 else 0}"
         )
     with jax.enable_x64(True):
-        # The same steps as ``calibrate``, as separately jitted pieces: the mono calibration
-        # compiles once for both cameras (compiling ``calibrate`` whole takes much longer).
-        obj = jnp.asarray(object_points, dtype=jnp.float64)
-        size = jnp.asarray(image_size, dtype=jnp.float64)
-        cl, cr = jnp.asarray(corners_left), jnp.asarray(corners_right)
-        left = mono.calibrate(obj, cl, size, maxiter=maxiter)
-        right = mono.calibrate(obj, cr, size, maxiter=maxiter)
-        x0 = jax.jit(_initial_parameters)(left, right)
-        result = refine(x0, obj, cl, cr, left.degenerate | right.degenerate, maxiter=maxiter)
+        result = calibrate(
+            jnp.asarray(object_points, dtype=jnp.float64), jnp.asarray(corners_left),
+            jnp.asarray(corners_right), jnp.asarray(image_size, dtype=jnp.float64),
+            maxiter=maxiter)
         result = jax.tree_util.tree_map(np.asarray, result)
     if bool(result.degenerate):
         raise ValueError("degenerate views: all boards are nearly parallel in one camera")

@@ -7,13 +7,12 @@ camera) with ``camera`` intrinsics. Run under ``jax.enable_x64(True)`` with floa
 accuracy.
 """
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from jvtrack.calibration import camera, lm, rotation
+from jvtrack.calibration import camera, compiler_options, lm, rotation
 
 
 class Triangulation(NamedTuple):
@@ -50,7 +49,7 @@ def reprojection_residuals(point, uv, intrinsics, rvecs, tvecs, visible):
     return ((proj - uv) * visible[:, None].astype(uv.dtype)).ravel()
 
 
-@functools.partial(jax.jit, static_argnames=("maxiter",))
+@compiler_options.jit(static_argnames=("maxiter",))
 def triangulate(uv, intrinsics, rvecs, tvecs, *, visible=None, maxiter=20):
     """Triangulate N points observed in V >= 2 calibrated views.
 

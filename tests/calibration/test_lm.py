@@ -1,0 +1,128 @@
+"""calibration.lm: the dense trust-region LM, its normal equations from per-view blocks, the
+Schur-complement covariance and the trust-region rules, against numpy and hand-computed cases."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jvtrack.calibration import compiler_options, lm
+
+
+def _exp_residuals(x, t, y):
+    return x[0] * jnp.exp(x[1] * t) - y
+
+
+def test_solve_recovers_an_exact_fit_and_its_gradient():
+    with jax.enable_x64(True):
+        t = jnp.linspace(0.0, 1.0, 20)
+        y = 2.0 * jnp.exp(-1.5 * t)
+        out = jax.jit(lambda x0, y: lm.solve(_exp_residuals, x0, t, y))(jnp.array([1.0, 0.0]), y)
+        np.testing.assert_allclose(np.asarray(out.params), [2.0, -1.5], rtol=1e-10)
+        assert bool(out.converged) and float(out.cost) < 1e-20
+        assert lm.TERMINATIONS[int(out.termination)] in ("gradient_tolerance",
+                                                          "parameter_tolerance")
+        # implicit gradient of the fitted rate w.r.t. the data, against central differences
+        def rate(y):
+            return lm.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, y).params[1]
+        grad = jax.grad(rate)(y)
+        e = jnp.zeros_like(y).at[3].set(1e-6)
+        numeric = (rate(y + e) - rate(y - e)) / 2e-6
+        np.testing.assert_allclose(float(grad[3]), float(numeric), rtol=1e-5)
+
+
+def _views_problem(seed):
+    rng = np.random.default_rng(seed)
+    v, k, s, p = 4, 7, 3, 2
+    return (jnp.asarray(rng.normal(size=(v, k))), jnp.asarray(rng.normal(size=(v, k, s))),
+            jnp.asarray(rng.normal(size=(v, k, p))))
+
+
+def _dense_jacobian(j_shared, j_views):
+    """The (V k, S + V P) Jacobian of the blocks, laid out as shared_and_views orders it."""
+    v, k, s = j_shared.shape
+    p = j_views.shape[-1]
+    jac = np.zeros((v * k, s + v * p))
+    for i in range(v):
+        jac[i * k:(i + 1) * k, :s] = j_shared[i]
+        jac[i * k:(i + 1) * k, s + i * p:s + (i + 1) * p] = j_views[i]
+    return jac
+
+
+def test_shared_and_views_is_the_dense_normal_equations():
+    with jax.enable_x64(True):
+        r, js, jp = _views_problem(0)
+        lin = lm.shared_and_views(r, js, jp)
+        jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
+        np.testing.assert_allclose(np.asarray(lin.jtj), jac.T @ jac, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(lin.gradient), jac.T @ np.asarray(r).ravel(),
+                                   atol=1e-12)
+
+
+def test_covariance_by_schur_complement_is_the_inverse_block():
+    with jax.enable_x64(True):
+        r, js, jp = _views_problem(1)
+        lin = lm.shared_and_views(r, js, jp)
+        jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
+        m, n = jac.shape
+        expected = np.linalg.inv(jac.T @ jac)[:3, :3] * np.sum(np.asarray(r) ** 2) / (m - n)
+        np.testing.assert_allclose(np.asarray(lm.covariance(lin, 3, view_size=2)), expected,
+                                   rtol=1e-10)
+        np.testing.assert_allclose(np.asarray(lm.covariance(lin, 3)), expected, rtol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "cost, new_cost, model_drop, radius, nu, accepted, status",
+    [
+        (10.0, 9.0, 1.0, 100.0, 2.0, True, 0),  # rho 1: radius x3, nu back to 2
+        (10.0, 9.9995, 1.0, 100.0, 4.0, False, 0),  # rho 5e-4 < 1e-3: radius / nu, nu x2
+        (10.0, 11.0, 1.0, 100.0, 2.0, False, 0),  # the cost rose
+        (10.0, 10.0 - 1e-7, 1e-7, 100.0, 2.0, True, 1),  # |drop| <= 1e-6 * cost
+    ])
+def test_trust_region_update_follows_ceres(cost, new_cost, model_drop, radius, nu, accepted,
+                                           status):
+    with jax.enable_x64(True):
+        step, x = jnp.array([1.0, 0.0]), jnp.array([5.0, 5.0])
+        tolerances = jnp.array([1e-6, 1e-10, 1e-12])
+        got = lm.trust_region_update(jnp.asarray(radius), jnp.asarray(nu), jnp.asarray(cost),
+                                     jnp.asarray(new_cost), jnp.asarray(model_drop), step, x,
+                                     jnp.asarray(0), tolerances, maxiter=50)
+        rho = (cost - new_cost) / model_drop
+        want_radius = radius / max(1 / 3, 1 - (2 * rho - 1) ** 3) if accepted else radius / nu
+        assert bool(got[0]) == accepted
+        np.testing.assert_allclose(float(got[1]), want_radius, rtol=1e-12)
+        assert float(got[2]) == (2.0 if accepted else 2.0 * nu)
+        assert int(got[3]) == status
+
+
+def test_trust_region_update_stops_at_maxiter_and_on_a_tiny_step():
+    with jax.enable_x64(True):
+        args = (jnp.asarray(100.0), jnp.asarray(2.0), jnp.asarray(10.0), jnp.asarray(11.0),
+                jnp.asarray(1.0))
+        tolerances = jnp.array([1e-6, 1e-10, 1e-12])
+        big, x = jnp.array([1.0, 0.0]), jnp.array([5.0, 5.0])
+        assert int(lm.trust_region_update(*args, big, x, jnp.asarray(49), tolerances,
+                                          maxiter=50)[3]) == 4
+        tiny = jnp.array([1e-13, 0.0])
+        assert int(lm.trust_region_update(*args, tiny, x, jnp.asarray(0), tolerances,
+                                          maxiter=50)[3]) == 3
+
+
+def test_compiler_options_probe_falls_back_on_an_unknown_option(monkeypatch):
+    assert compiler_options.options() == compiler_options.FAST_COMPILE  # this jaxlib knows it
+    compiler_options.options.cache_clear()
+    monkeypatch.setattr(compiler_options, "FAST_COMPILE", {"xla_cpu_no_such_option": True})
+    try:
+        assert compiler_options.options() == {}
+    finally:
+        compiler_options.options.cache_clear()
+
+
+def test_compiler_options_jit_works_nested_and_at_top_level():
+    @compiler_options.jit(static_argnames=("power",))
+    def f(x, *, power):
+        return x**power
+
+    np.testing.assert_allclose(np.asarray(f(jnp.arange(3.0), power=2)), [0.0, 1.0, 4.0])
+    nested = jax.jit(jax.vmap(lambda x: f(x, power=3)))(jnp.arange(3.0))
+    np.testing.assert_allclose(np.asarray(nested), [0.0, 1.0, 8.0])
+    assert float(jax.grad(lambda x: f(x, power=2))(3.0)) == 6.0
