@@ -21,6 +21,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from jvtrack.kernels.integral import box_sums, integral_image
 
@@ -155,6 +156,8 @@ def map_search(
     core=(1.0, 1.0),
     surround: float = 2.0**0.5,
     center_log_likelihood=None,
+    scale_log_likelihood=None,
+    map_scales=None,
 ) -> SearchResult:
     """Maximum a posteriori center and per-axis scale (5.9).
 
@@ -164,10 +167,17 @@ def map_search(
     whole box). Log posterior ``C(X) / temperature + L(center) - 0.5 * sum(((X - X_prev - mean) /
     std)^2)`` with the change ``X - X_prev = (center - prev_center, scale - 1)`` and ``L`` the
     optional ``center_log_likelihood`` of a second, independent observation of the center (0 when
-    None). Ties go to the first candidate (centers major, then s_x, then s_y).
+    None), and likewise ``+ L_s(scale)`` for an optional ``scale_log_likelihood``. Ties go to
+    the first candidate (centers major, then s_x, then s_y).
+
+    With ``map_scales`` the confidence is a stack of maps, map ``g`` computed with the model's
+    geometry at the isotropic scale ``map_scales[g]`` (the vote tracker: codebook displacements
+    and spread times that scale); a candidate is scored on the map whose scale is nearest (in
+    log) to ``sqrt(s_x s_y)``, so each candidate size is judged by where the model expects the
+    target's parts at that size, not at the previous size.
 
     Args:
-      confidence: (H, W) float confidence map (5.8), window px.
+      confidence: (H, W) float confidence map (5.8), window px; (G, H, W) with ``map_scales``.
       valid: (4,) int ``[x0, y0, x1, y1]`` rectangle of the pixels that count (in the image).
       prev_center: (2,) float previous (x, y) center, px of the same window.
       prev_size: (2,) float previous (w, h), px.
@@ -179,12 +189,18 @@ def map_search(
       surround: static float > 1, see :func:`surround_contrast`.
       center_log_likelihood: optional (M,) float log-likelihood of each candidate center (e.g. of
         the center votes, 5.3-5.6); may be traced.
+      scale_log_likelihood: optional (S, S) float log-likelihood of each per-axis scale pair
+        ``[i (s_x), j (s_y)]`` from a second observation of the scale (e.g. scale-space votes,
+        :func:`jvtrack.kernels.hough.scale_scores`); may be traced.
+      map_scales: static sequence of G scales of the maps in ``confidence`` (None: one map).
     Returns:
       :class:`SearchResult`.
     """
     confidence = jnp.asarray(confidence, jnp.float32)
-    if confidence.ndim != 2:
-        raise ValueError(f"map_search: confidence must be (H, W), got {confidence.shape}")
+    maps = 1 if map_scales is None else len(map_scales)
+    if confidence.shape[:-2] != (() if map_scales is None else (maps,)) or confidence.ndim < 2:
+        want = "(H, W)" if map_scales is None else f"({maps}, H, W)"
+        raise ValueError(f"map_search: confidence must be {want}, got {confidence.shape}")
     if jnp.shape(valid) != (4,):
         raise ValueError(
             f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}"
@@ -195,6 +211,12 @@ def map_search(
             f"map_search: center_log_likelihood must be ({centers.shape[0]},), "
             f"got shape {jnp.shape(center_log_likelihood)}"
         )
+    num_scales = len(scales)
+    if scale_log_likelihood is not None and jnp.shape(scale_log_likelihood) != (num_scales,) * 2:
+        raise ValueError(
+            f"map_search: scale_log_likelihood must be ({num_scales}, {num_scales}), "
+            f"got shape {jnp.shape(scale_log_likelihood)}"
+        )
     prev_center = jnp.asarray(prev_center, jnp.float32)
     prev_size = jnp.asarray(prev_size, jnp.float32)
     sx, sy = jnp.meshgrid(
@@ -202,15 +224,29 @@ def map_search(
     )
     pairs = jnp.stack([sx.reshape(-1), sy.reshape(-1)], axis=1)  # (S^2, 2)
     sizes = pairs * prev_size
-    likelihood = surround_contrast(
-        confidence, valid, centers, sizes * jnp.asarray(core, jnp.float32), surround=surround
-    )  # (M, S^2)
+    scored = sizes * jnp.asarray(core, jnp.float32)
+    if map_scales is None:
+        likelihood = surround_contrast(confidence, valid, centers, scored, surround=surround)
+    else:  # each scale pair on the map nearest its isotropic scale (static index sets)
+        iso = 0.5 * np.log(np.asarray(np.meshgrid(scales, scales, indexing="ij"))).sum(0)
+        nearest = np.argmin(np.abs(iso.reshape(-1, 1) - np.log(map_scales)[None]), axis=1)
+        parts, order = [], []
+        for g in range(maps):
+            idx = np.flatnonzero(nearest == g)
+            if idx.size:
+                parts.append(surround_contrast(confidence[g], valid, centers, scored[idx],
+                                               surround=surround))
+                order.append(idx)
+        likelihood = jnp.concatenate(parts, axis=1)[:, np.argsort(np.concatenate(order))]
+    # (M, S^2)
     zc = (centers - prev_center - motion.mean[:2]) / motion.std[:2]  # (M, 2)
     zs = (pairs - 1.0 - motion.mean[2:]) / motion.std[2:]  # (S^2, 2)
     log_prior = -0.5 * (jnp.sum(zc**2, axis=1)[:, None] + jnp.sum(zs**2, axis=1)[None, :])
     posterior = likelihood / temperature + log_prior
     if center_log_likelihood is not None:
         posterior = posterior + jnp.asarray(center_log_likelihood, jnp.float32)[:, None]
+    if scale_log_likelihood is not None:
+        posterior = posterior + jnp.asarray(scale_log_likelihood, jnp.float32).reshape(1, -1)
     flat = jnp.argmax(posterior)
     m, s = jnp.divmod(flat, pairs.shape[0])
     return SearchResult(

@@ -48,6 +48,22 @@ static. The pieces, with the readings chosen where the text is open:
   optimum on later frames lies inside the true size (the confidence fades first at the
   target's rim), a bias the motion prior cannot remove; what the contrast does improve is the
   choice among the candidate centers (measurements: docs/decisions.md).
+- Following scale (opt-in, off by default; issue 13). Two readings of 5.8-5.9 that let the scale
+  come from the model's geometry, each a second observation in the posterior as the votes are
+  for the center: ``config.scale_votes`` adds the scale-space votes of implicit shape models,
+  every unique pixel voting for the center at its R-table displacement times the candidate's
+  per-axis scale (:func:`jvtrack.kernels.hough.scale_scores` at the voted center), as
+  ``scale_vote_weight * log(score(s) / best)``; ``config.map_scales`` computes the confidence
+  map (5.8) with the geometry (entries, sigma) at each of a few isotropic scales and scores each
+  candidate on the map nearest its scale, so a grown target's rim is not counted against the
+  larger boxes (5.9 scores a state X by the map of X, not of the previous size). Neither is
+  biased inward: on a synthetic target that grows 2x and shrinks back either follows it with a
+  looser prior (temperature 0.03, scale_floor 0.04). On the 19 shared sequences both, with that
+  prior, cut the size error of the four strong-scale sequences to 0.54-0.64 of a frozen box's
+  and raise their mean AUC (0.518 -> 0.550-0.564), but move the AUC of 8-10 other sequences up
+  and 8-9 down (the box grows on Football1, Girl, Tiger1 and Lemming, where unique colours reach
+  beyond the target; Crossing shrinks and Coke is lost), so the defaults stay (measurements:
+  docs/decisions.md, command ``python benchmarks/vote_scale.py``).
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
@@ -97,10 +113,17 @@ class VoteConfig:
     surround: float = 2.0**0.5
     # per-axis box scales tried on the first frame (_core)
     core_scales: tuple[float, ...] = tuple(float(x) for x in np.geomspace(0.5, 1.5, 45))
+    # isotropic scales of the confidence maps of 5.9 (None: one map at the previous size)
+    map_scales: tuple[float, ...] | None = None
+    # scale-space votes as an observation of the scale in 5.9 (weight: params.scale_vote_weight)
+    scale_votes: bool = False
 
     def __post_init__(self):
         if self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2:
             raise ValueError(f"VoteConfig: invalid {self}")
+        if self.map_scales is not None and (not self.map_scales or min(self.map_scales) <= 0):
+            raise ValueError(f"VoteConfig: map_scales must be positive scales, got "
+                             f"{self.map_scales}")
 
     @property
     def box_px(self) -> float:
@@ -123,6 +146,8 @@ class VoteParams(NamedTuple):
     temperature: jax.Array
     # the votes' likelihood of a center in 5.9: (score / peak score) ** vote_weight
     vote_weight: jax.Array
+    # the scale-space votes' likelihood of a scale pair in 5.9: (score / best) ** scale_vote_weight
+    scale_vote_weight: jax.Array
     center_floor: jax.Array  # motion model: min center std per frame, fraction of the box side
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
@@ -138,8 +163,8 @@ def default_params(**overrides) -> VoteParams:
     """
     values = dict(
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
-        conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7, center_floor=0.5,
-        scale_floor=0.02, learn_power=2.0, occlusion=0.3,
+        conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7,
+        scale_vote_weight=0.0, center_floor=0.5, scale_floor=0.02, learn_power=2.0, occlusion=0.3,
     )
     return params_from(VoteParams, values, overrides)
 
@@ -263,13 +288,28 @@ def _maps(state: VoteState, bins, inside, config: VoteConfig, params: VoteParams
 _VOTE_FLOOR = 1e-3
 
 
-def _vote_scores(maps: _Maps, config: VoteConfig, params: VoteParams):
-    """(N, N) float32 Gaussian-weighted center vote scores (5.3-5.6)."""
+def _vote_weights(maps: _Maps):
+    """(N, N, K) float32 vote weight of each pixel for each R-table entry: ``d`` of its unique
+    cell times the entry's share of the cell's R-table."""
     share = maps.entries / jnp.maximum(jnp.sum(maps.entries, axis=-1, keepdims=True), 1e-6)
-    weights = jnp.where(maps.unique, maps.uniqueness, 0.0)[..., None] * share
+    return jnp.where(maps.unique, maps.uniqueness, 0.0)[..., None] * share
+
+
+def _vote_scores(weights, config: VoteConfig, params: VoteParams):
+    """(N, N) float32 Gaussian-weighted center vote scores (5.3-5.6) of the (N, N, K) weights."""
     votes = hough.vote_map(weights, offsets=_vote_offsets(config))
     return hough.gaussian_scores(votes, sigma=params.vote_sigma * config.box_px,
                                  radius=config.vote_radius)
+
+
+def _scale_log_likelihood(weights, center, config: VoteConfig, params: VoteParams):
+    """(S, S) ``scale_vote_weight * log(score(s_x, s_y) / best)`` of the scale-space votes for the
+    window-px ``center`` (:func:`jvtrack.kernels.hough.scale_scores`), floored at
+    ``_VOTE_FLOOR``, for the scale pairs of ``config.scales``."""
+    scores = hough.scale_scores(weights, center, offsets=_entry_centers(config),
+                                scales=config.scales, sigma=params.vote_sigma * config.box_px)
+    ratio = scores / jnp.maximum(jnp.max(scores), 1e-9)
+    return params.scale_vote_weight * jnp.log(jnp.maximum(ratio, _VOTE_FLOOR))
 
 
 def _vote_log_likelihood(scores, peak: hough.VotePeak, centers, params: VoteParams):
@@ -282,22 +322,24 @@ def _vote_log_likelihood(scores, peak: hough.VotePeak, centers, params: VotePara
     return params.vote_weight * jnp.log(jnp.maximum(ratio, _VOTE_FLOOR))
 
 
-def _confidence_parts(maps: _Maps, inside, center, config: VoteConfig, params: VoteParams):
+def _confidence_parts(maps: _Maps, inside, center, config: VoteConfig, params: VoteParams,
+                      scale: float = 1.0):
     """The two parts of the confidence map (5.8) around the window-px ``center``.
 
     Returns (N, N) float32 ``(positive, negative)``: ``d * exp(-dist^2 / (2 sigma^2))`` on pixels
     of unique cells, and ``max(-d, 0)`` on the others; the map is ``positive - background_weight *
-    negative``.
+    negative``. ``scale`` (static) scales the model's geometry (R-table entries and sigma) for a
+    target of ``scale`` times the previous size.
     """
     p = jnp.arange(config.window, dtype=jnp.float32)
-    half = config.box_px / (2 * config.codebook)
-    entry = jnp.asarray(_entry_centers(config))
+    half = scale * config.box_px / (2 * config.codebook)
+    entry = jnp.asarray(scale * _entry_centers(config))
     dx = jnp.maximum(jnp.abs((p - center[0])[:, None] - entry[None, :, 0]) - half, 0.0)  # (N, K)
     dy = jnp.maximum(jnp.abs((p - center[1])[:, None] - entry[None, :, 1]) - half, 0.0)
     dist2 = dy[:, None, :] ** 2 + dx[None, :, :] ** 2  # (N, N, K)
     present = maps.entries >= 0.5
     nearest = jnp.min(jnp.where(present, dist2, jnp.inf), axis=-1)
-    sigma = params.conf_sigma * config.box_px
+    sigma = params.conf_sigma * config.box_px * scale
     positive = jnp.where(maps.unique, maps.uniqueness * jnp.exp(-nearest / (2.0 * sigma**2)), 0.0)
     negative = jnp.where(maps.unique | ~inside, 0.0, jnp.maximum(-maps.uniqueness, 0.0))
     return positive, negative
@@ -389,7 +431,7 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         lost=jnp.bool_(False),
     )
     maps = _maps(state, bins, inside, config, params)
-    ref = hough.peak(_vote_scores(maps, config, params)).score
+    ref = hough.peak(_vote_scores(_vote_weights(maps), config, params)).score
     positive, negative = _confidence_parts(maps, inside, _window_center(config), config, params)
     core, contrast = _core(positive - params.background_weight * negative, inside, config)
     return state._replace(
@@ -437,7 +479,8 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     center0 = _window_center(config)
     predicted = center0 + motion.mean[:2]
     # center voting (5.3-5.6) with the vote threshold theta_v
-    scores = _vote_scores(maps, config, params)
+    weights = _vote_weights(maps)
+    scores = _vote_scores(weights, config, params)
     peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
@@ -445,14 +488,22 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     centers = voted + jnp.asarray(_search_shifts(config))
     # the votes as a second observation of the center in 5.9 (none when they are not trusted)
     vote_ll = jnp.where(trusted, _vote_log_likelihood(scores, peak, centers, params), 0.0)
+    scale_ll = None
+    if config.scale_votes:
+        scale_ll = jnp.where(trusted, _scale_log_likelihood(weights, peak.center, config, params),
+                             0.0)
     # confidence map (5.8) and MAP state (5.9)
-    positive, negative = _confidence_parts(maps, inside, voted, config, params)
+    confidence = [positive - params.background_weight * negative for positive, negative in (
+        _confidence_parts(maps, inside, voted, config, params, scale=g)
+        for g in (config.map_scales or (1.0,)))]
     found = scale_search.map_search(
-        positive - params.background_weight * negative, valid=scale_search.valid_rectangle(inside),
+        jnp.stack(confidence) if config.map_scales else confidence[0],
+        valid=scale_search.valid_rectangle(inside), map_scales=config.map_scales,
         prev_center=center0,
         prev_size=jnp.full((2,), config.box_px, jnp.float32), centers=centers,
         scales=config.scales, motion=motion, temperature=params.temperature * state.contrast,
-        core=state.core, surround=config.surround, center_log_likelihood=vote_ll)
+        core=state.core, surround=config.surround, center_log_likelihood=vote_ll,
+        scale_log_likelihood=scale_ll)
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size,
                                                       config)

@@ -97,3 +97,41 @@ def test_no_retracing(weights):
 def test_bad_shape_is_rejected():
     with pytest.raises(ValueError, match="weights must be"):
         hough.vote_map(np.zeros((4, 4, 2)), offsets=OFFSETS)
+
+
+def _scale_scores_reference(weights, center, offsets, scales, sigma):
+    """The scale-space score as a direct sum over pixels, entries and scale pairs."""
+    h, w, _ = weights.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    out = np.zeros((len(scales), len(scales)))
+    for i, sx in enumerate(scales):
+        for j, sy in enumerate(scales):
+            for k, (dx, dy) in enumerate(offsets):
+                d2 = (xs - center[0] - sx * dx) ** 2 + (ys - center[1] - sy * dy) ** 2
+                out[i, j] += np.sum(weights[..., k] * np.exp(-d2 / (2 * sigma**2)))
+    return out
+
+
+SCALE_SCORES = jax.jit(functools.partial(hough.scale_scores, scales=(0.8, 1.0, 1.25)))
+
+
+def test_scale_scores_match_reference(weights):
+    offsets = np.asarray(OFFSETS, np.float32) * 0.7  # sub-pixel displacements
+    center = np.array([8.3, 6.6], np.float32)
+    ref = _scale_scores_reference(weights, center, offsets, (0.8, 1.0, 1.25), 1.3)
+    got = SCALE_SCORES(weights, center, offsets=offsets, sigma=1.3)
+    np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-4)
+
+
+def test_scale_scores_peak_at_the_template_scale():
+    """Pixels placed at 1.25 x (and 0.8 x per axis) their codebook displacement from the center
+    gather best at that scale pair."""
+    offsets = np.array([[-6, -4], [6, -4], [-6, 4], [6, 4], [0, 5], [5, 0]], np.float32)
+    center = np.array([15.0, 12.0], np.float32)
+    weights = np.zeros((25, 31, len(offsets)), np.float32)
+    for k, (dx, dy) in enumerate(offsets):
+        weights[int(round(12 + 0.8 * dy)), int(round(15 + 1.25 * dx)), k] = 1.0
+    got = np.asarray(SCALE_SCORES(weights, center, offsets=offsets, sigma=1.0))
+    assert np.unravel_index(np.argmax(got), got.shape) == (2, 0)
+    with pytest.raises(ValueError, match="scale_scores"):
+        hough.scale_scores(weights, center, offsets=offsets[:2], scales=(1.0,), sigma=1.0)
