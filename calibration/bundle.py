@@ -248,7 +248,7 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
         model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
                        + 0.5 * jnp.sum(j_step ** 2))
         accepted, radius, nu, status = lm.trust_region_update(
-            state.radius, state.nu, state.cost, new_cost, model_drop, dx, state.x,
+            state.radius, state.nu, state.cost, state.cost - new_cost, model_drop, dx, state.x,
             state.iteration, tolerances, maxiter=maxiter)
         return state._replace(
             x=jnp.where(accepted, candidate, state.x),

@@ -93,19 +93,19 @@ def shared_and_views(residual: jax.Array, j_shared: jax.Array, j_views: jax.Arra
     return Linearization(residual.reshape(-1), jtj, gradient)
 
 
-def trust_region_update(radius, nu, cost, new_cost, model_drop, step, x, iteration, tolerances,
+def trust_region_update(radius, nu, cost, drop, model_drop, step, x, iteration, tolerances,
                         *, maxiter):
     """Ceres' LM acceptance test, radius update and stopping rules after one tried step.
 
-    radius, nu: () the trust region and its decrease factor; cost, new_cost: () before and at
-    the candidate; model_drop: () the Gauss-Newton model's predicted drop; step: (n,) the step
+    radius, nu: () the trust region and its decrease factor; cost: () before the step; drop: ()
+    the cost's drop at the candidate (NaN if it is not finite); model_drop: () the Gauss-Newton
+    model's predicted drop; step: (n,) the step
     tried from x (n,); iteration: () int steps tried before this one; tolerances: (3,)
     [function, gradient (unused here), parameter]. Returns (accepted () bool, radius, nu,
     status () int index into TERMINATIONS, 0 while running).
     """
     ftol, ptol = tolerances[0], tolerances[2]
-    finite = jnp.isfinite(new_cost) & jnp.isfinite(model_drop) & jnp.all(jnp.isfinite(step))
-    drop = cost - new_cost
+    finite = jnp.isfinite(drop) & jnp.isfinite(model_drop) & jnp.all(jnp.isfinite(step))
     rho = drop / jnp.where(model_drop > 0, model_drop, 1.0)
     accepted = finite & (model_drop > 0) & (rho > MIN_RELATIVE_DECREASE)
     radius = jnp.where(
@@ -159,10 +159,16 @@ def _lm(residual_fn, linearize, x0, args, tolerances, maxiter):
         damping = jnp.clip(jnp.diagonal(lin.jtj), MIN_DIAGONAL, MAX_DIAGONAL) / state.radius
         factor = jax.scipy.linalg.cho_factor(lin.jtj + jnp.diag(damping))
         step = -jax.scipy.linalg.cho_solve(factor, lin.gradient)
-        new_cost = _cost(residual_fn, state.x + step, *args)
+        new_residual = residual_fn(state.x + step, *args)
+        new_cost = 0.5 * jnp.sum(new_residual**2)
+        # the drop from the residuals' differences, not as cost - new_cost: near the optimum the
+        # two costs agree to their last digits and their difference is rounding (1e-13 of the
+        # cost), which rejected good steps until the step tolerance stopped the LM short
+        drop = -0.5 * jnp.sum((new_residual - lin.residual) * (new_residual + lin.residual))
+        drop = jnp.where(jnp.isfinite(new_cost), drop, jnp.nan)
         model_drop = -(jnp.vdot(lin.gradient, step) + 0.5 * jnp.vdot(step, lin.jtj @ step))
         accepted, radius, nu, status = trust_region_update(
-            state.radius, state.nu, state.cost, new_cost, model_drop, step, state.x,
+            state.radius, state.nu, state.cost, drop, model_drop, step, state.x,
             state.iteration, tolerances, maxiter=maxiter)
         return state._replace(
             x=jnp.where(accepted, state.x + step, state.x),

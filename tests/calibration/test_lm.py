@@ -84,7 +84,7 @@ def test_trust_region_update_follows_ceres(cost, new_cost, model_drop, radius, n
         step, x = jnp.array([1.0, 0.0]), jnp.array([5.0, 5.0])
         tolerances = jnp.array([1e-6, 1e-10, 1e-12])
         got = lm.trust_region_update(jnp.asarray(radius), jnp.asarray(nu), jnp.asarray(cost),
-                                     jnp.asarray(new_cost), jnp.asarray(model_drop), step, x,
+                                     jnp.asarray(cost - new_cost), jnp.asarray(model_drop), step, x,
                                      jnp.asarray(0), tolerances, maxiter=50)
         rho = (cost - new_cost) / model_drop
         want_radius = radius / max(1 / 3, 1 - (2 * rho - 1) ** 3) if accepted else radius / nu
@@ -96,7 +96,7 @@ def test_trust_region_update_follows_ceres(cost, new_cost, model_drop, radius, n
 
 def test_trust_region_update_stops_at_maxiter_and_on_a_tiny_step():
     with jax.enable_x64(True):
-        args = (jnp.asarray(100.0), jnp.asarray(2.0), jnp.asarray(10.0), jnp.asarray(11.0),
+        args = (jnp.asarray(100.0), jnp.asarray(2.0), jnp.asarray(10.0), jnp.asarray(-1.0),
                 jnp.asarray(1.0))
         tolerances = jnp.array([1e-6, 1e-10, 1e-12])
         big, x = jnp.array([1.0, 0.0]), jnp.array([5.0, 5.0])
