@@ -62,8 +62,9 @@ static. The pieces, with the readings chosen where the text is open:
   prior, cut the size error of the four strong-scale sequences to 0.54-0.64 of a frozen box's
   and raise their mean AUC (0.518 -> 0.550-0.564), but move the AUC of 8-10 other sequences up
   and 8-9 down (the box grows on Football1, Girl, Tiger1 and Lemming, where unique colours reach
-  beyond the target; Crossing shrinks and Coke is lost), so the defaults stay (measurements:
-  docs/decisions.md, command ``python benchmarks/vote_scale.py``).
+  beyond the target; Crossing shrinks and Coke is lost), as with the looser prior alone (which
+  leaves the four's size error at 0.96 of the frozen box's and shrinks David), so the defaults
+  stay (measurements: docs/decisions.md, command ``python benchmarks/vote_scale.py``).
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
