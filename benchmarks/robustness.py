@@ -126,12 +126,10 @@ def main(argv=None) -> int:
     for m in args.opencv:  # before any work: say what to install when a tracker is missing
         opencv_constructor(m)
     cv2.setNumThreads(1)
-    seqs = sequences.find_sequences(args.sequences)
-    if args.names:
-        missing = set(args.names) - {s.name for s in seqs}
-        if missing:
-            parser.error(f"no sequence named {', '.join(sorted(missing))}")
-        seqs = [s for s in seqs if s.name in args.names]
+    try:
+        seqs = sequences.find_sequences(args.sequences, names=args.names or None)
+    except sequences.SequenceError as error:
+        parser.error(str(error))
     methods = list(args.methods) + list(args.opencv)
     print(f"{len(seqs)} sequences, {sum(s.num_frames for s in seqs)} frames; methods "
           f"{', '.join(methods)}; protocols {', '.join(args.protocols)}", file=sys.stderr)

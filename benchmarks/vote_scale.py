@@ -98,12 +98,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     variants = dict(args.variants or VARIANTS.items())
 
-    seqs = sequences.find_sequences(args.sequences)
-    if args.names:
-        missing = set(args.names) - {s.name for s in seqs}
-        if missing:
-            parser.error(f"no sequence named {', '.join(sorted(missing))}")
-        seqs = [s for s in seqs if s.name in args.names]
+    try:
+        seqs = sequences.find_sequences(args.sequences, names=args.names or None)
+    except sequences.SequenceError as error:
+        parser.error(str(error))
     frames = [sequences.load_frames(s) for s in seqs]
     gts = [np.asarray(s.boxes, np.float64) for s in seqs]
     names = [s.name for s in seqs]

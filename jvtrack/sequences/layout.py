@@ -185,16 +185,18 @@ def is_sequence_folder(path) -> bool:
     return (path / OTB_GROUNDTRUTH).is_file() or (path / VOT_GROUNDTRUTH).is_file()
 
 
-def find_sequences(paths) -> list[Sequence]:
+def find_sequences(paths, *, names=None) -> list[Sequence]:
     """Annotated sequences under the given paths.
 
     Args:
       paths: one path or several; each is a sequence folder or a folder of sequence folders
         (its annotated subfolders, sorted by name).
+      names: None (all), or the sequence names to keep.
     Returns:
       the :class:`Sequence` of each, in order.
     Raises:
-      SequenceError: a path is missing or holds no annotated sequence, or a sequence is bad.
+      SequenceError: a path is missing or holds no annotated sequence, a sequence is bad, or a
+        name in ``names`` is not among them.
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
@@ -213,4 +215,9 @@ def find_sequences(paths) -> list[Sequence]:
                 "its subfolders)"
             )
         found.extend(load_sequence(p) for p in subs)
-    return found
+    if names is None:
+        return found
+    missing = set(names) - {seq.name for seq in found}
+    if missing:
+        raise SequenceError(f"no sequence named {', '.join(sorted(missing))}")
+    return [seq for seq in found if seq.name in set(names)]

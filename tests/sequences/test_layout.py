@@ -98,6 +98,9 @@ def test_find_sequences(tmp_path, files):
         find_sequences([tmp_path / "set" / "notes"])
     with pytest.raises(SequenceError, match="not a folder"):
         find_sequences([tmp_path / "missing"])
+    assert [s.name for s in find_sequences(tmp_path / "set", names=["b"])] == ["b"]
+    with pytest.raises(SequenceError, match="no sequence named c, d"):
+        find_sequences(tmp_path / "set", names=["a", "d", "c"])
 
 
 def test_missing_path(tmp_path):
