@@ -56,9 +56,9 @@ class _Jitted:
         return getattr(self._get(), name)
 
 
-def jit(fn=None, **jit_options):
-    """Decorator: ``jax.jit`` with ``options()`` (module docstring); ``jit_options`` (e.g.
-    ``static_argnames``) as for ``jax.jit``. ``@jit`` or ``@jit(static_argnames=...)``."""
-    if fn is None:
-        return functools.partial(jit, **jit_options)
-    return _Jitted(fn, jit_options)
+def jit(**jit_options):
+    """Decorator ``@jit(static_argnames=...)``: ``jax.jit`` with ``options()`` (module
+    docstring); ``jit_options`` as for ``jax.jit``."""
+    def decorate(fn):
+        return _Jitted(fn, jit_options)
+    return decorate
