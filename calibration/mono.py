@@ -174,33 +174,30 @@ def unpack(x):
     return x[: camera.INTRINSICS_SIZE], poses[:, :3], poses[:, 3:]
 
 
-def project_views(intrinsics, rvecs, tvecs, object_points):
-    """(V, N, 2) pixels of the board corners (N, 3) in every view."""
-    return jax.vmap(camera.project, in_axes=(None, 0, 0, None))(
-        object_points, rvecs, tvecs, intrinsics
-    )
-
-
-def residuals(x, object_points, corners):
-    """Reprojection residuals (V * N * 2,) px of ``pack``-ed x; corners (V, N, 2)."""
-    intrinsics, rvecs, tvecs = unpack(x)
-    return (project_views(intrinsics, rvecs, tvecs, object_points) - corners).ravel()
-
-
 def _view_residuals(intrinsics, pose, object_points, corners):
     """One view's residuals (N * 2,) px: intrinsics (9,), pose (6,) [rvec, tvec]."""
     return (camera.project(object_points, pose[:3], pose[3:], intrinsics) - corners).ravel()
 
 
+_VIEWS = (None, 0, None, 0)  # vmap axes of _view_residuals over the views
+
+
+def _by_view(x, object_points, corners):
+    poses = x[camera.INTRINSICS_SIZE :].reshape(-1, camera.POSE_SIZE)
+    return x[: camera.INTRINSICS_SIZE], poses, object_points, corners
+
+
+def residuals(x, object_points, corners):
+    """Reprojection residuals (V * N * 2,) px of ``pack``-ed x; corners (V, N, 2)."""
+    return jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners)).ravel()
+
+
 def linearize(x, object_points, corners):
     """``lm.Linearization`` of ``residuals`` from per-view Jacobian blocks (15 tangents a view:
     the intrinsics and the view's pose; ``lm.shared_and_views``)."""
-    intrinsics, rvecs, tvecs = unpack(x)
-    poses = jnp.concatenate([rvecs, tvecs], axis=-1)
-    in_axes = (None, 0, None, 0)
-    r = jax.vmap(_view_residuals, in_axes)(intrinsics, poses, object_points, corners)
-    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), in_axes)(
-        intrinsics, poses, object_points, corners)
+    data = _by_view(x, object_points, corners)
+    r = jax.vmap(_view_residuals, _VIEWS)(*data)
+    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
     return lm.shared_and_views(r, j_shared, j_views)
 
 

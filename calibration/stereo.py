@@ -65,22 +65,6 @@ def unpack(x):
             poses[:, 3:])
 
 
-def _project_right(intrinsics, rvec, tvec, rvecs, tvecs, object_points):
-    r = rotation.rodrigues_to_matrix(rvec)
-    r_views = rotation.rodrigues_to_matrix(rvecs)  # (V, 3, 3)
-    cam = jnp.einsum("ij,vjk,nk->vni", r, r_views, object_points)
-    cam = cam + (tvecs @ r.T + tvec)[:, None, :]
-    return camera.project_camera_points(cam, intrinsics)
-
-
-def residuals(x, object_points, corners_left, corners_right):
-    """Reprojection residuals (2 * V * N * 2,) px: left views, then right views."""
-    il, ir, rvec, tvec, rvecs, tvecs = unpack(x)
-    left = mono.project_views(il, rvecs, tvecs, object_points) - corners_left
-    right = _project_right(ir, rvec, tvec, rvecs, tvecs, object_points) - corners_right
-    return jnp.concatenate([left.ravel(), right.ravel()])
-
-
 def _view_residuals(shared, pose, object_points, corners_left, corners_right):
     """One view's residuals (4N,) px, left then right: shared (24,) [intr_left, intr_right,
     rvec, tvec], pose (6,) the board in the left camera."""
@@ -92,14 +76,27 @@ def _view_residuals(shared, pose, object_points, corners_left, corners_right):
     return jnp.concatenate([left.ravel(), right.ravel()])
 
 
+_VIEWS = (None, 0, None, 0, 0)  # vmap axes of _view_residuals over the views
+
+
+def _by_view(x, object_points, corners_left, corners_right):
+    poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
+    return x[:_N_CAMERA], poses, object_points, corners_left, corners_right
+
+
+def residuals(x, object_points, corners_left, corners_right):
+    """Reprojection residuals (2 * V * N * 2,) px: left views, then right views."""
+    r = jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners_left,
+                                                    corners_right))  # (V, 4N)
+    return jnp.swapaxes(r.reshape(r.shape[0], 2, -1), 0, 1).ravel()
+
+
 def linearize(x, object_points, corners_left, corners_right):
     """``lm.Linearization`` of the same residuals (ordered by view) from per-view Jacobian
     blocks: 30 tangents a view (``lm.shared_and_views``)."""
-    poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
-    in_axes = (None, 0, None, 0, 0)
-    data = (x[:_N_CAMERA], poses, object_points, corners_left, corners_right)
-    r = jax.vmap(_view_residuals, in_axes)(*data)
-    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), in_axes)(*data)
+    data = _by_view(x, object_points, corners_left, corners_right)
+    r = jax.vmap(_view_residuals, _VIEWS)(*data)
+    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
     return lm.shared_and_views(r, j_shared, j_views)
 
 
