@@ -164,8 +164,8 @@ def _lm(residual_fn, linearize, x0, args, tolerances, maxiter):
         # the drop from the residuals' differences, not as cost - new_cost: near the optimum the
         # two costs agree to their last digits and their difference is rounding (1e-13 of the
         # cost), which rejected good steps until the step tolerance stopped the LM short
+        # (non-finite whenever new_cost is: trust_region_update rejects the step then)
         drop = -0.5 * jnp.sum((new_residual - lin.residual) * (new_residual + lin.residual))
-        drop = jnp.where(jnp.isfinite(new_cost), drop, jnp.nan)
         model_drop = -(jnp.vdot(lin.gradient, step) + 0.5 * jnp.vdot(step, lin.jtj @ step))
         accepted, radius, nu, status = trust_region_update(
             state.radius, state.nu, state.cost, drop, model_drop, step, state.x,
@@ -274,9 +274,9 @@ def covariance(lin: Linearization, size: int, *, view_size: int | None = None) -
     """
     m, n = lin.residual.shape[0], lin.jtj.shape[0]
     variance = jnp.sum(lin.residual**2) / max(m - n, 1)
-    a_ss = lin.jtj[:size, :size]
     if view_size is None:
         return jnp.linalg.inv(lin.jtj)[:size, :size] * variance
+    a_ss = lin.jtj[:size, :size]
     v = (n - size) // view_size
     a_sp = lin.jtj[:size, size:].reshape(size, v, view_size)
     a_pp = jnp.einsum("aiaj->aij", lin.jtj[size:, size:].reshape(v, view_size, v, view_size))
