@@ -99,9 +99,12 @@ def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-
     obs[outliers] += rng.uniform(-outlier_px, outlier_px, (int(outliers.sum()), 2))
 
     start_cameras = cameras.copy()
-    start_cameras[:, :3] = _matrix_to_rodrigues(
-        rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations)
-    start_cameras[:, 3:6] += rng.normal(0.0, 0.02, (num_cameras, 3))
+    start_rotations = rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations
+    start_cameras[:, :3] = _matrix_to_rodrigues(start_rotations)
+    # t = -R c from the perturbed R and the true centre (perturbing R alone would move camera k
+    # by about 2e-3 k: metres at k in the thousands, against points 4-12 m away), then noise
+    start_cameras[:, 3:6] = (-np.einsum("cij,cj->ci", start_rotations, centers)
+                             + rng.normal(0.0, 0.02, (num_cameras, 3)))
     start_cameras[:, 6] *= 1.0 + rng.normal(0.0, 0.01, num_cameras)
     start_points = points + rng.normal(0.0, 0.02, points.shape) * depth[:, None] / 4.0
     problem = BALProblem(start_cameras, start_points, cam_idx.astype(np.int32),
