@@ -157,8 +157,7 @@ def _linearize(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
     """
     cameras, points = _split(x, num_cameras)
     rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3)
-    d_rotations = jax.jacfwd(rodrigues_to_matrix)(cameras[:, :3])  # (C, 3, 3, C, 3)
-    d_rotations = jnp.einsum("cijck->cijk", d_rotations)  # (C, 3, 3, 3): dR_ij / dr_k
+    d_rotations = jax.vmap(jax.jacfwd(rodrigues_to_matrix))(cameras[:, :3])  # dR_ij/dr_k (C,3,3,3)
     rot, point, cams = rotations[cam_idx], points[pt_idx], cameras[cam_idx]
     p_cam = jnp.sum(rot * point[:, None, :], axis=-1) + cams[:, 3:6]
     dp_dr = jnp.sum(d_rotations[cam_idx] * point[:, None, :, None], axis=2)  # (M, 3, 3)
