@@ -53,12 +53,12 @@ def main() -> None:
     with jax.enable_x64(True):
         options = dict(loss="linear", f_scale=1.0, fixed_cameras=None, fixed_points=None,
                        maxiter=50, function_tolerance=1e-6, gradient_tolerance=1e-10,
-                       parameter_tolerance=1e-8, linear_solver="dense", pcg_maxiter=100,
-                       pcg_tolerance=1e-2)
+                       parameter_tolerance=1e-8, linear_solver="dense", pcg_maxiter=50,
+                       pcg_tolerance=0.0, pcg_eta=0.1)
         jargs, _ = bundle._arguments(*prob, **options)
-        cams, pts, ci, pi, obs, _, _, fs, lc, pairs, _ = jargs
+        cams, pts, ci, pi, obs, weight, _, _, fs, lc, pairs, _ = jargs
         x = jnp.concatenate([cams.ravel(), pts.ravel()])
-        data = (ci, pi, obs, fs, lc)
+        data = (ci, pi, obs, weight, fs, lc)
         timed("cost 0.5 |r|^2", functools.partial(bundle._cost, num_cameras=c), x, *data, **rep)
 
         def residual(z):
@@ -74,15 +74,17 @@ def main() -> None:
         r, jc, jp = timed("Jacobian blocks (M,2,9), (M,2,3)",
                           functools.partial(bundle._linearize, num_cameras=c), x, *data, **rep)
         blocks = timed("normal blocks U, V, g", functools.partial(
-            schur.normal_blocks, num_cameras=c, num_points=p), jc, jp, r, ci, pi, **rep)
+            schur.normal_blocks, num_cameras=c, num_points=p, run=schur.CAMERA_RUN), jc, jp, r,
+            ci, pi, **rep)
         diag_c = jnp.diagonal(blocks.u, axis1=1, axis2=2) * 1e-3 + 1e-6
         diag_p = jnp.diagonal(blocks.v, axis1=1, axis2=2) * 1e-3 + 1e-6
         print(f"  ({len(pairs.first)} padded observation pairs)")
         timed("dense Schur step (S from pairs, Cholesky)", schur.dense_step, jc, jp, blocks,
               diag_c, diag_p, ci, pi, pairs, **rep)
-        timed("PCG Schur step (tol 1e-2, <= 100 iterations)",
-              functools.partial(schur.pcg_step, maxiter=100, tol=1e-2), jc, jp, blocks, diag_c,
-              diag_p, ci, pi, **rep)
+        timed("PCG Schur step (eta 0.1, <= 500 iterations)",
+              functools.partial(schur.pcg_step, maxiter=500, tol=0.0, eta=0.1,
+                                run=schur.CAMERA_RUN), jc, jp, blocks, diag_c, diag_p, ci, pi,
+              **rep)
         w = schur.mat_t_mat(jc, jp)
         a, b = w[pairs.first], jnp.swapaxes(w[pairs.second], -1, -2)
         timed("pair products 9x3 @ 3x9, einsum", lambda a, b: jnp.einsum("kij,kjl->kil", a, b),

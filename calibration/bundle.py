@@ -134,9 +134,9 @@ def _split(x, num_cameras):
     return x[:split].reshape(num_cameras, CAMERA_SIZE), x[split:].reshape(-1, POINT_SIZE)
 
 
-def _cost(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
+def _cost(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
     cameras, points = _split(x, num_cameras)
-    raw = bal_residuals(cameras, points, cam_idx, pt_idx, obs)
+    raw = bal_residuals(cameras, points, cam_idx, pt_idx, obs) * weight[:, None]
     return 0.5 * jnp.sum(_robust(raw, f_scale, loss_code) ** 2)
 
 
@@ -147,8 +147,9 @@ def _robust_slope(f, f_scale, loss_code):
     return jax.vmap(jax.grad(one))(f.reshape(-1)).reshape(f.shape)
 
 
-def _linearize(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
-    """Robust residuals (M, 2) and their per-observation Jacobian blocks (M, 2, 9), (M, 2, 3).
+def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
+    """Robust residuals (M, 2) and their per-observation Jacobian blocks (M, 2, 9), (M, 2, 3),
+    times the observations' weights (M,) (0 for ``schur.camera_runs``' padding).
 
     By the chain rule through the camera-frame point ``P = R X + t``: ``dR/dr`` once per camera
     (``jax.jacfwd`` of the Rodrigues formula), the projection's derivative in ``P`` and
@@ -166,8 +167,8 @@ def _linearize(x, cam_idx, pt_idx, obs, f_scale, loss_code, *, num_cameras):
         return distort_project(p, intrinsics[0], intrinsics[1], intrinsics[2])
 
     d_proj_dp, d_proj_di = jax.vmap(jax.jacfwd(project, argnums=(0, 1)))(p_cam, cams[:, 6:])
-    raw = jax.vmap(project)(p_cam, cams[:, 6:]) - obs
-    slope = _robust_slope(raw, f_scale, loss_code)[:, :, None]
+    raw = (jax.vmap(project)(p_cam, cams[:, 6:]) - obs) * weight[:, None]
+    slope = _robust_slope(raw, f_scale, loss_code)[:, :, None] * weight[:, None, None]
     jc = jnp.concatenate([schur.mat_mat(d_proj_dp, dp_dr), d_proj_dp, d_proj_di], axis=-1)
     jp = schur.mat_mat(d_proj_dp, rot)
     return _robust(raw, f_scale, loss_code), slope * jc, slope * jp
@@ -192,7 +193,7 @@ class _State(NamedTuple):
     status: jax.Array  # index into TERMINATIONS
 
 
-def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *,
+def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, tolerances, *,
         num_cameras, maxiter, linear_solver, pcg_maxiter):
     """The LM loop (module docstring). Returns (x (n,), aux: iterations, status, max |g|).
 
@@ -202,8 +203,8 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
     gradient is that of the result.
     """
     num_points = (x0.shape[0] - CAMERA_SIZE * num_cameras) // POINT_SIZE
-    gtol, pcg_tol = tolerances[1], tolerances[3]
-    data = (cam_idx, pt_idx, obs, f_scale, loss_code)
+    gtol, pcg_tol, pcg_eta = tolerances[1], tolerances[3], tolerances[4]
+    data = (cam_idx, pt_idx, obs, weight, f_scale, loss_code)
     free_c, free_p = _split(free, num_cameras)
     m = obs.shape[0]
 
@@ -218,7 +219,7 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
                             state.lin.scale_p)
         jc, jp = jc * scale_c[cam_idx][:, None, :], jp * scale_p[pt_idx][:, None, :]
         blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
-                                     num_points=num_points)
+                                     num_points=num_points, run=schur.CAMERA_RUN)
         return _Linearization(jc, jp, blocks, scale_c, scale_p)
 
     def gradient_max(lin):  # max |J^T r| in the unscaled parameters, free ones only
@@ -239,7 +240,8 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
                                       pt_idx, pairs)
         else:
             dc, dp, _ = schur.pcg_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
-                                       pt_idx, maxiter=pcg_maxiter, tol=pcg_tol)
+                                       pt_idx, maxiter=pcg_maxiter, tol=pcg_tol, eta=pcg_eta,
+                                       run=schur.CAMERA_RUN)
         dx = jnp.concatenate([(lin.scale_c * dc).reshape(-1), (lin.scale_p * dp).reshape(-1)])
         candidate = state.x + dx
         new_cost = _cost(candidate, *data, num_cameras=num_cameras)
@@ -277,37 +279,37 @@ def _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances, *
 
 
 @compiler_options.jit(static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
-def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, free_cameras, free_points, f_scale,
-                   loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
+def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, weight, free_cameras, free_points,
+                   f_scale, loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
     num_cameras = cameras.shape[0]
     anchor = jnp.concatenate([cameras.reshape(-1), points.reshape(-1)])
     # a camera or point no observation touches is held (its Hessian rows would be zero)
-    seen_c = jax.ops.segment_sum(jnp.ones_like(cam_idx), cam_idx, num_segments=num_cameras) > 0
-    seen_p = jax.ops.segment_sum(jnp.ones_like(pt_idx), pt_idx,
-                                 num_segments=points.shape[0]) > 0
+    seen_c = jax.ops.segment_sum(weight, cam_idx, num_segments=num_cameras) > 0
+    seen_p = jax.ops.segment_sum(weight, pt_idx, num_segments=points.shape[0]) > 0
     free = jnp.concatenate([(free_cameras & seen_c[:, None]).reshape(-1),
                             (free_points & seen_p[:, None]).reshape(-1)])
     options = dict(num_cameras=num_cameras, maxiter=maxiter, linear_solver=linear_solver,
                    pcg_maxiter=pcg_maxiter)
 
-    def optimality(x, anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs,
+    def optimality(x, anchor, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs,
                    tolerances):
         held = jnp.where(free, x, anchor)
-        g = jax.grad(_cost)(held, cam_idx, pt_idx, obs, f_scale, loss_code,
+        g = jax.grad(_cost)(held, cam_idx, pt_idx, obs, weight, f_scale, loss_code,
                             num_cameras=num_cameras)
         return jnp.where(free, g, x - anchor)
 
     @implicit_diff.custom_root(optimality, has_aux=True, solve=lm.implicit_solve)
-    def solve(init, anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances):
+    def solve(init, anchor, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs,
+              tolerances):
         x0 = jnp.where(free, init, anchor)
-        return _lm(x0, cam_idx, pt_idx, obs, f_scale, loss_code, free, pairs, tolerances,
-                   **options)
+        return _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs,
+                   tolerances, **options)
 
     x, (iterations, status, gradient) = solve(
-        jax.lax.stop_gradient(anchor), anchor, cam_idx, pt_idx, obs, f_scale, loss_code, free,
-        pairs, tolerances)
+        jax.lax.stop_gradient(anchor), anchor, cam_idx, pt_idx, obs, weight, f_scale, loss_code,
+        free, pairs, tolerances)
     # the costs outside the solve, so that they carry gradients
-    data = (cam_idx, pt_idx, obs, f_scale, loss_code)
+    data = (cam_idx, pt_idx, obs, weight, f_scale, loss_code)
     initial_cost = _cost(anchor, *data, num_cameras=num_cameras)
     final_cost = _cost(x, *data, num_cameras=num_cameras)
     out_cameras, out_points = _split(x, num_cameras)
@@ -355,50 +357,61 @@ def _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
             raise ValueError(f"{name} must be {shape[:1]} or {shape}, got {fixed.shape}")
         return jnp.broadcast_to(~fixed, shape)
 
+    # the observations in camera runs (schur.camera_runs), padded with weight-0 copies
+    source, weight = schur.camera_runs(cam_idx, num_cameras=cameras.shape[0])
+    cam_idx, pt_idx = np.asarray(cam_idx)[source], np.asarray(pt_idx)[source]
     return (cameras, points, jnp.asarray(cam_idx, jnp.int32), jnp.asarray(pt_idx, jnp.int32),
-            obs, free_mask(fixed_cameras, cameras.shape, "fixed_cameras"),
+            obs[source], jnp.asarray(weight), free_mask(fixed_cameras, cameras.shape,
+                                                        "fixed_cameras"),
             free_mask(fixed_points, points.shape, "fixed_points"),
             jnp.asarray(f_scale, jnp.float64), loss_code)
 
 
-def _solver_choice(linear_solver, num_cameras, cam_idx, pt_idx, num_points):
-    """The linear solver ("dense" or "pcg") and the host-side pairs (None for "pcg")."""
+def _solver_choice(linear_solver, num_cameras, cam_idx, pt_idx, weight, num_points):
+    """The linear solver ("dense" or "pcg") and the host-side pairs (None for "pcg").
+
+    cam_idx, pt_idx, weight: (M,) numpy, the observations as ``_prepare`` orders them; the
+    pairs leave out the weight-0 padding."""
     if linear_solver not in LINEAR_SOLVERS:
         raise ValueError(f"linear_solver must be one of {LINEAR_SOLVERS}, got {linear_solver!r}")
     if linear_solver == "pcg" or (linear_solver == "auto" and num_cameras > DENSE_MAX_CAMERAS):
         return "pcg", None
-    counts = np.bincount(np.asarray(pt_idx), minlength=num_points).astype(np.int64)
+    real = np.flatnonzero(weight > 0)
+    counts = np.bincount(pt_idx[real], minlength=num_points).astype(np.int64)
     pair_count = int(np.sum(counts * (counts + 1) // 2))
-    if linear_solver == "auto" and pair_count > DENSE_MAX_PAIRS_PER_OBSERVATION * len(pt_idx):
+    if linear_solver == "auto" and pair_count > DENSE_MAX_PAIRS_PER_OBSERVATION * len(real):
         return "pcg", None
-    pairs = schur.observation_pairs(cam_idx, pt_idx, num_cameras=num_cameras,
+    pairs = schur.observation_pairs(cam_idx[real], pt_idx[real], num_cameras=num_cameras,
                                     num_points=num_points)
-    return "dense", schur.Pairs(*(jnp.asarray(a) for a in pairs))
+    first, second = real[pairs.first].astype(np.int32), real[pairs.second].astype(np.int32)
+    return "dense", schur.Pairs(*(jnp.asarray(a) for a in (first, second, pairs.block,
+                                                          pairs.weight)))
 
 
-def _tolerances(function_tolerance, gradient_tolerance, parameter_tolerance, pcg_tolerance):
+def _tolerances(function_tolerance, gradient_tolerance, parameter_tolerance, pcg_tolerance,
+                pcg_eta):
     for name, value in (("function_tolerance", function_tolerance),
                         ("gradient_tolerance", gradient_tolerance),
                         ("parameter_tolerance", parameter_tolerance),
-                        ("pcg_tolerance", pcg_tolerance)):
+                        ("pcg_tolerance", pcg_tolerance), ("pcg_eta", pcg_eta)):
         if not value >= 0:
             raise ValueError(f"{name} must be non-negative, got {value}")
     return jnp.asarray([function_tolerance, gradient_tolerance, parameter_tolerance,
-                        pcg_tolerance], jnp.float64)
+                        pcg_tolerance, pcg_eta], jnp.float64)
 
 
 def _arguments(cameras, points, cam_idx, pt_idx, obs, *, loss, f_scale, fixed_cameras,
                fixed_points, maxiter, function_tolerance, gradient_tolerance,
-               parameter_tolerance, linear_solver, pcg_maxiter, pcg_tolerance):
+               parameter_tolerance, linear_solver, pcg_maxiter, pcg_tolerance, pcg_eta):
     """(jitted positional args, static options) of ``_bundle_adjust``; needs x64 on."""
     if maxiter < 1:
         raise ValueError(f"maxiter must be at least 1, got {maxiter}")
     args = _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
                     f_scale, loss)
-    solver, pairs = _solver_choice(linear_solver, args[0].shape[0], cam_idx, pt_idx,
-                                   args[1].shape[0])
+    solver, pairs = _solver_choice(linear_solver, args[0].shape[0], np.asarray(args[2]),
+                                   np.asarray(args[3]), np.asarray(args[5]), args[1].shape[0])
     tolerances = _tolerances(function_tolerance, gradient_tolerance, parameter_tolerance,
-                             pcg_tolerance)
+                             pcg_tolerance, pcg_eta)
     static = dict(maxiter=int(maxiter), linear_solver=solver, pcg_maxiter=int(pcg_maxiter))
     return args + (pairs, tolerances), static
 
@@ -406,7 +419,7 @@ def _arguments(cameras, points, cam_idx, pt_idx, obs, *, loss, f_scale, fixed_ca
 def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_scale=1.0,
                   fixed_cameras=None, fixed_points=None, maxiter=50, function_tolerance=1e-6,
                   gradient_tolerance=1e-10, parameter_tolerance=1e-8, linear_solver="auto",
-                  pcg_maxiter=100, pcg_tolerance=1e-2) -> BundleResult:
+                  pcg_maxiter=50, pcg_tolerance=0.0, pcg_eta=0.1) -> BundleResult:
     """Bundle adjustment of BAL cameras and points (float64; jitted; see the module docstring).
 
     Args:
@@ -427,7 +440,9 @@ def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_sca
         parameter_tolerance)`` (Ceres, 1e-8).
       linear_solver: "dense" (Cholesky of the reduced camera system), "pcg" (conjugate
         gradients on it, for large problems) or "auto" (module docstring).
-      pcg_maxiter, pcg_tolerance: CG iteration cap and relative residual ("pcg" only).
+      pcg_maxiter, pcg_tolerance, pcg_eta: CG iteration cap (Ceres' 500), relative residual
+        (0: off, as in Ceres' LM) and forcing ``eta`` of the quadratic-model rule (Ceres' 0.1;
+        ``schur.pcg_step``) ("pcg" only).
     Returns:
       BundleResult (float64 arrays) with the cost ``0.5 * sum(residuals ** 2)`` (robust: the
       SciPy cost ``0.5 * f_scale**2 * sum(rho)``) before and after.
@@ -443,7 +458,7 @@ def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_sca
                    fixed_points=fixed_points, maxiter=maxiter,
                    function_tolerance=function_tolerance, gradient_tolerance=gradient_tolerance,
                    parameter_tolerance=parameter_tolerance, linear_solver=linear_solver,
-                   pcg_maxiter=pcg_maxiter, pcg_tolerance=pcg_tolerance)
+                   pcg_maxiter=pcg_maxiter, pcg_tolerance=pcg_tolerance, pcg_eta=pcg_eta)
     with jax.enable_x64(True):
         args, static = _arguments(cameras, points, cam_idx, pt_idx, obs, **options)
         return _bundle_adjust(*args, **static)

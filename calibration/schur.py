@@ -34,6 +34,7 @@ import numpy as np
 
 CAMERA_SIZE = 9
 POINT_SIZE = 3
+CAMERA_RUN = 16  # observations per camera run (``camera_runs``): <= C x 15 padding
 
 
 # Tiny batched matrix products with the contracted axis (2, 3 or 9 long) summed in Python: XLA
@@ -96,22 +97,78 @@ class Pairs(NamedTuple):
     weight: jax.Array  # (K,) float 1 (distinct), 0.5 (m with itself), 0 (padding)
 
 
-def normal_blocks(jc, jp, r, cam_idx, pt_idx, *, num_cameras, num_points) -> NormalBlocks:
+def camera_runs(cam_idx, *, num_cameras, run=CAMERA_RUN):
+    """Host-side (numpy) order of the observations in runs of ``run`` of one camera each.
+
+    cam_idx: (M,) int. Returns (source (M',) int64, weight (M',) float): the observations
+    sorted by camera, each camera's run padded to a multiple of ``run`` with weight-0 copies of
+    its last observation, then weight-0 copies to ``M' = run * ceil((M + C (run - 1)) / run)``
+    (so that M' depends on M and C alone, and problems of one size share a compiled solve).
+    """
+    cam_idx = np.asarray(cam_idx, np.int64)
+    if cam_idx.size == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    order = np.argsort(cam_idx, kind="stable")
+    counts = np.bincount(cam_idx, minlength=num_cameras)
+    lengths = -(-counts // run) * run
+    slot_camera = np.repeat(np.arange(num_cameras), lengths)
+    slot = np.arange(len(slot_camera)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    start = np.cumsum(counts) - counts  # each camera's first observation in ``order``
+    source = order[start[slot_camera] + np.minimum(slot, counts[slot_camera] - 1)]
+    weight = (slot < counts[slot_camera]).astype(np.float64)
+    total = run * -(-(len(cam_idx) + num_cameras * (run - 1)) // run)
+    fill = total - len(source)
+    return (np.concatenate([source, np.full(fill, source[-1])]),
+            np.concatenate([weight, np.zeros(fill)]))
+
+
+def camera_sum(values, cam_idx, *, num_cameras, run):
+    """``sum_m values_m`` over each camera's observations: (C, ...) from (M, ...).
+
+    With ``run > 1`` (observations in camera runs, ``camera_runs``) each run is summed first
+    (a dense reduction) and only the runs are scattered to their cameras.
+    """
+    if run > 1:
+        values = values.reshape(-1, run, *values.shape[1:]).sum(axis=1)
+    return _runs_to_cameras(values, cam_idx, num_cameras, run)
+
+
+def _runs_to_cameras(per_run, cam_idx, num_cameras, run):
+    """Scatter-add of one value per camera run (sorted by camera when ``run > 1``)."""
+    return jax.ops.segment_sum(per_run, cam_idx[::run], num_segments=num_cameras,
+                               indices_are_sorted=run > 1)
+
+
+def camera_gram(a, b, cam_idx, *, num_cameras, run):
+    """``sum_m a_m^T b_m`` over each camera's observations: (C, n, n').
+
+    a: (M, k, n), b: (M, k, n'); cam_idx: (M,) int. With ``run > 1`` the observations come in
+    runs of ``run`` of one camera (``camera_runs``; M a multiple of ``run``): each run is one
+    (k run, n)^T (k run, n') matrix product (XLA's GEMM, several times faster on the CPU than
+    the per-observation 9x9 products and their scatter), and the runs are summed per camera.
+    """
+    count, k, n = a.shape
+    runs = count // run
+    products = jnp.einsum("rki,rkj->rij", a.reshape(runs, run * k, n),
+                          b.reshape(runs, run * k, b.shape[-1]))
+    return _runs_to_cameras(products, cam_idx, num_cameras, run)
+
+
+def normal_blocks(jc, jp, r, cam_idx, pt_idx, *, num_cameras, num_points,
+                  run=1) -> NormalBlocks:
     """``U``, ``V`` and the gradient from per-observation Jacobian blocks.
 
     jc: (M, 2, 9), jp: (M, 2, 3) Jacobian blocks; r: (M, 2) residuals; cam_idx, pt_idx: (M,)
-    int. Sums with ``segment_sum`` over the observations of each camera and point.
+    int; run: the observations' camera runs (``camera_gram``; 1 for any order). Sums with
+    ``segment_sum`` over the observations of each camera and point.
     """
-    def per_camera(values):
-        return jax.ops.segment_sum(values, cam_idx, num_segments=num_cameras)
-
     def per_point(values):
         return jax.ops.segment_sum(values, pt_idx, num_segments=num_points)
 
     return NormalBlocks(
-        u=per_camera(mat_t_mat(jc, jc)),
+        u=camera_gram(jc, jc, cam_idx, num_cameras=num_cameras, run=run),
         v=per_point(mat_t_mat(jp, jp)),
-        g_cameras=per_camera(mat_t_vec(jc, r)),
+        g_cameras=camera_sum(mat_t_vec(jc, r), cam_idx, num_cameras=num_cameras, run=run),
         g_points=per_point(mat_t_vec(jp, r)),
     )
 
@@ -159,11 +216,11 @@ def _damped(blocks, diag_c, diag_p):
     return blocks.u + diag_c[:, :, None] * eye_c, blocks.v + diag_p[:, :, None] * eye_p
 
 
-def _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras):
+def _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, run):
     """``-g_c + W (V + D_p)^-1 g_p`` (C, 9) and ``(V + D_p)^-1 g_p`` (P, 3)."""
     vg = mat_vec(v_inv, blocks.g_points)
     w_vg = mat_t_vec(jc, mat_vec(jp, vg[pt_idx]))
-    return -blocks.g_cameras + jax.ops.segment_sum(w_vg, cam_idx, num_segments=num_cameras), vg
+    return -blocks.g_cameras + camera_sum(w_vg, cam_idx, num_cameras=num_cameras, run=run), vg
 
 
 def _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points):
@@ -192,7 +249,7 @@ def dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs):
     t = t.reshape(num_cameras, num_cameras, CAMERA_SIZE, CAMERA_SIZE)
     t = jnp.transpose(t, (0, 2, 1, 3)).reshape(num_cameras * CAMERA_SIZE, -1)
     s = _block_diagonal(u) - t - t.T
-    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras)
+    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, 1)
     factor = jax.scipy.linalg.cho_factor(s, lower=True)
     dc = jax.scipy.linalg.cho_solve(factor, rhs.reshape(-1)).reshape(num_cameras, CAMERA_SIZE)
     return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points)
@@ -205,12 +262,17 @@ def _block_diagonal(u):
     return jnp.einsum("ab,aij->aibj", eye, u).reshape(c * CAMERA_SIZE, c * CAMERA_SIZE)
 
 
-def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol):
+def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, eta, run=1):
     """Damped step by conjugate gradients on the implicit reduced camera system.
 
-    Arguments as ``dense_step`` (no pairs); maxiter: CG iteration cap; tol: stop at
-    ``||residual|| <= tol * ||rhs||``. S is applied as ``(U + D_c) x - W (V + D_p)^-1 W^T x``
-    from the Jacobian blocks (two passes over the observations), preconditioned by the
+    Arguments as ``dense_step`` (no pairs), run as ``normal_blocks``; maxiter: CG iteration
+    cap; tol: stop at ``||residual|| <= tol * ||rhs||`` (0: never); eta: stop at iteration i
+    when the quadratic model ``Q(x) = x^T S x - 2 rhs^T x`` gains little,
+    ``i (Q_i - Q_{i-1}) / Q_i < eta`` (0: never). The second rule is Ceres' for its
+    truncated-Newton LM steps (Nash and Sofer 1990: ``q_tolerance = eta``, 0.1 by default,
+    with the residual rule switched off), since an LM step needs the model's decrease, not a
+    small residual. S is applied as ``(U + D_c) x - W (V + D_p)^-1 W^T x`` from the Jacobian
+    blocks (two passes over the observations), preconditioned by the
     inverses of S's diagonal blocks ``U_c + D_c - sum_m W_m V^-1 W_m^T`` (Schur-Jacobi).
     Returns (dc (C, 9), dp (P, 3), CG iterations ()).
     """
@@ -219,8 +281,7 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol):
     v_inv = inv3(v)
     # diagonal blocks of S: U_c - sum_m jc^T (jp V^-1 jp^T) jc over the camera's observations
     inner = mat_mat(mat_mat(jp, v_inv[pt_idx]), jnp.swapaxes(jp, -1, -2))  # (M, 2, 2)
-    s_diag = u - jax.ops.segment_sum(mat_t_mat(jc, mat_mat(inner, jc)), cam_idx,
-                                     num_segments=num_cameras)
+    s_diag = u - camera_gram(jc, mat_mat(inner, jc), cam_idx, num_cameras=num_cameras, run=run)
     precond = jnp.linalg.inv(s_diag)
 
     def apply_s(x):  # x (C, 9)
@@ -230,29 +291,32 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol):
         vw = mat_vec(v_inv, wt_x)
         w_vw = mat_t_vec(jc, mat_vec(jp, vw[pt_idx]))
         return (mat_vec(u, x)
-                - jax.ops.segment_sum(w_vw, cam_idx, num_segments=num_cameras))
+                - camera_sum(w_vw, cam_idx, num_cameras=num_cameras, run=run))
 
     def precondition(r):
         return mat_vec(precond, r)
 
-    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras)
+    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, run)
     stop = tol * jnp.linalg.norm(rhs)
 
     def keep_going(carry):
-        k, _, r, *_ = carry
-        return (k < maxiter) & (jnp.linalg.norm(r) > stop)
+        k, _, r, _, _, _, zeta = carry
+        return (k < maxiter) & (jnp.linalg.norm(r) > stop) & ~((eta > 0) & (zeta < eta))
 
     def cg_iteration(carry):
-        k, x, r, p, rz = carry
+        k, x, r, p, rz, q_last, _ = carry
         sp = apply_s(p)
         alpha = rz / jnp.vdot(p, sp)
         x, r = x + alpha * p, r - alpha * sp
         z = precondition(r)
         rz_next = jnp.vdot(r, z)
-        return k + 1, x, r, z + (rz_next / rz) * p, rz_next
+        q = -jnp.vdot(x, rhs + r)  # x^T S x - 2 rhs^T x, as S x = rhs - r
+        zeta = (k + 1) * (q - q_last) / q
+        return k + 1, x, r, z + (rz_next / rz) * p, rz_next, q, zeta
 
     z0 = precondition(rhs)
+    zero = jnp.zeros((), rhs.dtype)
     k, dc, *_ = jax.lax.while_loop(
         keep_going, cg_iteration, (jnp.asarray(0), jnp.zeros_like(rhs), rhs, z0,
-                                   jnp.vdot(rhs, z0)))
+                                   jnp.vdot(rhs, z0), zero, zero + jnp.inf))
     return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points), k

@@ -222,7 +222,8 @@ def test_robust_rho_definitions_and_gradients():
 def _schur_steps(jc, jp, r, diag_c, diag_p, cam_idx, pt_idx, pairs):
     blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=3, num_points=7)
     dense = schur.dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs)
-    pcg = schur.pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, maxiter=200, tol=1e-14)
+    pcg = schur.pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, maxiter=200, tol=1e-14,
+                         eta=0.0)
     return blocks, dense, pcg
 
 
@@ -260,6 +261,23 @@ def test_schur_steps_match_dense_solve():
     np.testing.assert_allclose(np.hstack([np.ravel(dc), np.ravel(dp)]), want, rtol=1e-9)
     np.testing.assert_allclose(np.hstack([np.ravel(pc), np.ravel(pp)]), want, rtol=1e-8)
     assert 0 < int(iterations) <= 27  # CG converges in at most n steps (27 camera unknowns)
+
+
+def test_observation_order_does_not_change_the_result():
+    """The solver regroups the observations by camera (``schur.camera_runs``): any order of the
+    same observations gives the same optimum."""
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    start, start_points = cameras.copy(), points + 0.02
+    start[2, 3:6] += 0.05
+    order = np.random.default_rng(6).permutation(len(obs))
+    held = np.arange(3) < 2  # the gauge
+    one = bundle_adjust(start, start_points, cam_idx, pt_idx, obs, fixed_cameras=held)
+    other = bundle_adjust(start, start_points, cam_idx[order], pt_idx[order], obs[order],
+                          fixed_cameras=held)
+    assert float(one.final_cost) < 1e-6 * float(one.initial_cost)
+    np.testing.assert_allclose(other.cameras, one.cameras, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(other.points, one.points, rtol=1e-7, atol=1e-9)
+    assert float(other.initial_cost) == pytest.approx(float(one.initial_cost), rel=1e-12)
 
 
 def test_same_shapes_compile_once(dubrovnik):
