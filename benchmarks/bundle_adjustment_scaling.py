@@ -2,7 +2,7 @@
 against Ceres, in one run; solve time and peak memory against the number of observations.
 
     JAX_PLATFORMS=cpu python benchmarks/bundle_adjustment_scaling.py [--scales 1,10,100]
-        [--maxiter 50] [--plot bundle_adjustment_scaling.png]
+        [--maxiter 50] [--plot bundle_adjustment_scaling.png] [--skip "100:ceres ITERATIVE_SCHUR"]
 
 Problems: ``jvtrack.calibration.bal_synthetic.synthetic_bal(49 s, 7776 s)`` (a row of BAL
 cameras over a random scene, tracks of 2 to 6 cameras, about 4 s x 7,776 observations),
@@ -51,8 +51,8 @@ def child(solver, scale, seed, maxiter):
 
         options = dict(loss="linear", f_scale=1.0, fixed_cameras=None, fixed_points=None,
                        maxiter=maxiter, function_tolerance=1e-6, gradient_tolerance=1e-10,
-                       parameter_tolerance=1e-8, linear_solver="auto", pcg_maxiter=100,
-                       pcg_tolerance=1e-2)  # bundle_adjust's defaults, maxiter as given
+                       parameter_tolerance=1e-8, linear_solver="auto", pcg_maxiter=50,
+                       pcg_tolerance=0.0, pcg_eta=0.1)  # bundle_adjust's defaults, maxiter as given
         with jax.enable_x64(True):
             args, static = bundle._arguments(*problem, **options)
             start = time.perf_counter()
@@ -113,6 +113,8 @@ def main() -> None:
     parser.add_argument("--scales", default="1,10,100", help="sizes, multiples of ladybug's")
     parser.add_argument("--maxiter", type=int, default=50, help="LM step cap, both solvers")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip", default="", metavar="SCALE:SOLVER,...",
+                        help='runs to leave out, e.g. "100:ceres ITERATIVE_SCHUR"')
     parser.add_argument("--plot", default="bundle_adjustment_scaling.png", help="PNG to write")
     parser.add_argument("--child", nargs=2, metavar=("SOLVER", "SCALE"), help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -126,6 +128,9 @@ def main() -> None:
     for scale in (int(s) for s in args.scales.split(",")):
         here = {}
         for solver in SOLVERS:
+            if f"{scale}:{solver}" in args.skip.split(","):
+                print(f"{scale:5d} {solver}: skipped (--skip)", flush=True)
+                continue
             command = [sys.executable, __file__, "--child", solver, str(scale), "--seed",
                        str(args.seed), "--maxiter", str(args.maxiter)]
             done = subprocess.run(command, capture_output=True, text=True)
