@@ -11,9 +11,12 @@ Ceres' trust-region Levenberg-Marquardt, written as one ``lax.while_loop``:
 * Step: ``(J^T J + D / radius) dz = -J^T r``, ``D = clip(diag(J^T J), 1e-6, 1e32)``, solved by
   eliminating the points (``schur.py``): a dense Cholesky of the reduced camera system
   (``linear_solver="dense"``, Ceres' DENSE_SCHUR: exact) or PCG on it with Schur-Jacobi
-  preconditioning (``"pcg"``, Ceres' ITERATIVE_SCHUR); ``"auto"`` takes dense up to
+  preconditioning (``"pcg"``, Ceres' ITERATIVE_SCHUR, stopped by Ceres' truncated-Newton rule
+  with forcing ``eta`` 0.1 or at 50 iterations); ``"auto"`` takes dense up to
   ``DENSE_MAX_CAMERAS`` cameras and ``DENSE_MAX_PAIRS_PER_OBSERVATION`` pairs of observations of
-  one point per observation, PCG beyond.
+  one point per observation, PCG beyond. The observations are regrouped by camera into runs
+  (``schur.camera_runs``), so that the per-camera sums are matrix products; their order in the
+  input does not matter.
 * Trust region (Ceres' defaults): initial radius 1e4; a step is accepted when the cost drops by
   more than 1e-3 of the model's predicted drop (relative decrease ``rho``); then
   ``radius /= max(1/3, 1 - (2 rho - 1)^3)`` and the Jacobian is recomputed; on rejection
@@ -440,9 +443,9 @@ def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_sca
         parameter_tolerance)`` (Ceres, 1e-8).
       linear_solver: "dense" (Cholesky of the reduced camera system), "pcg" (conjugate
         gradients on it, for large problems) or "auto" (module docstring).
-      pcg_maxiter, pcg_tolerance, pcg_eta: CG iteration cap (Ceres' 500), relative residual
-        (0: off, as in Ceres' LM) and forcing ``eta`` of the quadratic-model rule (Ceres' 0.1;
-        ``schur.pcg_step``) ("pcg" only).
+      pcg_maxiter, pcg_tolerance, pcg_eta: CG iteration cap (Ceres' 500 costs more here:
+        ``docs/decisions.md``), relative residual (0: off, as in Ceres' LM) and forcing ``eta``
+        of the quadratic-model rule (Ceres' 0.1; ``schur.pcg_step``) ("pcg" only).
     Returns:
       BundleResult (float64 arrays) with the cost ``0.5 * sum(residuals ** 2)`` (robust: the
       SciPy cost ``0.5 * f_scale**2 * sum(rho)``) before and after.
