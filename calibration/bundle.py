@@ -364,8 +364,8 @@ def _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
     source, weight = schur.camera_runs(cam_idx, num_cameras=cameras.shape[0])
     cam_idx, pt_idx = np.asarray(cam_idx)[source], np.asarray(pt_idx)[source]
     return (cameras, points, jnp.asarray(cam_idx, jnp.int32), jnp.asarray(pt_idx, jnp.int32),
-            obs[source], jnp.asarray(weight), free_mask(fixed_cameras, cameras.shape,
-                                                        "fixed_cameras"),
+            obs[source], jnp.asarray(weight),
+            free_mask(fixed_cameras, cameras.shape, "fixed_cameras"),
             free_mask(fixed_points, points.shape, "fixed_points"),
             jnp.asarray(f_scale, jnp.float64), loss_code)
 

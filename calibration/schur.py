@@ -315,8 +315,8 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, e
         return k + 1, x, r, z + (rz_next / rz) * p, rz_next, q, zeta
 
     z0 = precondition(rhs)
-    zero = jnp.zeros((), rhs.dtype)
     k, dc, *_ = jax.lax.while_loop(
         keep_going, cg_iteration, (jnp.asarray(0), jnp.zeros_like(rhs), rhs, z0,
-                                   jnp.vdot(rhs, z0), zero, zero + jnp.inf))
+                                   jnp.vdot(rhs, z0), jnp.zeros((), rhs.dtype),
+                                   jnp.full((), jnp.inf, rhs.dtype)))
     return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points), k
