@@ -94,6 +94,18 @@ def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-
     pt_idx = np.repeat(np.arange(num_points), length)
     cam_idx = np.repeat(first, length) + (np.arange(len(pt_idx))
                                           - np.repeat(np.cumsum(length) - length, length))
+    return _observed(rng, cameras, rotations, centers, points, cam_idx, pt_idx, depth / 4.0,
+                     noise_px, outlier_fraction, outlier_px)
+
+
+def _observed(rng, cameras, rotations, centers, points, cam_idx, pt_idx, point_scale, noise_px,
+              outlier_fraction, outlier_px) -> SyntheticBAL:
+    """The noisy observations of the true scene and the perturbed start (numpy).
+
+    cameras (C, 9), rotations (C, 3, 3), centers (C, 3): the true cameras; points (P, 3);
+    cam_idx, pt_idx (M,); point_scale (P,): each point's perturbation in units of 0.02 m.
+    """
+    num_cameras = len(cameras)
     obs = project(cameras, points, cam_idx, pt_idx) + rng.normal(0.0, noise_px, (len(pt_idx), 2))
     outliers = rng.random(len(pt_idx)) < outlier_fraction
     obs[outliers] += rng.uniform(-outlier_px, outlier_px, (int(outliers.sum()), 2))
@@ -101,12 +113,63 @@ def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-
     start_cameras = cameras.copy()
     start_rotations = rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations
     start_cameras[:, :3] = _matrix_to_rodrigues(start_rotations)
-    # t = -R c from the perturbed R and the true centre (perturbing R alone would move camera k
-    # by about 2e-3 k: metres at k in the thousands, against points 4-12 m away), then noise
+    # t = -R c from the perturbed R and the true centre (perturbing R alone would move a camera
+    # at distance d from the origin by about 2e-3 d: metres at d in the thousands), then noise
     start_cameras[:, 3:6] = (-np.einsum("cij,cj->ci", start_rotations, centers)
                              + rng.normal(0.0, 0.02, (num_cameras, 3)))
     start_cameras[:, 6] *= 1.0 + rng.normal(0.0, 0.01, num_cameras)
-    start_points = points + rng.normal(0.0, 0.02, points.shape) * depth[:, None] / 4.0
-    problem = BALProblem(start_cameras, start_points, cam_idx.astype(np.int32),
-                         pt_idx.astype(np.int32), obs)
+    start_points = points + rng.normal(0.0, 0.02, points.shape) * point_scale[:, None]
+    problem = BALProblem(start_cameras, start_points, np.asarray(cam_idx, np.int32),
+                         np.asarray(pt_idx, np.int32), obs)
     return SyntheticBAL(problem, cameras, points, outliers)
+
+
+def synthetic_collection(num_cameras, num_points, *, mean_track=4.7, noise_px=0.5,
+                         outlier_fraction=1e-3, outlier_px=30.0, seed=0) -> SyntheticBAL:
+    """A random BAL problem like a community photo collection (BAL's Trafalgar, Dubrovnik).
+
+    The cameras stand on an arc of 120 degrees around one scene (6 to 10 m from its centre,
+    random heights) and look at its centre; the points fill a ball of radius 3 m. Each point
+    has a viewing direction on the arc and is seen by the cameras nearest it in angle, with a
+    random jitter, so that the camera graph is clustered but not banded; its track length is
+    ``1 + geometric`` (at least 2, mean ``mean_track``, a long tail, as in real collections:
+    Trafalgar-93's mean is 4.7). Noise, outliers and the perturbed start as ``synthetic_bal``.
+
+    Args:
+      num_cameras: C >= 6; num_points: P; mean_track: > 2 mean observations per point (capped at
+        C); the rest as ``synthetic_bal``.
+    Returns:
+      SyntheticBAL (``synthetic_bal``'s fields); M is about ``mean_track * P``.
+    Raises:
+      ValueError for fewer than 6 cameras, no points or ``mean_track <= 2``.
+    """
+    if num_cameras < 6 or num_points < 1 or not mean_track > 2:
+        raise ValueError(f"need at least 6 cameras, 1 point and a mean track over 2, got "
+                         f"{num_cameras}, {num_points}, {mean_track}")
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(-np.pi / 3, np.pi / 3, num_cameras)
+    radius = rng.uniform(6.0, 10.0, num_cameras)
+    centers = np.stack([radius * np.sin(angle), -radius * np.cos(angle),
+                        rng.normal(0.0, 0.5, num_cameras)], axis=-1)
+    # camera z = from the scene centre to the camera (BAL cameras look along -z), x horizontal
+    z = centers / np.linalg.norm(centers, axis=1, keepdims=True)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    rotations = (rotation_matrices(rng.normal(0.0, 0.02, (num_cameras, 3)))
+                 @ np.stack([x, np.cross(z, x), z], axis=1))
+    cameras = np.concatenate([
+        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
+        rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
+        rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
+
+    direction = rng.normal(0.0, 1.0, (num_points, 3))
+    points = (direction / np.linalg.norm(direction, axis=1, keepdims=True)
+              * 3.0 * rng.random((num_points, 1)) ** (1.0 / 3.0))
+    view = rng.uniform(-np.pi / 3, np.pi / 3, num_points)
+    closeness = (np.abs(angle[None, :] - view[:, None])
+                 + rng.exponential(0.3, (num_points, num_cameras)))
+    rank = np.argsort(np.argsort(closeness, axis=1), axis=1)
+    length = np.minimum(1 + rng.geometric(1.0 / (mean_track - 1.0), num_points), num_cameras)
+    pt_idx, cam_idx = np.nonzero(rank < length[:, None])
+    return _observed(rng, cameras, rotations, centers, points, cam_idx, pt_idx,
+                     np.full(num_points, 4.0), noise_px, outlier_fraction, outlier_px)

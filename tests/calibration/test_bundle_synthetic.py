@@ -1,5 +1,6 @@
-"""Bundle adjustment on synthetic BAL problems (no shared data): both Schur solvers reach the
-optimum (a cost at or below that of the true scene), at the noise level."""
+"""Bundle adjustment on synthetic BAL problems (no shared data), a row of cameras and a photo
+collection: both Schur solvers reach the optimum (a cost at or below that of the true scene),
+at the noise level."""
 import numpy as np
 import pytest
 
@@ -8,8 +9,14 @@ from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust
 
 
 @pytest.fixture(scope="module")
-def scene():
+def row():
     return bal_synthetic.synthetic_bal(8, 150, noise_px=0.5, outlier_fraction=0.0, seed=1)
+
+
+@pytest.fixture(scope="module")
+def collection():
+    return bal_synthetic.synthetic_collection(10, 150, noise_px=0.5, outlier_fraction=0.0,
+                                              seed=1)
 
 
 def _cost(cameras, points, problem):
@@ -17,8 +24,8 @@ def _cost(cameras, points, problem):
     return 0.5 * np.sum((residual - problem.obs) ** 2)
 
 
-def test_generator_shapes_and_truth(scene):
-    problem = scene.problem
+def test_generator_shapes_and_truth(row):
+    scene, problem = row, row.problem
     m = len(problem.obs)
     assert problem.cameras.shape == (8, 9) and problem.points.shape == (150, 3)
     assert 2 * 150 <= m <= 6 * 150 and problem.cam_idx.shape == problem.pt_idx.shape == (m,)
@@ -31,8 +38,30 @@ def test_generator_shapes_and_truth(scene):
         bal_synthetic.synthetic_bal(5, 10)
 
 
+def test_collection_is_clustered_with_long_tracks(collection):
+    problem = collection.problem
+    m = len(problem.obs)
+    tracks = np.bincount(problem.pt_idx, minlength=150)
+    assert problem.cameras.shape == (10, 9) and problem.points.shape == (150, 3)
+    assert tracks.min() >= 2 and tracks.max() == 10  # the long tail reaches the cap, C
+    assert 3.7 < m / 150 < 5.7  # mean 4.7 (a little less for the cap)
+    assert len(set(zip(problem.cam_idx, problem.pt_idx))) == m  # one view of a point per camera
+    # every point in front of each camera that sees it, 0.5 px noise around the truth
+    rotations = bal_synthetic.rotation_matrices(collection.cameras[problem.cam_idx, :3])
+    depth = (np.einsum("mij,mj->mi", rotations, collection.points[problem.pt_idx])
+             + collection.cameras[problem.cam_idx, 3:6])[:, 2]
+    assert np.all(depth < -1.0)  # BAL cameras look along -z
+    truth = bal_synthetic.project(collection.cameras, collection.points, problem.cam_idx,
+                                  problem.pt_idx)
+    assert np.std(problem.obs - truth) == pytest.approx(0.5, rel=0.1)
+    with pytest.raises(ValueError, match="mean track over 2"):
+        bal_synthetic.synthetic_collection(10, 10, mean_track=2.0)
+
+
 @pytest.mark.parametrize("solver", ["dense", "pcg"])
-def test_solvers_reach_the_optimum(scene, solver):
+@pytest.mark.parametrize("layout", ["row", "collection"])
+def test_solvers_reach_the_optimum(request, layout, solver):
+    scene = request.getfixturevalue(layout)
     problem = scene.problem
     result = bundle_adjust(*problem, linear_solver=solver, pcg_tolerance=1e-6)
     final = _cost(np.asarray(result.cameras), np.asarray(result.points), problem)
