@@ -240,7 +240,7 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
                           lm.MAX_DIAGONAL) / state.radius
         if linear_solver == "dense":
             dc, dp = schur.dense_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
-                                      pt_idx, pairs)
+                                      pt_idx, pairs, run=schur.CAMERA_RUN)
         else:
             dc, dp, _ = schur.pcg_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
                                        pt_idx, maxiter=pcg_maxiter, tol=pcg_tol, eta=pcg_eta,
@@ -248,7 +248,8 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
         dx = jnp.concatenate([(lin.scale_c * dc).reshape(-1), (lin.scale_p * dp).reshape(-1)])
         candidate = state.x + dx
         new_cost = _cost(candidate, *data, num_cameras=num_cameras)
-        j_step = schur.mat_vec(lin.jc, dc[cam_idx]) + schur.mat_vec(lin.jp, dp[pt_idx])
+        j_step = (schur.camera_apply(lin.jc, dc, cam_idx, run=schur.CAMERA_RUN)
+                  + schur.mat_vec(lin.jp, dp[pt_idx]))
         model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
                        + 0.5 * jnp.sum(j_step ** 2))
         accepted, radius, nu, status = lm.trust_region_update(

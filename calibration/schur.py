@@ -122,15 +122,32 @@ def camera_runs(cam_idx, *, num_cameras, run=CAMERA_RUN):
             np.concatenate([weight, np.zeros(fill)]))
 
 
-def camera_sum(values, cam_idx, *, num_cameras, run):
-    """``sum_m values_m`` over each camera's observations: (C, ...) from (M, ...).
+def camera_apply(jc, x, cam_idx, *, run):
+    """``jc_m x_{c_m}`` for every observation: (M, k) from jc (M, k, 9) and x (C, 9).
 
-    With ``run > 1`` (observations in camera runs, ``camera_runs``) each run is summed first
-    (a dense reduction) and only the runs are scattered to their cameras.
+    With ``run > 1`` (observations in camera runs, ``camera_runs``) each run's camera vector is
+    broadcast over the run: XLA:CPU's gather of a 9-wide row per observation costs about as much
+    as the products themselves (``docs/decisions.md``).
     """
-    if run > 1:
-        values = values.reshape(-1, run, *values.shape[1:]).sum(axis=1)
-    return _runs_to_cameras(values, cam_idx, num_cameras, run)
+    if run == 1:
+        return mat_vec(jc, x[cam_idx])
+    per_run = jc.reshape(-1, run, *jc.shape[1:])
+    x_run = x[cam_idx[::run]][:, None, None, :]
+    return _contract([per_run[..., i] * x_run[..., i] for i in range(jc.shape[-1])]).reshape(
+        jc.shape[:2])
+
+
+def camera_transpose_sum(jc, z, cam_idx, *, num_cameras, run):
+    """``sum_m jc_m^T z_m`` over each camera's observations: (C, 9) from jc (M, k, 9), z (M, k).
+
+    With ``run > 1`` each run is one (k run, 9)^T (k run) matrix-vector product, and only the
+    runs are scattered to their cameras.
+    """
+    if run == 1:
+        return _runs_to_cameras(mat_t_vec(jc, z), cam_idx, num_cameras, run)
+    runs = jc.shape[0] // run
+    per_run = jnp.einsum("rk,rki->ri", z.reshape(runs, -1), jc.reshape(runs, -1, jc.shape[-1]))
+    return _runs_to_cameras(per_run, cam_idx, num_cameras, run)
 
 
 def _runs_to_cameras(per_run, cam_idx, num_cameras, run):
@@ -168,7 +185,7 @@ def normal_blocks(jc, jp, r, cam_idx, pt_idx, *, num_cameras, num_points,
     return NormalBlocks(
         u=camera_gram(jc, jc, cam_idx, num_cameras=num_cameras, run=run),
         v=per_point(mat_t_mat(jp, jp)),
-        g_cameras=camera_sum(mat_t_vec(jc, r), cam_idx, num_cameras=num_cameras, run=run),
+        g_cameras=camera_transpose_sum(jc, r, cam_idx, num_cameras=num_cameras, run=run),
         g_points=per_point(mat_t_vec(jp, r)),
     )
 
@@ -219,23 +236,25 @@ def _damped(blocks, diag_c, diag_p):
 def _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, run):
     """``-g_c + W (V + D_p)^-1 g_p`` (C, 9) and ``(V + D_p)^-1 g_p`` (P, 3)."""
     vg = mat_vec(v_inv, blocks.g_points)
-    w_vg = mat_t_vec(jc, mat_vec(jp, vg[pt_idx]))
-    return -blocks.g_cameras + camera_sum(w_vg, cam_idx, num_cameras=num_cameras, run=run), vg
+    w_vg = camera_transpose_sum(jc, mat_vec(jp, vg[pt_idx]), cam_idx, num_cameras=num_cameras,
+                                run=run)
+    return -blocks.g_cameras + w_vg, vg
 
 
-def _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points):
+def _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points, run):
     """``dp = (V + D_p)^-1 (-g_p - W^T dc)`` (P, 3)."""
-    wt_dc = mat_t_vec(jp, mat_vec(jc, dc[cam_idx]))
+    wt_dc = mat_t_vec(jp, camera_apply(jc, dc, cam_idx, run=run))
     wt_dc = jax.ops.segment_sum(wt_dc, pt_idx, num_segments=num_points)
     return -vg - mat_vec(v_inv, wt_dc)
 
 
-def dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs):
+def dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs, *, run=1):
     """Exact damped step by the explicit reduced camera system and its Cholesky factor.
 
     jc, jp: (M, 2, 9), (M, 2, 3); blocks: ``NormalBlocks``; diag_c (C, 9), diag_p (P, 3): the
-    damping added to the diagonal; pairs: ``Pairs`` of the problem. Returns (dc (C, 9),
-    dp (P, 3)); non-finite when S is not positive definite (LM then rejects the step).
+    damping added to the diagonal; pairs: ``Pairs`` of the problem; run as ``normal_blocks``.
+    Returns (dc (C, 9), dp (P, 3)); non-finite when S is not positive definite (LM then rejects
+    the step).
     """
     num_cameras, num_points = blocks.u.shape[0], blocks.v.shape[0]
     u, v = _damped(blocks, diag_c, diag_p)
@@ -249,10 +268,10 @@ def dense_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, pairs):
     t = t.reshape(num_cameras, num_cameras, CAMERA_SIZE, CAMERA_SIZE)
     t = jnp.transpose(t, (0, 2, 1, 3)).reshape(num_cameras * CAMERA_SIZE, -1)
     s = _block_diagonal(u) - t - t.T
-    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, 1)
+    rhs, vg = _reduced_rhs(jc, jp, blocks, v_inv, cam_idx, pt_idx, num_cameras, run)
     factor = jax.scipy.linalg.cho_factor(s, lower=True)
     dc = jax.scipy.linalg.cho_solve(factor, rhs.reshape(-1)).reshape(num_cameras, CAMERA_SIZE)
-    return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points)
+    return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points, run)
 
 
 def _block_diagonal(u):
@@ -285,13 +304,11 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, e
     precond = jnp.linalg.inv(s_diag)
 
     def apply_s(x):  # x (C, 9)
-        wt_x = jax.ops.segment_sum(
-            mat_t_vec(jp, mat_vec(jc, x[cam_idx])), pt_idx,
-            num_segments=num_points)
+        wt_x = jax.ops.segment_sum(mat_t_vec(jp, camera_apply(jc, x, cam_idx, run=run)), pt_idx,
+                                   num_segments=num_points)
         vw = mat_vec(v_inv, wt_x)
-        w_vw = mat_t_vec(jc, mat_vec(jp, vw[pt_idx]))
-        return (mat_vec(u, x)
-                - camera_sum(w_vw, cam_idx, num_cameras=num_cameras, run=run))
+        return mat_vec(u, x) - camera_transpose_sum(jc, mat_vec(jp, vw[pt_idx]), cam_idx,
+                                                    num_cameras=num_cameras, run=run)
 
     def precondition(r):
         return mat_vec(precond, r)
@@ -319,4 +336,4 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, e
         keep_going, cg_iteration, (jnp.asarray(0), jnp.zeros_like(rhs), rhs, z0,
                                    jnp.vdot(rhs, z0), jnp.zeros((), rhs.dtype),
                                    jnp.full((), jnp.inf, rhs.dtype)))
-    return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points), k
+    return dc, _back_substitute(jc, jp, blocks, v_inv, vg, dc, cam_idx, pt_idx, num_points, run), k

@@ -27,5 +27,8 @@ def test_gradients_through_the_solve():
 
     with jax.enable_x64(True):
         obs = jax.numpy.asarray(problem.obs)
-        check_grads(solve, (obs,), order=1, modes=["rev"], eps=1e-5, atol=1e-6, rtol=1e-5)
+        # finite differences through the solve carry its localization floor: the float64
+        # rounding of ~300 px projections hides cost changes below ~1e-13, which leaves x* to
+        # about 1e-9 (measured: 2e-4 relative noise in the difference at eps 1e-3, 5e-4 at 1e-5)
+        check_grads(solve, (obs,), order=1, modes=["rev"], eps=1e-3, atol=1e-6, rtol=1e-3)
         assert np.any(np.abs(jax.grad(solve)(obs)) > 1e-3)

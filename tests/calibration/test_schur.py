@@ -1,6 +1,6 @@
 """The Schur solver's pieces against hand-computed cases and numpy: the observations' camera
-runs, the per-camera Gram sums over them, and PCG's stopping rules (Ceres' quadratic-model rule
-with its forcing ``eta``, and the residual rule)."""
+runs, the per-camera products and sums over them, and PCG's stopping rules (Ceres'
+quadratic-model rule with its forcing ``eta``, and the residual rule)."""
 
 import jax
 import numpy as np
@@ -48,6 +48,24 @@ def test_camera_gram_matches_numpy_in_runs_and_in_any_order():
     np.testing.assert_allclose(in_runs, want, rtol=1e-12)
 
 
+def test_camera_apply_and_transpose_sum_match_numpy_in_runs_and_in_any_order():
+    rng = np.random.default_rng(3)
+    cam_idx = rng.integers(0, 6, 90)
+    jc, x, z = rng.normal(size=(90, 2, 9)), rng.normal(size=(6, 9)), rng.normal(size=(90, 2))
+    want_apply = np.einsum("mki,mi->mk", jc, x[cam_idx])
+    want_sum = np.zeros((6, 9))
+    for m, c in enumerate(cam_idx):
+        want_sum[c] += jc[m].T @ z[m]
+    source, weight = schur.camera_runs(cam_idx, num_cameras=6, run=4)
+    with jax.enable_x64(True):
+        for run, order, w in ((1, np.arange(90), np.ones(90)), (4, source, weight)):
+            applied = schur.camera_apply(jc[order], x, cam_idx[order], run=run)
+            np.testing.assert_allclose(applied, want_apply[order], rtol=1e-12)
+            summed = schur.camera_transpose_sum(jc[order] * w[:, None, None], z[order],
+                                                cam_idx[order], num_cameras=6, run=run)
+            np.testing.assert_allclose(summed, want_sum, rtol=1e-12)
+
+
 def _numpy_pcg(s, rhs, precond, *, eta, tol, maxiter):
     """Preconditioned CG on a dense system with Ceres' two stopping rules, in numpy."""
     x, r = np.zeros_like(rhs), rhs.copy()
@@ -67,10 +85,12 @@ def _numpy_pcg(s, rhs, precond, *, eta, tol, maxiter):
     return x, maxiter
 
 
-@pytest.mark.parametrize("eta, tol", [(0.1, 0.0), (0.01, 0.0), (0.0, 1e-3)])
-def test_pcg_stops_as_ceres_does(eta, tol):
+@pytest.mark.parametrize("eta, tol, run", [(0.1, 0.0, 1), (0.01, 0.0, 1), (0.0, 1e-3, 1),
+                                           (0.1, 0.0, 4)])
+def test_pcg_stops_as_ceres_does(eta, tol, run):
     """``pcg_step``'s reduced camera step and iteration count against numpy's CG on the explicit
-    reduced system S, with the same Schur-Jacobi preconditioner and stopping rule."""
+    reduced system S, with the same Schur-Jacobi preconditioner and stopping rule; with
+    ``run`` > 1 on the observations in camera runs (weight-0 padding)."""
     rng = np.random.default_rng(2)
     num_cameras, num_points, m = 6, 40, 160
     # each point seen by 4 distinct cameras (as in bundle adjustment: one observation of a
@@ -95,11 +115,14 @@ def test_pcg_stops_as_ceres_does(eta, tol):
         precond[block, block] = np.linalg.inv(s[block, block])
     want, want_iterations = _numpy_pcg(s, rhs, precond, eta=eta, tol=tol, maxiter=50)
     assert 1 < want_iterations < 50  # the rule, not the cap, stops both
+    source, weight = (schur.camera_runs(cam_idx, num_cameras=num_cameras, run=run) if run > 1
+                      else (np.arange(m), np.ones(m)))  # run 1: the input's order
+    jc, jp, r = (a[source] * weight.reshape(-1, *[1] * (a.ndim - 1)) for a in (jc, jp, r))
     with jax.enable_x64(True):
-        blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
-                                     num_points=num_points)
+        blocks = schur.normal_blocks(jc, jp, r, cam_idx[source], pt_idx[source],
+                                     num_cameras=num_cameras, num_points=num_points, run=run)
         dc, _, iterations = schur.pcg_step(
-            jc, jp, blocks, damping[:n_c].reshape(-1, 9), damping[n_c:].reshape(-1, 3), cam_idx,
-            pt_idx, maxiter=50, tol=tol, eta=eta)
+            jc, jp, blocks, damping[:n_c].reshape(-1, 9), damping[n_c:].reshape(-1, 3),
+            cam_idx[source], pt_idx[source], maxiter=50, tol=tol, eta=eta, run=run)
     assert int(iterations) == want_iterations
     np.testing.assert_allclose(np.ravel(dc), want, rtol=1e-8, atol=1e-12)
