@@ -1,7 +1,7 @@
 """Bundle adjustment on BAL ladybug-49-7776: jvtrack against Ceres and SciPy, in one run.
 
     JAX_PLATFORMS=cpu python benchmarks/bundle_adjustment_vs_ceres.py [--problem F] [--no-scipy]
-        [--dense] [--full]
+        [--dense] [--full] [--collection trafalgar-21|trafalgar-93]
 
 Like with like: COLMAP's cost (Ceres' peer here, ``bundle_adjustment_peers.py``) is zero for a
 point behind its camera, so every solver runs on the problem without the points behind a camera
@@ -12,8 +12,13 @@ alone; jvtrack's compile is reported apart, and once more with XLA's default emi
 runs LM with SPARSE_SCHUR and with ITERATIVE_SCHUR + SCHUR_JACOBI, one thread, function
 tolerance 1e-6 (as jvtrack's default); SciPy ``least_squares`` with ftol 1e-6.
 
-Targets (issue 14): jvtrack solve <= 2x Ceres SPARSE_SCHUR, final cost within 0.5% of Ceres',
-compile <= 5 s.
+``--collection`` solves, instead of a BAL file, a synthetic photo collection of the shape of
+BAL's Trafalgar-21 or Trafalgar-93 (cameras, points, mean track length;
+``bal_synthetic.synthetic_collection``, seed 0), and prints the true scene's cost too.
+
+Targets (issue 14): ladybug, jvtrack solve <= 2x Ceres SPARSE_SCHUR, final cost within 0.5% of
+Ceres', compile <= 5 s; problems of up to 100 cameras and 300,000 observations, within 3x Ceres
+and faster than SciPy.
 """
 from __future__ import annotations
 
@@ -25,13 +30,16 @@ import jax
 import numpy as np
 from bundle_adjustment_peers import bal_cost, front_subset, solve_ceres, solve_scipy
 
-from jvtrack.calibration import compiler_options
+from jvtrack.calibration import bal_synthetic, compiler_options
 from jvtrack.calibration.bal import load_bal
 from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust, timed_bundle_adjust
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 PROBLEM = DATA / "bal" / "ladybug_49_7776" / "problem-49-7776-pre.txt"
 XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
+# BAL's Trafalgar problems: cameras, points, mean observations per point
+COLLECTIONS = {"trafalgar-21": (21, 11315, 36455 / 11315),
+               "trafalgar-93": (93, 61203, 287451 / 61203)}
 
 
 def run_jvtrack(problem, **options):
@@ -56,13 +64,22 @@ def main() -> None:
                         help="also jvtrack with linear_solver='dense' (exact Schur + Cholesky)")
     parser.add_argument("--full", action="store_true",
                         help="also jvtrack on the full problem (behind-camera points kept)")
+    parser.add_argument("--collection", choices=sorted(COLLECTIONS),
+                        help="instead of --problem, a synthetic photo collection of this shape")
     args = parser.parse_args()
-    full = load_bal(args.problem)
+    if args.collection:
+        num_cameras, num_points, track = COLLECTIONS[args.collection]
+        scene = bal_synthetic.synthetic_collection(num_cameras, num_points, mean_track=track)
+        full, name = scene.problem, f"synthetic {args.collection}"
+    else:
+        full, name = load_bal(args.problem), args.problem
     problem, dropped = front_subset(full)
-    print(f"{args.problem}: {len(full.cameras)} cameras, {len(full.points)} points, "
+    print(f"{name}: {len(full.cameras)} cameras, {len(full.points)} points, "
           f"{len(full.obs)} observations; like-with-like problem without {dropped} points "
           f"behind a camera: {len(problem.points)} points, {len(problem.obs)} observations")
     print(f"initial BAL cost {bal_cost(problem.cameras, problem.points, problem):.6e}")
+    if args.collection:
+        print(f"true scene's BAL cost {bal_cost(scene.cameras, scene.points, problem):.6e}")
     print(f"\n{'solver':24s} {'steps':>5s} {'final BAL cost':>15s} {'/ceres':>8s} "
           f"{'solve s':>8s} {'cpu s':>7s} {'solve/ceres':>11s} {'compile s':>9s}", flush=True)
 
@@ -91,6 +108,12 @@ def main() -> None:
     cost_ratio = (bal_cost(jv["cameras"], jv["points"], problem)
                   / bal_cost(ceres["cameras"], ceres["points"], problem))
     time_ratio = jv["seconds"] / ceres["seconds"]
+    if args.collection:
+        scipy = runs.get("scipy least_squares", {}).get("seconds", float("nan"))
+        print(f"targets: solve <= 3x ceres SPARSE_SCHUR: {time_ratio:.2f}x "
+              f"{'met' if time_ratio <= 3 else 'MISSED'}; faster than scipy: "
+              f"{jv['seconds'] / scipy:.3f}x of its time", flush=True)
+        return
     print(f"targets: solve <= 2x ceres SPARSE_SCHUR: {time_ratio:.2f}x "
           f"{'met' if time_ratio <= 2 else 'MISSED'}; cost within 0.5% of ceres: "
           f"{cost_ratio:.5f} {'met' if abs(cost_ratio - 1) <= 5e-3 else 'MISSED'}; "
