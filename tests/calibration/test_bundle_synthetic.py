@@ -46,6 +46,17 @@ def test_collection_is_clustered_with_long_tracks(collection):
     assert tracks.min() >= 2 and tracks.max() == 10  # the long tail reaches the cap, C
     assert 3.7 < m / 150 < 5.7  # mean 4.7 (a little less for the cap)
     assert len(set(zip(problem.cam_idx, problem.pt_idx))) == m  # one view of a point per camera
+    # clustered: on 40 cameras, those that share a point stand closer on the arc (6-10 m from
+    # the scene's centre) than cameras at random (measured: 0.21 against 0.68 rad)
+    wide = bal_synthetic.synthetic_collection(40, 300, seed=1)
+    rotations = bal_synthetic.rotation_matrices(wide.cameras[:, :3])
+    centers = -np.einsum("cji,cj->ci", rotations, wide.cameras[:, 3:6])
+    distance = np.hypot(centers[:, 0], centers[:, 1])
+    assert np.all((distance > 6) & (distance < 10))
+    angle = np.arctan2(centers[:, 0], -centers[:, 1])
+    cam_idx, pt_idx = wide.problem.cam_idx, wide.problem.pt_idx
+    sharing = np.abs(angle[cam_idx[1:]] - angle[cam_idx[:-1]])[pt_idx[1:] == pt_idx[:-1]]
+    assert np.mean(sharing) < 0.5 * np.mean(np.abs(angle[:, None] - angle[None, :]))
     # every point in front of each camera that sees it, 0.5 px noise around the truth
     rotations = bal_synthetic.rotation_matrices(collection.cameras[problem.cam_idx, :3])
     depth = (np.einsum("mij,mj->mi", rotations, collection.points[problem.pt_idx])
