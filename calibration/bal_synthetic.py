@@ -55,6 +55,16 @@ def project(cameras, points, cam_idx, pt_idx):
     return cams[:, 6:7] * (1.0 + cams[:, 7:8] * r2 + cams[:, 8:9] * r2 ** 2) * p
 
 
+def _bal_cameras(rng, rotations, centers):
+    """(C, 9) BAL cameras [rodrigues, t = -R c, f, k1, k2] from rotations (C, 3, 3) and centres
+    (C, 3), with random intrinsics (f about 500 px, mild barrel distortion)."""
+    num_cameras = len(centers)
+    return np.concatenate([
+        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
+        rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
+        rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
+
+
 def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-3,
                   outlier_px=30.0, seed=0) -> SyntheticBAL:
     """A random BAL problem (module docstring).
@@ -80,10 +90,7 @@ def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-
     rotations = tilt @ base
     centers = np.stack([np.arange(num_cameras, dtype=float), np.zeros(num_cameras),
                         rng.normal(0.0, 0.05, num_cameras)], axis=-1)
-    cameras = np.concatenate([
-        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
-        rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
-        rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
+    cameras = _bal_cameras(rng, rotations, centers)
 
     length = rng.integers(2, 7, num_points)  # track lengths 2..6
     first = rng.integers(0, num_cameras - length + 1)
@@ -157,10 +164,7 @@ def synthetic_collection(num_cameras, num_points, *, mean_track=4.7, noise_px=0.
     x /= np.linalg.norm(x, axis=1, keepdims=True)
     rotations = (rotation_matrices(rng.normal(0.0, 0.02, (num_cameras, 3)))
                  @ np.stack([x, np.cross(z, x), z], axis=1))
-    cameras = np.concatenate([
-        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
-        rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
-        rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
+    cameras = _bal_cameras(rng, rotations, centers)
 
     direction = rng.normal(0.0, 1.0, (num_points, 3))
     points = (direction / np.linalg.norm(direction, axis=1, keepdims=True)
