@@ -105,8 +105,6 @@ def main() -> None:
     jv, ceres = runs["jvtrack"], runs["ceres SPARSE_SCHUR"]
     if "scipy least_squares" in runs:
         print(f"speed-up over scipy: {runs['scipy least_squares']['seconds'] / jv['seconds']:.1f}x")
-    cost_ratio = (bal_cost(jv["cameras"], jv["points"], problem)
-                  / bal_cost(ceres["cameras"], ceres["points"], problem))
     time_ratio = jv["seconds"] / ceres["seconds"]
     if args.collection:
         scipy = runs.get("scipy least_squares", {}).get("seconds", float("nan"))
@@ -114,6 +112,8 @@ def main() -> None:
               f"{'met' if time_ratio <= 3 else 'MISSED'}; faster than scipy: "
               f"{jv['seconds'] / scipy:.3f}x of its time", flush=True)
         return
+    cost_ratio = (bal_cost(jv["cameras"], jv["points"], problem)
+                  / bal_cost(ceres["cameras"], ceres["points"], problem))
     print(f"targets: solve <= 2x ceres SPARSE_SCHUR: {time_ratio:.2f}x "
           f"{'met' if time_ratio <= 2 else 'MISSED'}; cost within 0.5% of ceres: "
           f"{cost_ratio:.5f} {'met' if abs(cost_ratio - 1) <= 5e-3 else 'MISSED'}; "
