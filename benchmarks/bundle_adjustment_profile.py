@@ -72,7 +72,8 @@ def main() -> None:
         timed("J^T J v, linearize + transpose (jaxopt's access)", jtj_v, x, jnp.ones_like(x),
               **rep)
         r, jc, jp = timed("Jacobian blocks (M,2,9), (M,2,3)",
-                          functools.partial(bundle._linearize, num_cameras=c), x, *data, **rep)
+                          functools.partial(bundle._linearize, num_cameras=c,
+                                            run=schur.CAMERA_RUN), x, *data, **rep)
         blocks = timed("normal blocks U, V, g", functools.partial(
             schur.normal_blocks, num_cameras=c, num_points=p, run=schur.CAMERA_RUN), jc, jp, r,
             ci, pi, **rep)

@@ -5,9 +5,9 @@ The problem: minimize ``0.5 * sum(residuals ** 2)`` (or the robust cost below) o
 Ceres' trust-region Levenberg-Marquardt, written as one ``lax.while_loop``:
 
 * Linearization: each observation's residual depends on one camera and one point, so the
-  Jacobian is per-observation blocks ``(M, 2, 9)`` and ``(M, 2, 3)`` from a vmapped
-  ``jax.jacfwd`` (12 tangents, one pass over the observations), Jacobi-scaled by
-  ``1 / (1 + ||J_i||)`` at the start (Ceres' ``jacobi_scaling``). Fixed parameters get scale 0.
+  Jacobian is per-observation blocks ``(M, 2, 9)`` and ``(M, 2, 3)``, in closed form
+  (``_linearize``, one pass over the observations), Jacobi-scaled by ``1 / (1 + ||J_i||)`` at
+  the start (Ceres' ``jacobi_scaling``). Fixed parameters get scale 0.
 * Step: ``(J^T J + D / radius) dz = -J^T r``, ``D = clip(diag(J^T J), 1e-6, 1e32)``, solved by
   eliminating the points (``schur.py``): a dense Cholesky of the reduced camera system
   (``linear_solver="dense"``, Ceres' DENSE_SCHUR: exact) or PCG on it with Schur-Jacobi
@@ -62,9 +62,9 @@ import numpy as np
 from jaxopt import implicit_diff
 
 from jvtrack.calibration import compiler_options, lm, schur
-from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals, distort_project
+from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals
 from jvtrack.calibration.lm import TERMINATIONS  # noqa: F401 (bundle.TERMINATIONS)
-from jvtrack.calibration.rotation import rodrigues_to_matrix
+from jvtrack.calibration.rotation import rodrigues_left_jacobian, rodrigues_to_matrix
 
 LOSSES = ("linear", "huber", "cauchy")
 LINEAR_SOLVERS = ("auto", "dense", "pcg")
@@ -144,35 +144,55 @@ def _cost(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
 
 
 def _robust_slope(f, f_scale, loss_code):
-    """d/df of the robust residual ``f * sqrt(rho(z) / z)``, elementwise (same shape as f)."""
-    def one(value):
-        return _robust(value, f_scale, loss_code)
-    return jax.vmap(jax.grad(one))(f.reshape(-1)).reshape(f.shape)
+    """d/df of the robust residual ``f * sqrt(rho(z) / z)``, elementwise (same shape as f).
+
+    In closed form (tested against ``jax.grad``): with the residual ``sign(f) f_scale
+    sqrt(rho(z))``, 1 (linear), ``1 / sqrt(2 sqrt(z) - 1)`` beyond z = 1 (huber),
+    ``sqrt(z / log1p(z)) / (1 + z)`` (cauchy; ``1 - 3 z / 4`` below z = 1e-8).
+    """
+    z = (f / f_scale) ** 2
+    tiny = z < 1e-8
+    safe = jnp.where(tiny, 1.0, z)
+    huber = jnp.where(z <= 1.0, 1.0, 1.0 / jnp.sqrt(2.0 * jnp.sqrt(safe) - 1.0))
+    cauchy = jnp.where(tiny, 1.0 - 0.75 * z, jnp.sqrt(safe / jnp.log1p(safe)) / (1.0 + safe))
+    return jnp.select([loss_code == 1, loss_code == 2], [huber, cauchy], jnp.ones_like(z))
 
 
-def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
+def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras, run):
     """Robust residuals (M, 2) and their per-observation Jacobian blocks (M, 2, 9), (M, 2, 3),
-    times the observations' weights (M,) (0 for ``schur.camera_runs``' padding).
+    times the observations' weights (M,) (0 for ``schur.camera_runs``' padding); run: the
+    observations' camera runs (``schur.camera_rows``).
 
-    By the chain rule through the camera-frame point ``P = R X + t``: ``dR/dr`` once per camera
-    (``jax.jacfwd`` of the Rodrigues formula), the projection's derivative in ``P`` and
-    ``(f, k1, k2)`` per observation (``jax.jacfwd``, 6 tangents, elementwise code), the loss's
-    slope last; the products of the small blocks as multiply + sum (``schur.mat_mat``).
+    The derivatives in closed form, by the chain rule through the camera-frame point
+    ``P = R X + t`` and ``p = -P[:2] / P[2]``: ``d proj / dP = -f / P_z [A | A p]`` with
+    ``A = d I + 2 (k1 + 2 k2 r2) p p^T`` (``d = 1 + k1 r2 + k2 r2^2``), ``dP/dr = -skew(R X)
+    J_l(r)`` (``rotation.rodrigues_left_jacobian``, once per camera), ``dP/dt = I``, ``dP/dX =
+    R``, ``d proj / d(f, k1, k2) = [d p, f r2 p, f r2^2 p]``; the loss's slope last. Closed
+    forms instead of ``jax.jacfwd``: the same numbers (tested against it) from 360 traced
+    operations and 21 XLA fusions instead of 526 and 49 on Ladybug, for a shorter compile.
     """
     cameras, points = _split(x, num_cameras)
     rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3)
-    d_rotations = jax.vmap(jax.jacfwd(rodrigues_to_matrix))(cameras[:, :3])  # dR_ij/dr_k (C,3,3,3)
-    rot, point, cams = rotations[cam_idx], points[pt_idx], cameras[cam_idx]
-    p_cam = jnp.sum(rot * point[:, None, :], axis=-1) + cams[:, 3:6]
-    dp_dr = jnp.sum(d_rotations[cam_idx] * point[:, None, :, None], axis=2)  # (M, 3, 3)
-
-    def project(p, intrinsics):
-        return distort_project(p, intrinsics[0], intrinsics[1], intrinsics[2])
-
-    d_proj_dp, d_proj_di = jax.vmap(jax.jacfwd(project, argnums=(0, 1)))(p_cam, cams[:, 6:])
-    raw = (jax.vmap(project)(p_cam, cams[:, 6:]) - obs) * weight[:, None]
+    left = rodrigues_left_jacobian(cameras[:, :3])  # (C, 3, 3)
+    rot, left, cams = (schur.camera_rows(a, cam_idx, run=run) for a in (rotations, left, cameras))
+    point = points[pt_idx]
+    rx = jnp.sum(rot * point[:, None, :], axis=-1)  # R X (M, 3)
+    p_cam = rx + cams[:, 3:6]
+    f, k1, k2 = cams[:, 6:7], cams[:, 7:8], cams[:, 8:9]  # (M, 1) each
+    p = -p_cam[:, :2] / p_cam[:, 2:3]  # (M, 2), as bal.distort_project
+    r2 = jnp.sum(p * p, axis=-1, keepdims=True)
+    d = 1.0 + k1 * r2 + k2 * r2 * r2
+    raw = (f * d * p - obs) * weight[:, None]
+    c = 2.0 * (k1 + 2.0 * k2 * r2)
+    scale = -f / p_cam[:, 2:3]  # (M, 1)
+    a = (d[:, :, None] * jnp.eye(2, dtype=p.dtype) + c[:, :, None] * p[:, :, None] * p[:, None, :])
+    d_proj_dp = scale[:, :, None] * jnp.concatenate(
+        [a, ((d + c * r2) * p)[:, :, None]], axis=-1)  # (M, 2, 3)
+    # row i of d_proj_dp @ -skew(R X) is cross(R X, row i)
+    cross = jnp.cross(rx[:, None, :], d_proj_dp)
+    d_proj_di = jnp.stack([d * p, f * r2 * p, f * r2 * r2 * p], axis=-1)  # (M, 2, 3)
     slope = _robust_slope(raw, f_scale, loss_code)[:, :, None] * weight[:, None, None]
-    jc = jnp.concatenate([schur.mat_mat(d_proj_dp, dp_dr), d_proj_dp, d_proj_di], axis=-1)
+    jc = jnp.concatenate([schur.mat_mat(cross, left), d_proj_dp, d_proj_di], axis=-1)
     jp = schur.mat_mat(d_proj_dp, rot)
     return _robust(raw, f_scale, loss_code), slope * jc, slope * jp
 
@@ -211,19 +231,25 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
     free_c, free_p = _split(free, num_cameras)
     m = obs.shape[0]
 
-    def relinearize(state):
-        r, jc, jp = _linearize(state.x, *data, num_cameras=num_cameras)
-        first = state.iteration == 0
-        sq_c = jax.ops.segment_sum(jnp.sum(jc ** 2, axis=1), cam_idx, num_segments=num_cameras)
-        sq_p = jax.ops.segment_sum(jnp.sum(jp ** 2, axis=1), pt_idx, num_segments=num_points)
-        scale_c = jnp.where(first, jnp.where(free_c, 1.0 / (1.0 + jnp.sqrt(sq_c)), 0.0),
-                            state.lin.scale_c)
-        scale_p = jnp.where(first, jnp.where(free_p, 1.0 / (1.0 + jnp.sqrt(sq_p)), 0.0),
-                            state.lin.scale_p)
-        jc, jp = jc * scale_c[cam_idx][:, None, :], jp * scale_p[pt_idx][:, None, :]
-        blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
-                                     num_points=num_points, run=schur.CAMERA_RUN)
-        return _Linearization(jc, jp, blocks, scale_c, scale_p)
+    def relinearize(state):  # the cost too: no separate cost evaluation before the loop
+        r, jc, jp = _linearize(state.x, *data, num_cameras=num_cameras, run=schur.CAMERA_RUN)
+        unscaled = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
+                                       num_points=num_points, run=schur.CAMERA_RUN)
+        # the Jacobi scaling from the squared column norms, U's and V's diagonals; the blocks
+        # are scaled after they are summed, so that each is summed once
+        def scaling(block, free_part, last):
+            norm = jnp.sqrt(jnp.diagonal(block, axis1=1, axis2=2))
+            return jnp.where(state.iteration == 0, jnp.where(free_part, 1.0 / (1.0 + norm), 0.0),
+                             last)
+        scale_c = scaling(unscaled.u, free_c, state.lin.scale_c)
+        scale_p = scaling(unscaled.v, free_p, state.lin.scale_p)
+        blocks = schur.NormalBlocks(
+            u=unscaled.u * scale_c[:, :, None] * scale_c[:, None, :],
+            v=unscaled.v * scale_p[:, :, None] * scale_p[:, None, :],
+            g_cameras=unscaled.g_cameras * scale_c, g_points=unscaled.g_points * scale_p)
+        jc = jc * schur.camera_rows(scale_c, cam_idx, run=schur.CAMERA_RUN)[:, None, :]
+        jp = jp * scale_p[pt_idx][:, None, :]
+        return _Linearization(jc, jp, blocks, scale_c, scale_p), 0.5 * jnp.sum(r ** 2)
 
     def gradient_max(lin):  # max |J^T r| in the unscaled parameters, free ones only
         def unscaled(g, s):
@@ -261,8 +287,8 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
             stale=accepted, radius=radius, nu=nu, iteration=state.iteration + 1, status=status)
 
     def body(state):
-        lin = jax.lax.cond(state.stale, relinearize, lambda s: s.lin, state)
-        state = state._replace(lin=lin, stale=jnp.asarray(False),
+        lin, cost = jax.lax.cond(state.stale, relinearize, lambda s: (s.lin, s.cost), state)
+        state = state._replace(lin=lin, cost=cost, stale=jnp.asarray(False),
                                status=jnp.where((state.status == 0) & (gradient_max(lin) <= gtol),
                                                 2, state.status))
         return jax.lax.cond(state.status == 0, try_step, lambda s: s, state)
@@ -275,7 +301,7 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
                            jnp.zeros((num_cameras, CAMERA_SIZE), dtype),
                            jnp.zeros((num_points, POINT_SIZE), dtype)),
         jnp.zeros((num_cameras, CAMERA_SIZE), dtype), jnp.zeros((num_points, POINT_SIZE), dtype))
-    state = _State(x0, _cost(x0, *data, num_cameras=num_cameras), zeros_lin, jnp.asarray(True),
+    state = _State(x0, jnp.asarray(jnp.inf, dtype), zeros_lin, jnp.asarray(True),
                    jnp.asarray(lm.INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
                    jnp.asarray(0))
     state = jax.lax.while_loop(lambda s: (s.status == 0) | s.stale, body, state)
@@ -287,11 +313,7 @@ def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, weight, free_cameras, 
                    f_scale, loss_code, pairs, tolerances, *, maxiter, linear_solver, pcg_maxiter):
     num_cameras = cameras.shape[0]
     anchor = jnp.concatenate([cameras.reshape(-1), points.reshape(-1)])
-    # a camera or point no observation touches is held (its Hessian rows would be zero)
-    seen_c = jax.ops.segment_sum(weight, cam_idx, num_segments=num_cameras) > 0
-    seen_p = jax.ops.segment_sum(weight, pt_idx, num_segments=points.shape[0]) > 0
-    free = jnp.concatenate([(free_cameras & seen_c[:, None]).reshape(-1),
-                            (free_points & seen_p[:, None]).reshape(-1)])
+    free = jnp.concatenate([free_cameras.reshape(-1), free_points.reshape(-1)])
     options = dict(num_cameras=num_cameras, maxiter=maxiter, linear_solver=linear_solver,
                    pcg_maxiter=pcg_maxiter)
 
@@ -312,10 +334,10 @@ def _bundle_adjust(cameras, points, cam_idx, pt_idx, obs, weight, free_cameras, 
     x, (iterations, status, gradient) = solve(
         jax.lax.stop_gradient(anchor), anchor, cam_idx, pt_idx, obs, weight, f_scale, loss_code,
         free, pairs, tolerances)
-    # the costs outside the solve, so that they carry gradients
+    # the costs outside the solve, so that they carry gradients (one vmapped cost: compiled once)
     data = (cam_idx, pt_idx, obs, weight, f_scale, loss_code)
-    initial_cost = _cost(anchor, *data, num_cameras=num_cameras)
-    final_cost = _cost(x, *data, num_cameras=num_cameras)
+    initial_cost, final_cost = jax.vmap(lambda v: _cost(v, *data, num_cameras=num_cameras))(
+        jnp.stack([anchor, x]))
     out_cameras, out_points = _split(x, num_cameras)
     return BundleResult(
         cameras=out_cameras,
@@ -364,10 +386,13 @@ def _prepare(cameras, points, cam_idx, pt_idx, obs, fixed_cameras, fixed_points,
     # the observations in camera runs (schur.camera_runs), padded with weight-0 copies
     source, weight = schur.camera_runs(cam_idx, num_cameras=cameras.shape[0])
     cam_idx, pt_idx = np.asarray(cam_idx)[source], np.asarray(pt_idx)[source]
+    # a camera or point no observation touches is held (its Hessian rows would be zero)
+    seen_c = np.bincount(cam_idx, weights=weight, minlength=cameras.shape[0]) > 0
+    seen_p = np.bincount(pt_idx, weights=weight, minlength=points.shape[0]) > 0
     return (cameras, points, jnp.asarray(cam_idx, jnp.int32), jnp.asarray(pt_idx, jnp.int32),
             obs[source], jnp.asarray(weight),
-            free_mask(fixed_cameras, cameras.shape, "fixed_cameras"),
-            free_mask(fixed_points, points.shape, "fixed_points"),
+            free_mask(fixed_cameras, cameras.shape, "fixed_cameras") & seen_c[:, None],
+            free_mask(fixed_points, points.shape, "fixed_points") & seen_p[:, None],
             jnp.asarray(f_scale, jnp.float64), loss_code)
 
 

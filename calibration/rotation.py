@@ -31,6 +31,7 @@ import jax.numpy as jnp
 PHOTO_TO_OPENCV = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
 
 _SMALL_ANGLE_SQ = 1e-6  # below this theta^2 the Taylor branches are exact to float64 precision
+_SERIES_ANGLE_SQ = 1e-2  # (t - sin t) / t^3 by its series below this (4 terms: exact)
 
 
 def skew(v):
@@ -97,6 +98,29 @@ def rodrigues_to_matrix(rvec):
         0.5 - theta_sq / 24.0 + theta_sq**2 / 720.0,
         2.0 * jnp.sin(0.5 * theta) ** 2 / safe_sq,
     )
+    k = skew(rvec)
+    eye = jnp.eye(3, dtype=k.dtype)
+    return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
+
+
+def rodrigues_left_jacobian(rvec):
+    """Left Jacobian of SO(3) at a Rodrigues vector: ``d(R(r) X)/dr = -skew(R(r) X) J(r)``.
+
+    rvec: (..., 3). Returns (..., 3, 3) ``J = I + (1 - cos t)/t^2 K + (t - sin t)/t^3 K^2``
+    with ``K = skew(rvec)``: ``R(r + d) = R(J d) R(r)`` to first order in d. The second
+    coefficient switches to its Taylor series below ``t^2 = 1e-2``, where ``t - sin t`` would
+    lose more than three digits to cancellation.
+    """
+    theta_sq = jnp.sum(rvec**2, axis=-1)
+    small = theta_sq < _SMALL_ANGLE_SQ
+    series = theta_sq < _SERIES_ANGLE_SQ
+    safe_sq = jnp.where(small, 1.0, theta_sq)
+    theta = jnp.sqrt(safe_sq)
+    a = jnp.where(small, 0.5 - theta_sq / 24.0 + theta_sq**2 / 720.0,
+                  2.0 * jnp.sin(0.5 * theta) ** 2 / safe_sq)
+    b = jnp.where(series,
+                  1.0 / 6.0 - theta_sq / 120.0 + theta_sq**2 / 5040.0 - theta_sq**3 / 362880.0,
+                  (theta - jnp.sin(theta)) / (safe_sq * theta))
     k = skew(rvec)
     eye = jnp.eye(3, dtype=k.dtype)
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)

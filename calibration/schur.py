@@ -137,6 +137,16 @@ def camera_apply(jc, x, cam_idx, *, run):
         jc.shape[:2])
 
 
+def camera_rows(x, cam_idx, *, run):
+    """``x[cam_idx]`` (M, ...) for per-camera rows x (C, ...); with ``run > 1`` (camera runs)
+    gathered once per run and broadcast over it (``camera_apply``)."""
+    if run == 1:
+        return x[cam_idx]
+    per_run = x[cam_idx[::run]][:, None]
+    return jnp.broadcast_to(per_run, (per_run.shape[0], run) + x.shape[1:]).reshape(
+        cam_idx.shape + x.shape[1:])
+
+
 def camera_transpose_sum(jc, z, cam_idx, *, num_cameras, run):
     """``sum_m jc_m^T z_m`` over each camera's observations: (C, 9) from jc (M, k, 9), z (M, k).
 
@@ -176,18 +186,18 @@ def normal_blocks(jc, jp, r, cam_idx, pt_idx, *, num_cameras, num_points,
     """``U``, ``V`` and the gradient from per-observation Jacobian blocks.
 
     jc: (M, 2, 9), jp: (M, 2, 3) Jacobian blocks; r: (M, 2) residuals; cam_idx, pt_idx: (M,)
-    int; run: the observations' camera runs (``camera_gram``; 1 for any order). Sums with
-    ``segment_sum`` over the observations of each camera and point.
+    int; run: the observations' camera runs (``camera_gram``; 1 for any order). One
+    ``segment_sum`` per kind of block: the camera sums (U and g_c) side by side, then the
+    point sums (V and g_p) side by side (each scatter costs XLA:CPU compile time).
     """
-    def per_point(values):
-        return jax.ops.segment_sum(values, pt_idx, num_segments=num_points)
-
-    return NormalBlocks(
-        u=camera_gram(jc, jc, cam_idx, num_cameras=num_cameras, run=run),
-        v=per_point(mat_t_mat(jp, jp)),
-        g_cameras=camera_transpose_sum(jc, r, cam_idx, num_cameras=num_cameras, run=run),
-        g_points=per_point(mat_t_vec(jp, r)),
-    )
+    per_camera = camera_gram(jc, jnp.concatenate([jc, r[:, :, None]], axis=-1), cam_idx,
+                             num_cameras=num_cameras, run=run)  # [U | g_c] (C, 9, 10)
+    per_point = jax.ops.segment_sum(
+        jnp.concatenate([mat_t_mat(jp, jp), mat_t_vec(jp, r)[..., None]], axis=-1), pt_idx,
+        num_segments=num_points)  # [V | g_p] (P, 3, 4)
+    n = jc.shape[-1]
+    return NormalBlocks(u=per_camera[..., :n], v=per_point[..., :POINT_SIZE],
+                        g_cameras=per_camera[..., n], g_points=per_point[..., POINT_SIZE])
 
 
 def pair_count_bucket(count):
@@ -301,7 +311,10 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, e
     # diagonal blocks of S: U_c - sum_m jc^T (jp V^-1 jp^T) jc over the camera's observations
     inner = mat_mat(mat_mat(jp, v_inv[pt_idx]), jnp.swapaxes(jp, -1, -2))  # (M, 2, 2)
     s_diag = u - camera_gram(jc, mat_mat(inner, jc), cam_idx, num_cameras=num_cameras, run=run)
-    precond = jnp.linalg.inv(s_diag)
+    # inverted by Cholesky, not jnp.linalg.inv: the blocks are Schur complements of the damped
+    # positive definite system, and XLA:CPU compiles the batched LU inverse ~0.6 s slower
+    eye = jnp.broadcast_to(jnp.eye(CAMERA_SIZE, dtype=u.dtype), u.shape)
+    precond = jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(s_diag), True), eye)
 
     def apply_s(x):  # x (C, 9)
         wt_x = jax.ops.segment_sum(mat_t_vec(jp, camera_apply(jc, x, cam_idx, run=run)), pt_idx,

@@ -218,6 +218,54 @@ def test_robust_rho_definitions_and_gradients():
         robust_rho(z, loss="soft_l1")
 
 
+def test_robust_slope_is_the_derivative_of_the_robust_residual():
+    f = np.concatenate([np.linspace(-9.0, 9.0, 721), [0.0, 1e-9, -2.0, 2.0 + 1e-7]])
+    with jax.enable_x64(True):
+        f = jnp.asarray(f)
+        for code in range(len(bundle.LOSSES)):
+            loss_code = jnp.asarray(code)
+            want = jax.vmap(jax.grad(bundle._robust), in_axes=(0, None, None))(
+                f, 2.0, loss_code)
+            np.testing.assert_allclose(bundle._robust_slope(f, 2.0, loss_code), want,
+                                       rtol=1e-12, atol=1e-15)
+
+
+@jax.jit
+def _linearization_and_autodiff(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code):
+    num_cameras = 3
+    ours = bundle._linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code,
+                             num_cameras=num_cameras, run=schur.CAMERA_RUN)
+
+    def residual(camera, point, observed, w):  # one observation's robust residual (2,)
+        raw = (bal_project(camera, point) - observed) * w
+        return bundle._robust(raw, f_scale, loss_code)
+
+    cameras, points = bundle._split(x, num_cameras)
+    jc, jp = jax.vmap(jax.jacfwd(residual, argnums=(0, 1)))(
+        cameras[cam_idx], points[pt_idx], obs, weight)
+    return ours, (jax.vmap(residual)(cameras[cam_idx], points[pt_idx], obs, weight), jc, jp)
+
+
+@pytest.mark.parametrize("loss", ["linear", "cauchy"])
+def test_closed_form_linearization_matches_autodiff(loss):
+    """bundle._linearize's closed-form Jacobian blocks against jax.jacfwd of the BAL projection
+    and robust loss, on camera runs with weight-0 padding and one camera at the zero rotation."""
+    cameras, points, cam_idx, pt_idx, obs = _synthetic()
+    cameras = cameras.copy()
+    cameras[0, :3] = 0.0
+    cameras[2, 7:] = [0.3, -0.2]  # strong distortion: its terms matter
+    obs = obs + np.random.default_rng(6).normal(0.0, 3.0, obs.shape)  # residuals beyond f_scale
+    source, weight = schur.camera_runs(cam_idx, num_cameras=3)
+    x = np.concatenate([cameras.ravel(), points.ravel()])
+    with jax.enable_x64(True):
+        ours, want = _linearization_and_autodiff(
+            x, cam_idx[source], pt_idx[source], obs[source], weight, 2.0,
+            bundle._loss_code(loss))
+    for a, b in zip(ours, want):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9 * np.max(np.abs(b)))
+    assert np.all(np.asarray(ours[1])[weight == 0] == 0)
+
+
 @jax.jit
 def _schur_steps(jc, jp, r, diag_c, diag_p, cam_idx, pt_idx, pairs):
     blocks = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=3, num_points=7)

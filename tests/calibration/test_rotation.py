@@ -21,6 +21,7 @@ class rotation:  # jitted once per module: eager dispatch of every op is slow on
     opk_to_opencv = jax.jit(_rotation.opk_to_opencv)
     opencv_to_opk = jax.jit(_rotation.opencv_to_opk)
     nearest_rotation = jax.jit(_rotation.nearest_rotation)
+    rodrigues_left_jacobian = jax.jit(_rotation.rodrigues_left_jacobian)
 
 
 pytestmark = pytest.mark.usefixtures("float64")
@@ -81,6 +82,26 @@ def test_gradients_finite_at_zero_rotation():
         order=1,
         modes=("rev",),
     )
+
+
+@jax.jit
+def _rotated_point_jacobian(rvec, point):
+    return jax.jacfwd(lambda r: _rotation.rodrigues_to_matrix(r) @ point)(rvec)
+
+
+def test_left_jacobian_is_the_derivative_of_a_rotated_point():
+    """d(R(r) X)/dr = -skew(R X) J_l(r) against autodiff of the Rodrigues formula, on generic,
+    near-pi, tiny (both series branches) and zero rotations."""
+    rvecs = np.concatenate([_rvecs(), [[0.05, -0.03, 0.06], [0.0, 0.0999, 0.0]]])
+    point = np.array([0.7, -1.3, 2.1])
+    left = np.asarray(rotation.rodrigues_left_jacobian(jnp.asarray(rvecs)))
+    rotated = np.asarray(rotation.rodrigues_to_matrix(jnp.asarray(rvecs))) @ point
+    ours = -np.asarray(rotation.skew(jnp.asarray(rotated))) @ left
+    want = np.stack([np.asarray(_rotated_point_jacobian(jnp.asarray(r), point)) for r in rvecs])
+    np.testing.assert_allclose(ours, want, rtol=0, atol=1e-12)
+    # the transposed Jacobian (right Jacobian, J_l(-r)) differs: the test can tell them apart
+    wrong = -np.asarray(rotation.skew(jnp.asarray(rotated))) @ np.swapaxes(left, 1, 2)
+    assert np.max(np.abs(wrong[:40] - want[:40])) > 0.1
 
 
 def test_opk_matrix_is_the_printed_expansion_and_rz_ry_rx():

@@ -48,7 +48,7 @@ def test_camera_gram_matches_numpy_in_runs_and_in_any_order():
     np.testing.assert_allclose(in_runs, want, rtol=1e-12)
 
 
-def test_camera_apply_and_transpose_sum_match_numpy_in_runs_and_in_any_order():
+def test_camera_rows_apply_and_transpose_sum_match_numpy_in_runs_and_in_any_order():
     rng = np.random.default_rng(3)
     cam_idx = rng.integers(0, 6, 90)
     jc, x, z = rng.normal(size=(90, 2, 9)), rng.normal(size=(6, 9)), rng.normal(size=(90, 2))
@@ -59,6 +59,8 @@ def test_camera_apply_and_transpose_sum_match_numpy_in_runs_and_in_any_order():
     source, weight = schur.camera_runs(cam_idx, num_cameras=6, run=4)
     with jax.enable_x64(True):
         for run, order, w in ((1, np.arange(90), np.ones(90)), (4, source, weight)):
+            np.testing.assert_array_equal(schur.camera_rows(x, cam_idx[order], run=run),
+                                          x[cam_idx[order]])
             applied = schur.camera_apply(jc[order], x, cam_idx[order], run=run)
             np.testing.assert_allclose(applied, want_apply[order], rtol=1e-12)
             summed = schur.camera_transpose_sum(jc[order] * w[:, None, None], z[order],
