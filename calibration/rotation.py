@@ -90,14 +90,22 @@ def rodrigues_to_matrix(rvec):
     """
     theta_sq = jnp.sum(rvec**2, axis=-1)
     small = theta_sq < _SMALL_ANGLE_SQ
-    safe_sq = jnp.where(small, 1.0, theta_sq)
-    theta = jnp.sqrt(safe_sq)
+    theta = jnp.sqrt(jnp.where(small, 1.0, theta_sq))
     a = jnp.where(small, 1.0 - theta_sq / 6.0 + theta_sq**2 / 120.0, jnp.sin(theta) / theta)
-    b = jnp.where(
-        small,
-        0.5 - theta_sq / 24.0 + theta_sq**2 / 720.0,
-        2.0 * jnp.sin(0.5 * theta) ** 2 / safe_sq,
-    )
+    return _skew_polynomial(rvec, a, _versine_coefficient(theta_sq))
+
+
+def _versine_coefficient(theta_sq):
+    """``(1 - cos t) / t^2`` (...) of ``t^2`` (...): ``2 sin^2(t/2) / t^2`` (no cancellation),
+    its Taylor series below ``t^2 = 1e-6``."""
+    small = theta_sq < _SMALL_ANGLE_SQ
+    safe_sq = jnp.where(small, 1.0, theta_sq)
+    return jnp.where(small, 0.5 - theta_sq / 24.0 + theta_sq**2 / 720.0,
+                     2.0 * jnp.sin(0.5 * jnp.sqrt(safe_sq)) ** 2 / safe_sq)
+
+
+def _skew_polynomial(rvec, a, b):
+    """``I + a K + b K^2`` (..., 3, 3) with ``K = skew(rvec)``; a, b (...)."""
     k = skew(rvec)
     eye = jnp.eye(3, dtype=k.dtype)
     return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
@@ -112,18 +120,13 @@ def rodrigues_left_jacobian(rvec):
     lose more than three digits to cancellation.
     """
     theta_sq = jnp.sum(rvec**2, axis=-1)
-    small = theta_sq < _SMALL_ANGLE_SQ
     series = theta_sq < _SERIES_ANGLE_SQ
-    safe_sq = jnp.where(small, 1.0, theta_sq)
+    safe_sq = jnp.where(series, 1.0, theta_sq)
     theta = jnp.sqrt(safe_sq)
-    a = jnp.where(small, 0.5 - theta_sq / 24.0 + theta_sq**2 / 720.0,
-                  2.0 * jnp.sin(0.5 * theta) ** 2 / safe_sq)
     b = jnp.where(series,
                   1.0 / 6.0 - theta_sq / 120.0 + theta_sq**2 / 5040.0 - theta_sq**3 / 362880.0,
                   (theta - jnp.sin(theta)) / (safe_sq * theta))
-    k = skew(rvec)
-    eye = jnp.eye(3, dtype=k.dtype)
-    return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
+    return _skew_polynomial(rvec, _versine_coefficient(theta_sq), b)
 
 
 def matrix_to_rodrigues(matrix):
