@@ -1,15 +1,17 @@
-"""`jvtrack.track` on an ordinary numpy array against the same frames 64-byte aligned, in one run.
+"""`jvtrack.track` on ordinary numpy arrays against the same frames 64-byte aligned, in one run.
 
     python benchmarks/frames_in_place.py [--sequence DIR] [--frames 240] [--repeats 5]
         [--methods color vote]
 
-An aligned array (``sequences.load_frames``) is read in place by XLA; an ordinary one (here the
-same frames one byte off alignment, as ``np.stack`` of decoded frames may give) is copied into
-aligned chunks while the previous chunk is tracked. Beside them, the ordinary array handed to
-``jax.device_put`` whole, which copies it before tracking starts (what ``track`` did before).
+An aligned array (``sequences.load_frames``) is read in place by XLA. An unaligned one (here the
+same frames 16 bytes off alignment, as ``np.stack`` of decoded frames may give) is read in place
+too, in chunks, each a byte view from the 64-byte boundary at or before its first frame
+(``driver.track_chunk_bytes``). One that is not contiguous (here every row one pixel wider than
+the frame) is copied into aligned chunks while the previous chunk is tracked. Beside them, the
+unaligned array handed to ``jax.device_put`` whole, which copies it before tracking starts.
 The sequence's frames (default uav123_boat1 of ``../shared/data/train``, 1280 x 720) are
 repeated forwards and backwards to ``--frames`` frames. Prints, per method, the tracking-only
-FPS of each (the median of ``--repeats`` timed calls, the three alternated), their ratios to the
+FPS of each (the median of ``--repeats`` timed calls, the four alternated), their ratios to the
 aligned array's, and whether the boxes are identical.
 """
 from __future__ import annotations
@@ -46,11 +48,13 @@ def main() -> int:
                       args.frames)
     aligned = sequences.empty_frames((args.frames, *loaded.shape[1:]))
     aligned[...] = loaded[order]
-    ordinary = sequences.empty_frames((aligned.size + 1,))[1:].reshape(aligned.shape)
-    ordinary[...] = aligned  # one byte past a 64-byte boundary
-    assert api.in_place(aligned) and not api.in_place(ordinary)
+    ordinary = sequences.empty_frames((aligned.size + 16,))[16:].reshape(aligned.shape)
+    ordinary[...] = aligned  # 16 bytes past a 64-byte boundary
+    t, h, w, _ = aligned.shape
+    strided = np.empty((t, h, w + 1, 3), np.uint8)[:, :, :w]
+    strided[...] = aligned
+    assert api.in_place(aligned) and not api.in_place(ordinary) and not api.in_place(strided)
     box = seq.boxes[0]
-    h, w = aligned.shape[1:3]
     hw = jnp.asarray((h, w), jnp.int32)
     print(f"{seq.name}: {args.frames} frames of {w} x {h}, median of {args.repeats} calls")
     for method in args.methods:
@@ -62,8 +66,9 @@ def main() -> int:
             return np.concatenate([np.asarray(box, np.float32)[None], np.asarray(outs.box)])
 
         variants = {"aligned": lambda m=method: jvtrack.track(aligned, box, method=m),
-                    "ordinary": lambda m=method: jvtrack.track(ordinary, box, method=m),
-                    "ordinary, copied whole": copied_whole}
+                    "unaligned": lambda m=method: jvtrack.track(ordinary, box, method=m),
+                    "not contiguous": lambda m=method: jvtrack.track(strided, box, method=m),
+                    "unaligned, copied whole": copied_whole}
         boxes = {name: run() for name, run in variants.items()}  # compile
         times = {name: [] for name in variants}
         for _ in range(args.repeats):

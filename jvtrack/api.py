@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import itertools
 import os
 import time
 from collections.abc import Iterable, Sequence
@@ -58,9 +59,11 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
         as a stream in chunks of at most :data:`CHUNK` frames and :data:`CHUNK_BYTES`, so
         decoding can overlap tracking). An array with 64-byte aligned data (as
         :func:`jvtrack.sequences.load_frames` returns, or :func:`jvtrack.sequences.empty_frames`
-        makes) is read in place; any other is copied into aligned chunks as a stream is, each
-        while the one before it is tracked (the same boxes; ``benchmarks/frames_in_place.py``
-        measures both), or at once when it holds at most :data:`CHUNK` frames.
+        makes) is read in place, and so is any other C-contiguous array (from its first 64-byte
+        boundary on, :func:`jvtrack.trackers.driver.track_bytes`); one that is not contiguous is
+        copied into aligned chunks as a stream is, each while the one before it is tracked, or
+        at once when it holds at most :data:`CHUNK` frames (the same boxes every way;
+        ``benchmarks/frames_in_place.py`` measures them).
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).
@@ -98,6 +101,8 @@ def track_outputs(frames, box, *, method: str = "color", config=None, params=Non
     if frames.shape[0] == 1:
         return _first_row(tracker, frames[0], box, hw, options)
     if not in_place(frames):
+        if frames.flags.c_contiguous:
+            return _track_unaligned(frames, box, hw, tracker, options)
         if len(frames) > CHUNK:  # copied into aligned chunks, each while the last is tracked
             return _track_stream(iter(frames), box, tracker, options)
         aligned = sequences.empty_frames(frames.shape)  # short: one copy
@@ -141,47 +146,96 @@ def trackability(frame, box, *, method: str = "color", config=None, params=None,
     return describe(tracker.trackability(frame, box, hw, **options))
 
 
+def _chunk_length(frame_bytes: int) -> int:
+    """Frames per chunk: at most :data:`CHUNK` and :data:`CHUNK_BYTES`, one at least."""
+    return max(1, min(CHUNK, CHUNK_BYTES // frame_bytes))
+
+
+def _chunk_buffer(chunk: int, frame_shape) -> tuple[np.ndarray, np.ndarray]:
+    """An aligned (chunk * F + 64,) byte buffer for :func:`driver.track_chunk_bytes` (frames at
+    offset 0) and its first chunk * F bytes as (chunk, *frame_shape) frames."""
+    size = int(np.prod(frame_shape))
+    data = sequences.empty_frames((chunk * size + 64,))
+    return data, data[:chunk * size].reshape(chunk, *frame_shape)
+
+
+def _track_chunks(first, box, image_hw, tracker, options, chunks):
+    """Outputs over frames 0..T-1 of :func:`driver.track_chunk_bytes` after frame 0 ``first``
+    with ``box``: ``chunks(done)`` yields ``(data, offset, n)`` (``n`` real frames), each drawn
+    after the one before is dispatched and its ``(outs, n)`` appended to ``done``."""
+    carry = driver.init_state(tracker, first, box, image_hw, **options)
+    done = []
+    for data, offset, n in chunks(done):
+        carry, outs = driver.track_chunk_bytes(
+            tracker, carry, jax.device_put(data, may_alias=True), jnp.int32(offset),
+            jnp.int32(n), image_hw, frame_shape=first.shape, **options)
+        done.append((outs, n))
+    if not done:
+        return _first_row(tracker, first, box, image_hw, options)
+    outs = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x)[:n] for x, (_, n) in
+                                                    zip(xs, done)]), *[o for o, _ in done])
+    return _with_first_row(box, outs)
+
+
+def _track_unaligned(frames: np.ndarray, box, image_hw, tracker, options):
+    """Outputs of a C-contiguous array whose data is off a 64-byte boundary, read in place:
+    each chunk is a byte view of the array from the 64-byte boundary at or before its first
+    frame (:func:`driver.track_chunk_bytes`); only a last chunk whose view would run past the
+    array's end is copied."""
+    chunk = _chunk_length(frames[0].nbytes)
+    size = frames[0].nbytes
+    data = frames.reshape(-1)
+
+    def chunks(_):
+        for first in range(1, len(frames), chunk):
+            n = min(chunk, len(frames) - first)
+            start = first * size - (data.ctypes.data + first * size) % 64
+            if 0 <= start and start + chunk * size + 64 <= data.size:
+                yield data[start:start + chunk * size + 64], first * size - start, n
+            else:
+                spare, spare_frames = _chunk_buffer(chunk, frames.shape[1:])
+                spare[n * size:] = 0
+                spare_frames[:n] = frames[first:]
+                yield spare, 0, n
+
+    return _track_chunks(frames[0], box, image_hw, tracker, options, chunks)
+
+
 def _track_stream(frames: Iterable, box, tracker, options):
     first = next(frames, None)
     if first is None:
         raise ValueError("frames holds no frames")
     first = check_frames(np.asarray(first)[None], what="frame 0")[0]
-    chunk = max(1, min(CHUNK, CHUNK_BYTES // first.nbytes))
+    chunk = _chunk_length(first.nbytes)
     box = check_box(box, first.shape[:2])
     hw = jnp.asarray(first.shape[:2], jnp.int32)
-    carry = driver.init_state(tracker, first, box, hw, **options)
     # Two buffers take turns: the dispatch is asynchronous, so one chunk is filled while the
     # other is tracked; a buffer is refilled once the chunk read from it is done (fresh buffers
     # for every chunk cost a page fault per 4 KiB written: 0.4x the tracking speed at 720p).
-    buffers = [sequences.empty_frames((chunk, *first.shape)) for _ in range(2)]
-    chunks = []
-    done = False
-    while not done:
-        buffer = buffers[len(chunks) % 2]
-        if len(chunks) >= 2:
-            jax.block_until_ready(chunks[-2][0])
-        n = 0
-        for frame in frames:
-            if frame.shape != first.shape or frame.dtype != np.uint8:
-                raise ValueError(f"frame {1 + chunk * len(chunks) + n} is {frame.dtype} "
-                                 f"{frame.shape}; expected uint8 {first.shape} like frame 0")
-            buffer[n] = frame
-            n += 1
-            if n == chunk:
-                break
-        done = n < chunk
-        if n:
-            buffer[n:] = 0
-            # used in place, so not written again before this chunk is tracked
-            chunk_frames = jax.device_put(buffer, may_alias=True)
-            carry, outs = driver.track_chunk(tracker, carry, chunk_frames, jnp.int32(n), hw,
-                                             **options)
-            chunks.append((outs, n))
-    if not chunks:
-        return _first_row(tracker, first, box, hw, options)
-    outs = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x)[:n] for x, (_, n) in
-                                                    zip(xs, chunks)]), *[o for o, _ in chunks])
-    return _with_first_row(box, outs)
+    buffers = [_chunk_buffer(chunk, first.shape) for _ in range(2)]
+
+    def chunks(done):
+        for turn in itertools.count():
+            data, buffer = buffers[turn % 2]
+            if turn >= 2:
+                jax.block_until_ready(done[turn - 2][0])
+            n = 0
+            for frame in frames:
+                if frame.shape != first.shape or frame.dtype != np.uint8:
+                    raise ValueError(f"frame {1 + chunk * turn + n} is {frame.dtype} "
+                                     f"{frame.shape}; expected uint8 {first.shape} like frame 0")
+                buffer[n] = frame
+                n += 1
+                if n == chunk:
+                    break
+            if n:
+                buffer[n:] = 0
+                # used in place, so not written again before this chunk is tracked
+                yield data, 0, n
+            if n < chunk:
+                return
+
+    return _track_chunks(first, box, hw, tracker, options, chunks)
 
 
 def thread_count(*, workers: int | None = None) -> int:

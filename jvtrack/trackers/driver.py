@@ -19,7 +19,9 @@ quality), ``lost`` () bool and ``status`` () int32 (:data:`TRACKED`, :data:`PART
 Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
 :func:`track_batch` (``vmap`` over a padded batch, which sweeps vmap again over settings) and
 :func:`init_state` + :func:`track_chunk` (a stream of frames in fixed-size chunks, so decoding
-overlaps tracking and nothing recompiles). For throughput over many sequences on a CPU,
+overlaps tracking and nothing recompiles); :func:`track_chunk_bytes` reads a chunk's frames from
+raw bytes at an offset, so the chunks of an array whose data is off a 64-byte boundary are read
+in place. For throughput over many sequences on a CPU,
 :func:`jvtrack.track_many` runs :func:`track_sequence` in threads instead of one vmapped batch:
 on XLA:CPU a vmapped step gives boxes up to 2.5 px away from the unbatched one (float
 differences that tracking amplifies), and a vmapped step of six sequences costs as much per
@@ -29,6 +31,7 @@ every core.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -84,31 +87,32 @@ def _initial_carry(tracker, frame, box, image_hw, options) -> Carry:
     return Carry(state, initial_output(out_shape, box))
 
 
-def _stepped(tracker, carry: Carry, frames, index, image_hw, options) -> Carry:
-    """``step`` on the frame ``frames[index]``, for a ``lax.cond`` branch.
+def _stepped(tracker, carry: Carry, frame_at, index, image_hw, options) -> Carry:
+    """``step`` on the frame ``frame_at(index)``, for a ``lax.cond`` branch.
 
-    The branch indexes the frame itself (as an operand the frame would be copied out first);
+    The branch reads the frame itself (as an operand the frame would be copied out first);
     ``image_hw`` comes in from outside (sliced inside the branch, it is re-sliced in every fused
     loop of the step: 1.5x the CPU time per frame, measured on the color tracker). With this,
     :func:`track_sequence` takes 0.87x the CPU time per frame of a scan over ``frames[1:]``
     that freezes padding frames with ``jnp.where`` (color tracker, six shared sequences)."""
-    state, out = tracker.step(carry.state, frames[index], image_hw, **options)
+    state, out = tracker.step(carry.state, frame_at(index), image_hw, **options)
     return Carry(state, out)
 
 
-def _scan(tracker, carry: Carry, frames, start, valid, image_hw, options):
-    """Scan ``step`` over ``frames[start:]`` (frames (T, H, W, 3), ``start`` static); ``valid``
-    (T - start,) bool marks real frames: padding frames leave the carry as it is (under ``vmap``
-    the ``lax.cond`` becomes a select, as a ``jnp.where`` freeze would be); ``options`` holds the
-    keyword arguments ``config``, ``params``, ``weights`` of init and step."""
+def _scan(tracker, carry: Carry, frame_at, indices, valid, image_hw, options):
+    """Scan ``step`` over the frames ``frame_at(t)`` for ``t`` in ``indices`` (a static range);
+    ``valid`` (len(indices),) bool marks real frames: padding frames leave the carry as it is
+    (under ``vmap`` the ``lax.cond`` becomes a select, as a ``jnp.where`` freeze would be);
+    ``options`` holds the keyword arguments ``config``, ``params``, ``weights`` of init and
+    step."""
 
     def body(carry, inputs):
         t, ok = inputs
-        carry = jax.lax.cond(ok, lambda c: _stepped(tracker, c, frames, t, image_hw, options),
+        carry = jax.lax.cond(ok, lambda c: _stepped(tracker, c, frame_at, t, image_hw, options),
                              lambda c: c, carry)
         return carry, carry.last
 
-    return jax.lax.scan(body, carry, (jnp.arange(start, frames.shape[0]), valid))
+    return jax.lax.scan(body, carry, (jnp.asarray(indices, jnp.int32), valid))
 
 
 def _options(config, params, weights) -> dict:
@@ -135,7 +139,8 @@ def track_sequence(tracker: Tracker, frames, box, length, image_hw, *, config, p
     options = _options(config, params, weights)
     carry = _initial_carry(tracker, frames[0], box, image_hw, options)
     valid = jnp.arange(1, frames.shape[0]) < length
-    _, outs = _scan(tracker, carry, frames, 1, valid, image_hw, options)
+    _, outs = _scan(tracker, carry, lambda t: frames[t], range(1, frames.shape[0]), valid,
+                    image_hw, options)
     return outs
 
 
@@ -168,4 +173,31 @@ def track_chunk(tracker: Tracker, carry: Carry, frames, num_valid, image_hw, *, 
     """Advance ``carry`` over a chunk of frames (N, H, W, 3) of which the first ``num_valid``
     are real. Returns ``(carry, outs)`` with outputs stacked over the N frames."""
     valid = jnp.arange(frames.shape[0]) < num_valid
-    return _scan(tracker, carry, frames, 0, valid, image_hw, _options(config, params, weights))
+    return _scan(tracker, carry, lambda t: frames[t], range(frames.shape[0]), valid, image_hw,
+                 _options(config, params, weights))
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "config", "frame_shape"))
+def track_chunk_bytes(tracker: Tracker, carry: Carry, data, offset, num_valid, image_hw, *,
+                      frame_shape, config, params, weights=None):
+    """:func:`track_chunk` on N frames read from raw bytes.
+
+    Args:
+      data: (N * F + 64,) uint8 with F the bytes of one frame of ``frame_shape`` (H, W, 3),
+        static: frame k of the chunk is ``data[offset + k * F:][:F]`` in C order. The 64 spare
+        bytes let ``data`` be a view that starts on the 64-byte boundary at or before the first
+        frame, which XLA reads in place whatever the frames' own alignment.
+      offset: () int32 in [0, 64].
+      num_valid: () int32, the first ``num_valid`` frames are real.
+    Returns:
+      ``(carry, outs)`` as :func:`track_chunk`.
+    """
+    size = math.prod(frame_shape)
+    count = (data.shape[0] - 64) // size
+
+    def frame_at(k):
+        return jax.lax.dynamic_slice(data, (offset + k * size,), (size,)).reshape(frame_shape)
+
+    valid = jnp.arange(count) < num_valid
+    return _scan(tracker, carry, frame_at, range(count), valid, image_hw,
+                 _options(config, params, weights))

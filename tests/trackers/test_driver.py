@@ -103,36 +103,64 @@ def test_stream_chunks_bounded_in_bytes(monkeypatch):
     frames, box = _blob_sequence(20, 30, 40, 4)
     monkeypatch.setattr(api, "CHUNK_BYTES", 3 * frames[0].nbytes + 5)
     calls = []
-    chunk = driver.track_chunk
-    monkeypatch.setattr(driver, "track_chunk",
-                        lambda *a, **k: calls.append(a[2].shape[0]) or chunk(*a, **k))
-    np.testing.assert_array_equal(api.track(iter(frames), box, method="toy"),
-                                  api.track(frames, box, method="toy"))
-    assert calls == [3] * 7  # frames 1..19 after the first
-
-
-def test_ordinary_arrays_are_tracked_in_aligned_chunks(monkeypatch):
-    """An array XLA cannot read in place (off a 64-byte boundary, or not contiguous) of more
-    than CHUNK frames goes through the chunked copy, with the aligned array's boxes."""
-    frames, box = _blob_sequence(api.CHUNK + 5, 30, 40, 2)
+    chunk = driver.track_chunk_bytes
+    monkeypatch.setattr(driver, "track_chunk_bytes", lambda *a, **k: calls.append(
+        ((a[2].shape[0] - 64) // frames[0].nbytes, int(a[4]))) or chunk(*a, **k))
     aligned = sequences.empty_frames(frames.shape)
     aligned[...] = frames
-    shifted = sequences.empty_frames((frames.size + 1,))[1:].reshape(frames.shape)
-    shifted[...] = frames
+    np.testing.assert_array_equal(api.track(iter(frames), box, method="toy"),
+                                  api.track(aligned, box, method="toy"))
+    assert calls == [(3, 3)] * 6 + [(3, 1)]  # frames 1..19 after the first
+
+
+def test_unaligned_arrays_are_read_in_place(monkeypatch):
+    """A C-contiguous array off a 64-byte boundary (every offset that matters) is tracked in
+    chunks that are byte views of its own memory, from the boundary at or before each chunk's
+    first frame; only the last chunk, whose view would run past the array, is copied. The
+    outputs are the aligned array's."""
+    frames, box = _blob_sequence(20, 30, 40, 2)
+    size = frames[0].nbytes
+    monkeypatch.setattr(api, "CHUNK_BYTES", 3 * size + 5)  # 3 frames a chunk: 7 chunks
+    aligned = sequences.empty_frames(frames.shape)
+    aligned[...] = frames
+    want = api.track_outputs(aligned, box, method="toy")
+    seen = []
+    chunk = driver.track_chunk_bytes
+    monkeypatch.setattr(driver, "track_chunk_bytes", lambda tracker, carry, data, offset, n, *a,
+                        **k: seen.append((data.unsafe_buffer_pointer(), int(offset), int(n)))
+                        or chunk(tracker, carry, data, offset, n, *a, **k))
+    for shift in (1, 16, 48, 63):
+        shifted = sequences.empty_frames((frames.size + shift,))[shift:].reshape(frames.shape)
+        shifted[...] = frames
+        assert not api.in_place(shifted)
+        seen.clear()
+        got = api.track_outputs(shifted, box, method="toy")
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w)
+        base = shifted.ctypes.data
+        assert [n for *_, n in seen] == [3] * 6 + [1]
+        for i, (pointer, offset, _) in enumerate(seen[:-1]):  # in place: no copy
+            assert pointer % 64 == 0 and offset < 64
+            assert pointer + offset == base + (1 + 3 * i) * size
+        assert not base <= seen[-1][0] < base + shifted.nbytes and seen[-1][1] == 0
+    np.testing.assert_array_equal(api.track(shifted[:2], box, method="toy"), want.box[:2])
+
+
+def test_strided_arrays_are_tracked_in_aligned_chunks(monkeypatch):
+    """An array that is not contiguous, of more than CHUNK frames, goes through the chunked
+    copy; one of at most CHUNK frames is copied at once; both with the aligned array's boxes."""
+    frames, box = _blob_sequence(api.CHUNK + 5, 30, 40, 2)
     strided = np.zeros((frames.shape[0], 30, 80, 3), np.uint8)[:, :, ::2]
     strided[...] = frames
-    assert api.in_place(aligned) and not api.in_place(shifted) and not api.in_place(strided)
+    assert not api.in_place(strided)
     calls = []
     stream = api._track_stream
     monkeypatch.setattr(api, "_track_stream", lambda *a, **k: calls.append(1) or stream(*a, **k))
-    want = api.track(aligned, box, method="toy")
-    assert not calls
-    for frames in (shifted, strided):
-        np.testing.assert_array_equal(api.track(frames, box, method="toy"), want)
-    assert len(calls) == 2
-    # at most CHUNK frames: copied at once, tracked as one sequence
-    np.testing.assert_array_equal(api.track(shifted[:9], box, method="toy"), want[:9])
-    assert len(calls) == 2
+    want = api.track(frames, box, method="toy")
+    np.testing.assert_array_equal(api.track(strided, box, method="toy"), want)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(api.track(strided[:9], box, method="toy"), want[:9])
+    assert len(calls) == 1
 
 
 def test_track_many_equals_loop():
@@ -152,15 +180,30 @@ def test_track_many_equals_loop():
 
 
 def test_track_many_does_not_retrace():
+    """Sequences of shapes seen before compile nothing, aligned (track_sequence) or not (one
+    chunk function per frame shape, whatever the offset or the length)."""
     seqs = [
         _blob_sequence(6, 30, 40, 20),
         _blob_sequence(8, 30, 40, 21),
         _blob_sequence(5, 30, 40, 22),
     ]
-    api.track_many([f for f, _ in seqs], [b for _, b in seqs], method="toy")
-    before = driver.track_sequence._cache_size()
-    api.track_many([f[::-1].copy() for f, _ in seqs[::-1]], [b + 1 for _, b in seqs], method="toy")
-    assert driver.track_sequence._cache_size() == before
+
+    def placed(frames, shift):
+        out = sequences.empty_frames((frames.size + shift,))[shift:].reshape(frames.shape)
+        out[...] = frames
+        return out
+
+    def compiled():
+        return driver.track_sequence._cache_size(), driver.track_chunk_bytes._cache_size()
+
+    for shift in (0, 16):
+        api.track_many([placed(f, shift) for f, _ in seqs], [b for _, b in seqs], method="toy")
+    before = compiled()
+    for shift in (0, 16, 40):
+        api.track_many([placed(f[::-1], shift) for f, _ in seqs[::-1]],
+                       [b + 1 for _, b in seqs], method="toy")
+    api.track_many([placed(f[:4], 16) for f, _ in seqs], [b for _, b in seqs], method="toy")
+    assert compiled() == before
 
 
 def test_track_many_bad_input():
