@@ -116,7 +116,8 @@ def main(argv=None) -> int:
         fields = {f.name: type(getattr(vote.DEFAULT, f.name))
                   for f in dataclasses.fields(vote.VoteConfig)}
         config = dataclasses.replace(vote.DEFAULT, **{
-            k: bool(v) if fields[k] is bool else v for k, v in overrides.items() if k in fields})
+            k: fields[k](v) if fields[k] in (bool, int) else v for k, v in overrides.items()
+            if k in fields})
         params = vote.default_params(**{k: v for k, v in overrides.items() if k not in fields})
         start = time.perf_counter()
         boxes = jvtrack.track_many(frames, [g[0] for g in gts], method="vote", config=config,

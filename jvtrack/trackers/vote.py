@@ -70,6 +70,20 @@ static. The pieces, with the readings chosen where the text is open:
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
 - Update (5.11): counts and codebook blend with the learning factor ``Lambda ** learn_power``
   (the ``k`` of 5.11, 4.8); no update (and ``lost``) when Lambda < ``occlusion``.
+- Anchor (opt-in, ``params.anchor`` > 0; issue 13): 5.10 compares the box with the model of
+  the last frame, so a box that slides onto the background a little at a time keeps Lambda
+  high while the model learns the background (Lemming: the box stays on the book behind the
+  target from frame 18, Lambda about 0.9). Chapter 4 keeps a long-time model "to protect the
+  tracker from drifting" (4.2); here the first frame's target counts on its unique cells' bins
+  are kept as that model, and ``Lambda_0``, the same intersection of them with the new box's
+  counts, caps Lambda:
+  ``Lambda = min(Lambda, Lambda_0 ** anchor)`` for the update and the lost state alike. At 0
+  (the default) Lambda is 5.10's.
+- Re-detection (opt-in, ``config.redetect`` > 1; 4.2.5): while lost, the model votes over a
+  window ``redetect`` times wider, and the box moves to a trusted peak (:func:`_redetect`).
+  On the 19 shared sequences neither raised more sequences than it broke by the rule of issue
+  13, so both are off (measurements: docs/decisions.md, "Vote tracker: an anchor model and
+  re-detection").
 - Cell trust (5.7): a unique cell whose target count ratio old / new exceeds ``theta_h`` or falls
   below ``theta_l`` loses its target counts (it leaves the representation and is relearned).
 - Track-ability (5.2.1 with 4.3): ``(S_t - S_b) / S_x`` with S_t / S_b the box / surround pixels
@@ -118,9 +132,12 @@ class VoteConfig:
     map_scales: tuple[float, ...] | None = None
     # scale-space votes as an observation of the scale in 5.9 (weight: params.scale_vote_weight)
     scale_votes: bool = False
+    # while lost, re-detect over a window this many times wider (1: no re-detection; _redetect)
+    redetect: int = 1
 
     def __post_init__(self):
-        if self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2:
+        if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
+                or self.redetect < 1):
             raise ValueError(f"VoteConfig: invalid {self}")
         if self.map_scales is not None and (not self.map_scales or min(self.map_scales) <= 0):
             raise ValueError(f"VoteConfig: map_scales must be positive scales, got "
@@ -153,6 +170,8 @@ class VoteParams(NamedTuple):
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
     occlusion: jax.Array  # Lambda below this: occluded, lost, no update
+    # Lambda is min(Lambda, Lambda_0 ** anchor), Lambda_0 that of the first frame's model (0: off)
+    anchor: jax.Array
 
 
 def default_params(**overrides) -> VoteParams:
@@ -166,6 +185,7 @@ def default_params(**overrides) -> VoteParams:
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
         conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7,
         scale_vote_weight=0.0, center_floor=0.5, scale_floor=0.02, learn_power=2.0, occlusion=0.3,
+        anchor=0.0,
     )
     return params_from(VoteParams, values, overrides)
 
@@ -189,6 +209,7 @@ class VoteState(NamedTuple):
     count: jax.Array  # () int32 valid rows of ``history``
     trackability: jax.Array  # () float32 track-ability score at initialization
     lost: jax.Array  # () bool the target was occluded / lost in the last frame
+    anchor: jax.Array  # (F,) float32 the first frame's target counts on its unique cells' bins
 
 
 class VoteOutput(NamedTuple):
@@ -276,9 +297,15 @@ class _Maps(NamedTuple):
     table: cells.CellTable
 
 
-def _maps(state: VoteState, bins, inside, config: VoteConfig, params: VoteParams) -> _Maps:
-    table = cells.build_cells(state.target, state.background, base=config.base, depth=config.depth,
-                              theta_u=params.theta_u, min_count=params.min_count)
+def _table(state: VoteState, config: VoteConfig, params: VoteParams) -> cells.CellTable:
+    """The non-uniform cells (5.1, 5.2) of the model's counts."""
+    return cells.build_cells(state.target, state.background, base=config.base, depth=config.depth,
+                             theta_u=params.theta_u, min_count=params.min_count)
+
+
+def _maps(state: VoteState, bins, inside, config: VoteConfig, params: VoteParams,
+          table: cells.CellTable | None = None) -> _Maps:
+    table = _table(state, config, params) if table is None else table
     d = cells.bin_uniqueness(table)[bins]
     level0 = jnp.asarray(cells.fine_to_level(base=config.base, depth=config.depth, level=0))[bins]
     return _Maps(uniqueness=d, unique=(d > params.theta_u) & inside,
@@ -364,28 +391,33 @@ def _core(confidence, inside, config: VoteConfig):
     return pairs[best], scores[best]
 
 
+def _intersection(reference, new, mask, config: VoteConfig):
+    """Pooled intersection of (F,) target counts on the fine bins of ``mask`` (F,) bool: the
+    counts are pooled onto the coarse ``lambda_grid^3`` grid (per-cell counts of a few
+    descriptors are too noisy to compare one by one), and the sum of the bins' minima is divided
+    by the reference's total: in [0, 1], 0 when the reference holds nothing."""
+    g, q = cells.fine_levels(base=config.base, depth=config.depth), config.lambda_grid
+    pool = lambda x: jnp.where(mask, x, 0.0).reshape(q, g // q, q, g // q, q, g // q).sum(
+        axis=(1, 3, 5))
+    old_c, new_c = pool(reference), pool(new)
+    total = jnp.sum(old_c)
+    lam = jnp.where(total > 0, jnp.sum(jnp.minimum(old_c, new_c)) / jnp.maximum(total, 1e-6), 0.0)
+    return jnp.clip(lam, 0.0, 1.0)
+
+
 def _performance(table: cells.CellTable, target_old, target_new, config: VoteConfig,
                  params: VoteParams):
     """Lambda (5.10) and the untrusted slots (5.7) of the old partition given new counts.
 
-    Lambda is the intersection of the old and new target counts over the old unique cells, pooled
-    onto the coarse
-    ``lambda_grid^3`` grid before the intersection (per-cell counts of a few descriptors are too
-    noisy to compare one by one), divided by the old total: in [0, 1], 1 when the new box holds
-    the same unique descriptors, low under occlusion or drift.
+    Lambda is the :func:`_intersection` of the old and new target counts over the old unique
+    cells: 1 when the new box holds the same unique descriptors, low under occlusion or drift.
     """
     t_new = cells.pool_levels(target_new, base=config.base, depth=config.depth)
     unique_old = table.leaf & (table.uniqueness > params.theta_u)
-    old_fine = jnp.where(unique_old[table.cell_of_bin], target_old, 0.0)
-    new_fine = jnp.where(unique_old[table.cell_of_bin], target_new, 0.0)
-    g, q = cells.fine_levels(base=config.base, depth=config.depth), config.lambda_grid
-    pool = lambda x: x.reshape(q, g // q, q, g // q, q, g // q).sum(axis=(1, 3, 5))
-    old_c, new_c = pool(old_fine), pool(new_fine)
-    total = jnp.sum(old_c)
-    lam = jnp.where(total > 0, jnp.sum(jnp.minimum(old_c, new_c)) / jnp.maximum(total, 1e-6), 0.0)
+    lam = _intersection(target_old, target_new, unique_old[table.cell_of_bin], config)
     ratio = (table.target + 1.0) / (t_new + 1.0)
     untrusted = unique_old & ((ratio > params.theta_h) | (ratio < params.theta_l))
-    return jnp.clip(lam, 0.0, 1.0), untrusted
+    return lam, untrusted
 
 
 def _trackability_score(table: cells.CellTable, bins, inside, config: VoteConfig,
@@ -430,12 +462,15 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         count=jnp.int32(1),
         trackability=jnp.float32(0.0),
         lost=jnp.bool_(False),
+        anchor=target,
     )
     maps = _maps(state, bins, inside, config, params)
     ref = hough.peak(_vote_scores(_vote_weights(maps), config, params)).score
     positive, negative = _confidence_parts(maps, inside, _window_center(config), config, params)
     core, contrast = _core(positive - params.background_weight * negative, inside, config)
+    unique = maps.table.leaf & (maps.table.uniqueness > params.theta_u)
     return state._replace(
+        anchor=jnp.where(unique[maps.table.cell_of_bin], target, 0.0),
         vote_ref=jnp.maximum(ref, 1e-6), core=core, contrast=jnp.maximum(contrast, 1e-3),
         trackability=_trackability_score(maps.table, bins, inside, config, params))
 
@@ -454,6 +489,28 @@ def trackability(frame, box, image_hw, *, config: VoteConfig, params: VoteParams
     return trackability_check.from_score(score)
 
 
+def _redetect(state: VoteState, table: cells.CellTable, frame, image_hw, config: VoteConfig,
+              params: VoteParams) -> VoteState:
+    """Re-detection while lost (4.2.5, read for the vote tracker): the model, not updated while
+    lost, votes (5.3-5.6) over a window ``config.redetect`` times wider than the search window
+    (the same window px per box side, so the R-table applies as it is). Where the peak is
+    trusted (at least ``theta_v`` of the reference peak) the box moves there, keeping its size,
+    and the motion history restarts at it (a jump is not a velocity); otherwise the state is
+    returned as it is. The text searches the whole image; a window of bounded size keeps the
+    shapes static."""
+    wide = dataclasses.replace(config, window=config.window * config.redetect,
+                               window_ratio=config.window_ratio * config.redetect)
+    bins, inside = _observe(frame, state.box, image_hw, wide)
+    peak = hough.peak(_vote_scores(_vote_weights(_maps(state, bins, inside, wide, params, table)),
+                                   wide, params))
+    found = peak.score >= params.theta_v * state.vote_ref
+    center = boxes.points_to_image(peak.center[None], _window_box(state.box, wide),
+                                   out_hw=(wide.window, wide.window))[0]
+    box = jnp.where(found, boxes.from_centre(center, state.box[2:]), state.box)
+    history = jnp.where(found, jnp.concatenate([center, state.box[2:]])[None], state.history)
+    return state._replace(box=box, history=history, count=jnp.where(found, 1, state.count))
+
+
 def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteParams,
          weights=None):
     """Track one frame.
@@ -468,8 +525,12 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     """
     del weights
     n = config.window
+    table = _table(state, config, params)
+    if config.redetect > 1:
+        state = jax.lax.cond(state.lost, lambda s: _redetect(s, table, frame, image_hw, config,
+                                                                params), lambda s: s, state)
     bins, inside = _observe(frame, state.box, image_hw, config)
-    maps = _maps(state, bins, inside, config, params)
+    maps = _maps(state, bins, inside, config, params, table)
     # motion model, in window px (x and y scale differently: the window is resampled per axis)
     floor = jnp.concatenate([params.center_floor * state.box[2:],
                              jnp.full((2,), params.scale_floor)])
@@ -509,6 +570,8 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size,
                                                       config)
     lam, untrusted = _performance(maps.table, state.target, target_new, config, params)
+    lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
+    lam = jnp.minimum(lam, lam0**params.anchor)
     lost = lam < params.occlusion
     rate = jnp.where(lost, 0.0, lam**params.learn_power)
     drop = jnp.where(lost, False, untrusted)[maps.table.cell_of_bin]
@@ -532,6 +595,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         count=jnp.minimum(state.count + 1, config.history),
         trackability=state.trackability,
         lost=lost,
+        anchor=state.anchor,
     )
     status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)
     return new_state, VoteOutput(box=box, score=lam, lost=lost, status=status, vote=vote,

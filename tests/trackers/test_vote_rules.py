@@ -5,6 +5,8 @@ Hand-made frames: a 20 x 20 px red square on green (120 x 120 px). The window is
 = 56 image px resampled to 96 px, so one window px is 56 / 96 image px.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -70,6 +72,24 @@ def test_performance_and_trust_by_hand():
         assert np.flatnonzero(np.asarray(untrusted)).tolist() == dropped
 
 
+def test_intersection_by_hand():
+    """The pooled intersection of 5.10: counts pooled onto the lambda_grid^3 grid (4^3: blocks
+    of 8^3 fine bins), on the masked bins only. Reference red 10, blue 5; new 4 in a bin next to
+    red (same coarse bin), blue 20: (min(10, 4) + min(5, 20)) / 15 = 0.6. With the bin next to
+    red left out of the mask: (0 + 5) / 15; an empty reference: 0."""
+    f = G**3
+    near_red = R + 1 if (R + 1) % 8 else R - 1  # the next hue bin, in red's block of 8
+    ref, new = np.zeros(f, np.float32), np.zeros(f, np.float32)
+    ref[R], ref[B], new[near_red], new[B] = 10.0, 5.0, 4.0, 20.0
+    mask = np.zeros(f, bool)
+    mask[[R, B, near_red]] = True
+    got = jax.jit(vote._intersection, static_argnames="config")
+    assert float(got(ref, new, mask, CFG)) == pytest.approx(0.6, abs=1e-6)
+    mask[near_red] = False
+    assert float(got(ref, new, mask, CFG)) == pytest.approx(5 / 15, abs=1e-6)
+    assert float(got(np.zeros(f, np.float32), new, mask, CFG)) == 0.0
+
+
 def test_update_blends_towards_new_counts(first):
     """Eq. 5.11: model <- (1 - rate) model + rate new, rate = Lambda ** k (k = learn_power).
 
@@ -109,6 +129,41 @@ def test_occluded_frame_keeps_the_model(first):
     np.testing.assert_array_equal(np.asarray(out.box[2:]), np.asarray(BOX[2:]))
 
 
+def test_anchor_stops_a_model_that_drifted(first):
+    """A running model that has drifted onto other colours (here: learned from a yellow square)
+    keeps the first frame's red model as its anchor. On a yellow frame the running Lambda is
+    high, the anchor's Lambda_0 is 0: with ``anchor`` > 0 Lambda = min(Lambda, Lambda_0 **
+    anchor) = 0, so the frame is lost and the model is not updated; with ``anchor`` = 0 (the
+    rule off) Lambda is the running one and the model learns the frame (5.11). The anchor itself
+    never changes."""
+    frame = np.asarray(_frame()).copy()
+    frame[50:70, 50:70] = YELLOW
+    frame = jnp.asarray(frame)
+    drifted = INIT(frame, BOX, HW, config=CFG, params=vote.default_params())
+    # and a hand-set blue background count the frame does not hold (new count 0)
+    drifted = drifted._replace(anchor=first.anchor, background=drifted.background.at[B].set(40.0))
+    assert float(first.anchor[R]) > 0 and float(first.anchor[Y]) == 0
+    off, out_off = STEP(drifted, frame, HW, config=CFG,
+                        params=vote.default_params(anchor=0.0))
+    assert float(out_off.score) > 0.9 and not bool(out_off.lost)
+    on, out_on = STEP(drifted, frame, HW, config=CFG, params=vote.default_params(anchor=0.5))
+    assert float(out_on.score) == 0.0 and bool(out_on.lost)
+    for name in ("target", "background", "codebook", "vote_ref", "anchor"):
+        np.testing.assert_array_equal(np.asarray(getattr(on, name)),
+                                      np.asarray(getattr(drifted, name)), err_msg=name)
+    np.testing.assert_array_equal(np.asarray(off.anchor), np.asarray(first.anchor))
+    rate = float(out_off.score) ** 2  # learn_power 2
+    assert float(off.background[B]) == pytest.approx((1 - rate) * 40.0, rel=1e-4)
+
+
+def test_anchor_keeps_lambda_on_the_target(first):
+    """On the first frame's own target, Lambda_0 is 1, so the anchor leaves Lambda as it is."""
+    on_target = _frame(dx=2)
+    _, plain = STEP(first, on_target, HW, config=CFG, params=vote.default_params(anchor=0.0))
+    _, anchored = STEP(first, on_target, HW, config=CFG, params=vote.default_params(anchor=0.5))
+    assert float(anchored.score) == pytest.approx(float(plain.score), abs=1e-6)
+
+
 def test_vote_gate_theta_v(first):
     """The target moves 6 image px = 10.3 window px. With the vote trusted (vote >= theta_v)
     the search is centred on the vote peak and the box follows; with theta_v above the vote
@@ -123,3 +178,31 @@ def test_vote_gate_theta_v(first):
     assert float(gated.vote) == pytest.approx(float(trusted.vote), rel=1e-5)
     move = np.abs(np.asarray(gated.box[:2]) - np.asarray(first.box[:2]))
     assert np.all(move <= CFG.search_radius * WINDOW_PX + 1e-3)
+
+
+def test_redetection_brings_the_box_back(first):
+    """4.2.5: the target is hidden (lost), then reappears 45 px to the left, outside the search
+    window (2.8 x 20 = 56 px around x = 60) but inside the re-detection window (3 x 56 px).
+    Without re-detection the box stays where it was; with it the box moves onto the target
+    (size kept) and the frame is tracked, not lost. While the vote finds nothing trusted the
+    state is left as it is."""
+    params = vote.default_params()
+    hidden = _frame(occluded_columns=20)
+    moved = _frame(dx=-45)
+    for redetect in (1, 3):
+        cfg = dataclasses.replace(CFG, redetect=redetect)
+        lost_state, out = STEP(first, hidden, HW, config=cfg, params=params)
+        assert bool(out.lost) and bool(lost_state.lost)
+        _, out = STEP(lost_state, moved, HW, config=cfg, params=params)
+        if redetect == 1:
+            assert float(out.box[0]) > 40.0  # never saw it
+        else:
+            assert abs(float(out.box[0]) - 5.0) < 2.0 and abs(float(out.box[1]) - 50.0) < 2.0
+            np.testing.assert_allclose(np.asarray(out.box[2:]), [20.0, 20.0], atol=1.0)
+            assert not bool(out.lost)
+    again, _ = STEP(lost_state, hidden, HW, config=cfg, params=params)
+    kept = vote._redetect(lost_state, vote._table(lost_state, cfg, params), hidden, HW, cfg,
+                          params)
+    for a, b in zip(kept, lost_state):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert bool(again.lost)
