@@ -70,7 +70,7 @@ static. The pieces, with the readings chosen where the text is open:
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
 - Update (5.11): counts and codebook blend with the learning factor ``Lambda ** learn_power``
   (the ``k`` of 5.11, 4.8); no update (and ``lost``) when Lambda < ``occlusion``.
-- Anchor (opt-in, ``params.anchor`` > 0; issue 13): 5.10 compares the box with the model of
+- Anchor (opt-in, ``config.anchor`` > 0; issue 13): 5.10 compares the box with the model of
   the last frame, so a box that slides onto the background a little at a time keeps Lambda
   high while the model learns the background (Lemming: the box stays on the book behind the
   target from frame 18, Lambda about 0.9). Chapter 4 keeps a long-time model "to protect the
@@ -78,7 +78,7 @@ static. The pieces, with the readings chosen where the text is open:
   are kept as that model, and ``Lambda_0``, the same intersection of them with the new box's
   counts, caps Lambda:
   ``Lambda = min(Lambda, Lambda_0 ** anchor)`` for the update and the lost state alike. At 0
-  (the default) Lambda is 5.10's.
+  (the default) Lambda is 5.10's and the step computes no Lambda_0.
 - Re-detection (opt-in, ``config.redetect`` > 1; 4.2.5): while lost, the model votes over a
   window ``redetect`` times wider, and the box moves to a trusted peak (:func:`_redetect`).
   On the 19 shared sequences neither raised more sequences than it broke by the rule of issue
@@ -134,10 +134,12 @@ class VoteConfig:
     scale_votes: bool = False
     # while lost, re-detect over a window this many times wider (1: no re-detection; _redetect)
     redetect: int = 1
+    # Lambda is min(Lambda, Lambda_0 ** anchor), Lambda_0 that of the first frame's model (0: off)
+    anchor: float = 0.0
 
     def __post_init__(self):
         if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
-                or self.redetect < 1):
+                or self.redetect < 1 or self.anchor < 0):
             raise ValueError(f"VoteConfig: invalid {self}")
         if self.map_scales is not None and (not self.map_scales or min(self.map_scales) <= 0):
             raise ValueError(f"VoteConfig: map_scales must be positive scales, got "
@@ -170,8 +172,6 @@ class VoteParams(NamedTuple):
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
     occlusion: jax.Array  # Lambda below this: occluded, lost, no update
-    # Lambda is min(Lambda, Lambda_0 ** anchor), Lambda_0 that of the first frame's model (0: off)
-    anchor: jax.Array
 
 
 def default_params(**overrides) -> VoteParams:
@@ -185,7 +185,6 @@ def default_params(**overrides) -> VoteParams:
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
         conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7,
         scale_vote_weight=0.0, center_floor=0.5, scale_floor=0.02, learn_power=2.0, occlusion=0.3,
-        anchor=0.0,
     )
     return params_from(VoteParams, values, overrides)
 
@@ -570,8 +569,9 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size,
                                                       config)
     lam, untrusted = _performance(maps.table, state.target, target_new, config, params)
-    lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
-    lam = jnp.minimum(lam, lam0**params.anchor)
+    if config.anchor:
+        lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
+        lam = jnp.minimum(lam, lam0**config.anchor)
     lost = lam < params.occlusion
     rate = jnp.where(lost, 0.0, lam**params.learn_power)
     drop = jnp.where(lost, False, untrusted)[maps.table.cell_of_bin]

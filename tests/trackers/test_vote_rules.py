@@ -25,6 +25,7 @@ RED, GREEN, BLUE, YELLOW, GRAY, PURPLE = ([220, 30, 30], [0, 160, 0], [30, 30, 2
 INIT = jax.jit(vote.init, static_argnames="config")
 STEP = jax.jit(vote.step, static_argnames="config")  # params traced: one compilation
 WINDOW_PX = CFG.window_ratio * 20.0 / CFG.window  # image px per window px
+ANCHORED = dataclasses.replace(CFG, anchor=0.5)
 
 
 def _bin(rgb):
@@ -143,10 +144,9 @@ def test_anchor_stops_a_model_that_drifted(first):
     # and a hand-set blue background count the frame does not hold (new count 0)
     drifted = drifted._replace(anchor=first.anchor, background=drifted.background.at[B].set(40.0))
     assert float(first.anchor[R]) > 0 and float(first.anchor[Y]) == 0
-    off, out_off = STEP(drifted, frame, HW, config=CFG,
-                        params=vote.default_params(anchor=0.0))
+    off, out_off = STEP(drifted, frame, HW, config=CFG, params=vote.default_params())
     assert float(out_off.score) > 0.9 and not bool(out_off.lost)
-    on, out_on = STEP(drifted, frame, HW, config=CFG, params=vote.default_params(anchor=0.5))
+    on, out_on = STEP(drifted, frame, HW, config=ANCHORED, params=vote.default_params())
     assert float(out_on.score) == 0.0 and bool(out_on.lost)
     for name in ("target", "background", "codebook", "vote_ref", "anchor"):
         np.testing.assert_array_equal(np.asarray(getattr(on, name)),
@@ -159,8 +159,8 @@ def test_anchor_stops_a_model_that_drifted(first):
 def test_anchor_keeps_lambda_on_the_target(first):
     """On the first frame's own target, Lambda_0 is 1, so the anchor leaves Lambda as it is."""
     on_target = _frame(dx=2)
-    _, plain = STEP(first, on_target, HW, config=CFG, params=vote.default_params(anchor=0.0))
-    _, anchored = STEP(first, on_target, HW, config=CFG, params=vote.default_params(anchor=0.5))
+    _, plain = STEP(first, on_target, HW, config=CFG, params=vote.default_params())
+    _, anchored = STEP(first, on_target, HW, config=ANCHORED, params=vote.default_params())
     assert float(anchored.score) == pytest.approx(float(plain.score), abs=1e-6)
 
 
