@@ -59,11 +59,11 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
         as a stream in chunks of at most :data:`CHUNK` frames and :data:`CHUNK_BYTES`, so
         decoding can overlap tracking). An array with 64-byte aligned data (as
         :func:`jvtrack.sequences.load_frames` returns, or :func:`jvtrack.sequences.empty_frames`
-        makes) is read in place, and so is any other C-contiguous array (from its first 64-byte
-        boundary on, :func:`jvtrack.trackers.driver.track_bytes`); one that is not contiguous is
-        copied into aligned chunks as a stream is, each while the one before it is tracked, or
-        at once when it holds at most :data:`CHUNK` frames (the same boxes every way;
-        ``benchmarks/frames_in_place.py`` measures them).
+        makes) is read in place, and so is any other C-contiguous array (in chunks, each a byte
+        view from a 64-byte boundary, :func:`jvtrack.trackers.driver.track_chunk_bytes`); one
+        that is not contiguous is copied into aligned chunks as a stream is, each while the one
+        before it is tracked, or at once when it holds at most :data:`CHUNK` frames (the same
+        boxes every way; ``benchmarks/frames_in_place.py`` measures them).
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
       method: a name from :data:`jvtrack.trackers.METHODS`.
       config: the tracker's static configuration (default: its default preset).

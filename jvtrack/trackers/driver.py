@@ -187,7 +187,7 @@ def track_chunk_bytes(tracker: Tracker, carry: Carry, data, offset, num_valid, i
         static: frame k of the chunk is ``data[offset + k * F:][:F]`` in C order. The 64 spare
         bytes let ``data`` be a view that starts on the 64-byte boundary at or before the first
         frame, which XLA reads in place whatever the frames' own alignment.
-      offset: () int32 in [0, 64].
+      offset: () int32 in [0, 64).
       num_valid: () int32, the first ``num_valid`` frames are real.
     Returns:
       ``(carry, outs)`` as :func:`track_chunk`.
