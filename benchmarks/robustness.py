@@ -2,14 +2,17 @@
 sequence, over all sequences and per attribute group.
 
     python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] \
-        [--methods color vote] [--opencv CSRT MIL KCF] [--protocols OPE TRE SRE] [--json FILE]
+        [--methods color vote] [--opencv CSRT MIL KCF] [--protocols OPE TRE SRE] \
+        [--vote NAME[:KEY=VALUE,...]] [--json FILE]
 
 Default: the 19 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
 jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF (in opencv-contrib; see
-benchmarks/README.md), all three protocols. Prints one line per sequence as it is done, then the
-mean AUC (each sequence weighs the same) per method and protocol over all sequences and per
-attribute group, and the wall time of each method. Stopped early (Ctrl-C or SIGTERM, e.g. from
-``timeout``), it prints the tables of the sequences done so far, marked partial.
+benchmarks/README.md), all three protocols. ``--vote`` adds the vote tracker with a variant's
+overrides (as in benchmarks/vote_scale.py, e.g. ``--vote anchored:anchor=0.5,redetect=3``),
+named ``vote:NAME``. Prints one line per sequence as it is done, then the mean AUC (each
+sequence weighs the same) per method and protocol over all sequences and per attribute group,
+and the wall time of each method. Stopped early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it
+prints the tables of the sequences done so far, marked partial.
 
 Attribute groups (a sequence may be in several):
 
@@ -40,6 +43,7 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from opencv_trackers import OPENCV_METHODS, opencv_constructor, track_opencv  # noqa: E402
+from vote_scale import parse_variant, variant_setup  # noqa: E402
 
 from jvtrack import evaluation, robustness, sequences  # noqa: E402
 from jvtrack.trackers import METHODS  # noqa: E402
@@ -89,14 +93,15 @@ def print_tables(done, groups, seconds, methods, protocols, partial):
     print(f"mean AUC over {len(names)} sequences{' (PARTIAL: stopped early)' if partial else ''}"
           "; each sequence weighs the same, TRE/SRE frames pooled over runs per sequence")
     members = {g: [n for n in names if g in groups[n]] for g in GROUPS}
-    head = f"{'method':<8}{'protocol':<10}{f'all ({len(names)})':>10}" + "".join(
+    w = max(8, *(len(m) + 1 for m in methods))  # method column width
+    head = f"{'method':<{w}}{'protocol':<10}{f'all ({len(names)})':>10}" + "".join(
         f"{f'{g} ({len(members[g])})':>15}" for g in GROUPS) + f"{'seconds':>10}"
     print(head)
     print("-" * len(head))
     for m in methods:
         for p in protocols:
             per = {n: done[n][m][p] for n in names}
-            row = f"{m:<8}{p:<10}{mean_auc(per, names):>10.3f}" + "".join(
+            row = f"{m:<{w}}{p:<10}{mean_auc(per, names):>10.3f}" + "".join(
                 f"{mean_auc(per, members[g]):>15.3f}" if members[g] else f"{'-':>15}"
                 for g in GROUPS)
             print(row + f"{seconds[m][p]:>10.0f}")
@@ -105,9 +110,9 @@ def print_tables(done, groups, seconds, methods, protocols, partial):
     for p in protocols:
         print()
         print(f"{p} AUC per sequence")
-        print(f"{'sequence':<19}" + "".join(f"{m:>9}" for m in methods))
+        print(f"{'sequence':<19}" + "".join(f"{m:>{w}}" for m in methods))
         for n in names:
-            print(f"{n:<19}" + "".join(f"{float(done[n][m][p].auc):>9.3f}" for m in methods))
+            print(f"{n:<19}" + "".join(f"{float(done[n][m][p].auc):>{w}.3f}" for m in methods))
 
 
 def main(argv=None) -> int:
@@ -120,6 +125,9 @@ def main(argv=None) -> int:
                         choices=OPENCV_METHODS)
     parser.add_argument("--protocols", nargs="+", default=list(robustness.PROTOCOLS),
                         choices=robustness.PROTOCOLS)
+    parser.add_argument("--vote", type=parse_variant, action="append", default=[],
+                        metavar="NAME[:KEY=VALUE,...]",
+                        help="also the vote tracker with these overrides (repeat)")
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
     args = parser.parse_args(argv)
 
@@ -130,7 +138,9 @@ def main(argv=None) -> int:
         seqs = sequences.find_sequences(args.sequences, names=args.names or None)
     except sequences.SequenceError as error:
         parser.error(str(error))
-    methods = list(args.methods) + list(args.opencv)
+    options = {f"vote:{name}": dict(zip(("config", "params"), variant_setup(overrides)))
+               for name, overrides in args.vote}
+    methods = list(args.methods) + list(options) + list(args.opencv)
     print(f"{len(seqs)} sequences, {sum(s.num_frames for s in seqs)} frames; methods "
           f"{', '.join(methods)}; protocols {', '.join(args.protocols)}", file=sys.stderr)
 
@@ -150,8 +160,9 @@ def main(argv=None) -> int:
                 result[m] = {}
                 for p in args.protocols:
                     start = time.perf_counter()
-                    _, _, pooled = robustness.evaluate(p, frames, seq.boxes, method=m,
-                                                       track=track)
+                    _, _, pooled = robustness.evaluate(
+                        p, frames, seq.boxes, method=m.partition(":")[0], track=track,
+                        **options.get(m, {}))
                     seconds[m][p] += time.perf_counter() - start
                     result[m][p] = pooled
             done[seq.name] = result

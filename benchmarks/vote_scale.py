@@ -65,6 +65,19 @@ def parse_variant(text: str) -> tuple[str, dict]:
                   for k, v in pairs}
 
 
+def variant_setup(overrides: dict) -> tuple[vote.VoteConfig, vote.VoteParams]:
+    """The vote tracker's (config, params) for a variant's overrides: the keys that are
+    :class:`~jvtrack.trackers.vote.VoteConfig` fields go to the config (cast to the field's
+    bool or int), the others to :func:`~jvtrack.trackers.vote.default_params`."""
+    fields = {f.name: type(getattr(vote.DEFAULT, f.name))
+              for f in dataclasses.fields(vote.VoteConfig)}
+    config = dataclasses.replace(vote.DEFAULT, **{
+        k: fields[k](v) if fields[k] in (bool, int) else v for k, v in overrides.items()
+        if k in fields})
+    params = vote.default_params(**{k: v for k, v in overrides.items() if k not in fields})
+    return config, params
+
+
 def size_error(pred, gt) -> float:
     """Mean ``|log(pred area / gt area)|`` over the frames with valid ground truth."""
     ok = np.asarray(evaluation.valid_boxes(gt))
@@ -113,12 +126,7 @@ def main(argv=None) -> int:
     for n, gt in zip(names, gts):  # the true centres, the first box's size
         truth[n] = frozen(np.where(np.isfinite(gt), gt, gt[0]), gt[0])
     for name, overrides in variants.items():
-        fields = {f.name: type(getattr(vote.DEFAULT, f.name))
-                  for f in dataclasses.fields(vote.VoteConfig)}
-        config = dataclasses.replace(vote.DEFAULT, **{
-            k: fields[k](v) if fields[k] in (bool, int) else v for k, v in overrides.items()
-            if k in fields})
-        params = vote.default_params(**{k: v for k, v in overrides.items() if k not in fields})
+        config, params = variant_setup(overrides)
         start = time.perf_counter()
         boxes = jvtrack.track_many(frames, [g[0] for g in gts], method="vote", config=config,
                                    params=params)

@@ -404,19 +404,29 @@ def _intersection(reference, new, mask, config: VoteConfig):
     return jnp.clip(lam, 0.0, 1.0)
 
 
-def _performance(table: cells.CellTable, target_old, target_new, config: VoteConfig,
-                 params: VoteParams):
-    """Lambda (5.10) and the untrusted slots (5.7) of the old partition given new counts.
+def _lambda(table: cells.CellTable, state: VoteState, target_new, config: VoteConfig,
+            params: VoteParams):
+    """Lambda (5.10) of new (F,) target counts against the model's, ``table`` its partition.
 
-    Lambda is the :func:`_intersection` of the old and new target counts over the old unique
-    cells: 1 when the new box holds the same unique descriptors, low under occlusion or drift.
+    The :func:`_intersection` of the old and new counts over the old unique cells: 1 when the
+    new box holds the same unique descriptors, low under occlusion or drift. With
+    ``config.anchor`` it is capped by the first frame's model: ``min(Lambda, Lambda_0 **
+    anchor)``.
     """
+    unique_old = table.leaf & (table.uniqueness > params.theta_u)
+    lam = _intersection(state.target, target_new, unique_old[table.cell_of_bin], config)
+    if config.anchor:
+        lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
+        lam = jnp.minimum(lam, lam0**config.anchor)
+    return lam
+
+
+def _untrusted(table: cells.CellTable, target_new, config: VoteConfig, params: VoteParams):
+    """(C,) bool untrusted slots (5.7) of the old partition given new (F,) target counts."""
     t_new = cells.pool_levels(target_new, base=config.base, depth=config.depth)
     unique_old = table.leaf & (table.uniqueness > params.theta_u)
-    lam = _intersection(target_old, target_new, unique_old[table.cell_of_bin], config)
     ratio = (table.target + 1.0) / (t_new + 1.0)
-    untrusted = unique_old & ((ratio > params.theta_h) | (ratio < params.theta_l))
-    return lam, untrusted
+    return unique_old & ((ratio > params.theta_h) | (ratio < params.theta_l))
 
 
 def _trackability_score(table: cells.CellTable, bins, inside, config: VoteConfig,
@@ -493,16 +503,21 @@ def _redetect(state: VoteState, table: cells.CellTable, frame, image_hw, config:
     """Re-detection while lost (4.2.5, read for the vote tracker): the model, not updated while
     lost, votes (5.3-5.6) over a window ``config.redetect`` times wider than the search window
     (the same window px per box side, so the R-table applies as it is). Where the peak is
-    trusted (at least ``theta_v`` of the reference peak) the box moves there, keeping its size,
-    and the motion history restarts at it (a jump is not a velocity); otherwise the state is
-    returned as it is. The text searches the whole image; a window of bounded size keeps the
+    trusted (at least ``theta_v`` of the reference peak) and the box there, at the current size,
+    is not lost by the step's own rule (its :func:`_lambda` at least ``occlusion``: a similar
+    object's votes alone do not move the box), the box moves there, keeping its size, and the
+    motion history restarts at it (a jump is not a velocity); otherwise the state is returned
+    as it is. The text searches the whole image; a window of bounded size keeps the
     shapes static."""
     wide = dataclasses.replace(config, window=config.window * config.redetect,
                                window_ratio=config.window_ratio * config.redetect)
     bins, inside = _observe(frame, state.box, image_hw, wide)
     peak = hough.peak(_vote_scores(_vote_weights(_maps(state, bins, inside, wide, params, table)),
                                    wide, params))
-    found = peak.score >= params.theta_v * state.vote_ref
+    size = jnp.full((2,), wide.box_px, jnp.float32)
+    target_new = _learn(bins, inside, peak.center, size, wide)[0]
+    found = ((peak.score >= params.theta_v * state.vote_ref)
+             & (_lambda(table, state, target_new, config, params) >= params.occlusion))
     center = boxes.points_to_image(peak.center[None], _window_box(state.box, wide),
                                    out_hw=(wide.window, wide.window))[0]
     box = jnp.where(found, boxes.from_centre(center, state.box[2:]), state.box)
@@ -568,10 +583,8 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     target_new, background_new, codebook_new = _learn(bins, inside, found.center, found.size,
                                                       config)
-    lam, untrusted = _performance(maps.table, state.target, target_new, config, params)
-    if config.anchor:
-        lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
-        lam = jnp.minimum(lam, lam0**config.anchor)
+    lam = _lambda(maps.table, state, target_new, config, params)
+    untrusted = _untrusted(maps.table, target_new, config, params)
     lost = lam < params.occlusion
     rate = jnp.where(lost, 0.0, lam**params.learn_power)
     drop = jnp.where(lost, False, untrusted)[maps.table.cell_of_bin]

@@ -49,7 +49,7 @@ def first():
     return INIT(_frame(), BOX, HW, config=CFG, params=vote.default_params())
 
 
-def test_performance_and_trust_by_hand():
+def test_performance_and_trust_by_hand(first):
     """Eq. 5.10 and 5.7 on hand-made counts: old target red 100, blue 50 (both unique: no
     background votes), background green 1000. New target red 60, blue 0:
     Lambda = (min(100, 60) + min(50, 0)) / 150 = 0.4; trust ratios (n_old + 1) / (n_new + 1):
@@ -63,12 +63,15 @@ def test_performance_and_trust_by_hand():
                               depth=CFG.depth, theta_u=params.theta_u,
                               min_count=params.min_count)
     cell_red, cell_blue = int(table.cell_of_bin[R]), int(table.cell_of_bin[B])
-    performance = jax.jit(vote._performance, static_argnames="config")
+    lam_of = jax.jit(vote._lambda, static_argnames="config")
+    untrusted_of = jax.jit(vote._untrusted, static_argnames="config")
+    state = first._replace(target=jnp.asarray(old_t))  # the anchor is off in CFG
     for new_red, lam, dropped in ((60.0, 0.4, [cell_blue]),
                                   (400.0, 100 / 150, sorted([cell_red, cell_blue]))):
         new_t = np.zeros(f, np.float32)
         new_t[R] = new_red
-        got, untrusted = performance(table, jnp.asarray(old_t), jnp.asarray(new_t), CFG, params)
+        got = lam_of(table, state, jnp.asarray(new_t), CFG, params)
+        untrusted = untrusted_of(table, jnp.asarray(new_t), CFG, params)
         assert float(got) == pytest.approx(lam, abs=1e-6)
         assert np.flatnonzero(np.asarray(untrusted)).tolist() == dropped
 
@@ -206,3 +209,24 @@ def test_redetection_brings_the_box_back(first):
     for a, b in zip(kept, lost_state):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert bool(again.lost)
+
+
+def test_redetection_ignores_a_smaller_lookalike(first):
+    """A red 10 x 10 px square 45 px to the left while the target is hidden: its votes clear
+    theta_v = 0.2 (measured 0.23 of the reference peak), but a box there holds a quarter of the
+    model's red (Lambda measured 0.22 < occlusion 0.3), so re-detection does not move the box
+    onto it."""
+    params = vote.default_params()
+    cfg = dataclasses.replace(CFG, redetect=3)
+    lost_state, _ = STEP(first, _frame(occluded_columns=20), HW, config=cfg, params=params)
+    f = np.asarray(_frame(occluded_columns=20)).copy()
+    f[55:65, 10:20] = RED
+    table = vote._table(lost_state, cfg, params)
+    kept = vote._redetect(lost_state, table, jnp.asarray(f), HW, cfg, params)
+    np.testing.assert_array_equal(np.asarray(kept.box), np.asarray(lost_state.box))
+    # the gate that stops it is the box's Lambda, not the vote: a wide vote does peak there
+    wide = dataclasses.replace(cfg, window=cfg.window * 3, window_ratio=cfg.window_ratio * 3)
+    bins, inside = vote._observe(jnp.asarray(f), lost_state.box, HW, wide)
+    scores = vote._vote_scores(vote._vote_weights(vote._maps(lost_state, bins, inside, wide,
+                                                             params, table)), wide, params)
+    assert float(jnp.max(scores)) >= float(params.theta_v * lost_state.vote_ref)
