@@ -60,7 +60,12 @@ def parse_variant(text: str) -> tuple[str, dict]:
         return name, VARIANTS[name]
     pairs = [item.split("=") for item in body.split(",")]
     if any(len(p) != 2 for p in pairs):
-        raise argparse.ArgumentTypeError(f"--variant {text!r}: want NAME:KEY=VALUE,...")
+        raise argparse.ArgumentTypeError(f"{text!r}: want NAME:KEY=VALUE,...")
+    known = {f.name for f in dataclasses.fields(vote.VoteConfig)} | set(vote.VoteParams._fields)
+    unknown = sorted({k for k, _ in pairs} - known)
+    if unknown:
+        raise argparse.ArgumentTypeError(f"{text!r}: {unknown} are neither VoteConfig fields nor "
+                                         f"VoteParams names")
     return name, {k: tuple(float(x) for x in v.split("/")) if "/" in v else float(v)
                   for k, v in pairs}
 
