@@ -80,10 +80,11 @@ static. The pieces, with the readings chosen where the text is open:
   ``Lambda = min(Lambda, Lambda_0 ** anchor)`` for the update and the lost state alike. At 0
   (the default) Lambda is 5.10's and the step computes no Lambda_0.
 - Re-detection (opt-in, ``config.redetect`` > 1; 4.2.5): while lost, the model votes over a
-  window ``redetect`` times wider, and the box moves to a trusted peak (:func:`_redetect`).
-  On the 19 shared sequences neither raised more sequences than it broke by the rule of issue
-  13, so both are off (measurements: docs/decisions.md, "Vote tracker: an anchor model and
-  re-detection").
+  window ``redetect`` times wider, and the box moves to a trusted peak where a box there is
+  not lost by the step's own Lambda test (:func:`_redetect`). On the 19 shared sequences both
+  together raise the OPE, TRE and SRE means but still lower some sequences in each (Biker in
+  all three), which the rule of issue 13 does not keep, so both are off (measurements:
+  docs/decisions.md, "Vote tracker: an anchor model and re-detection").
 - Cell trust (5.7): a unique cell whose target count ratio old / new exceeds ``theta_h`` or falls
   below ``theta_l`` loses its target counts (it leaves the representation and is relearned).
 - Track-ability (5.2.1 with 4.3): ``(S_t - S_b) / S_x`` with S_t / S_b the box / surround pixels
@@ -404,6 +405,11 @@ def _intersection(reference, new, mask, config: VoteConfig):
     return jnp.clip(lam, 0.0, 1.0)
 
 
+def _unique_cells(table: cells.CellTable, params: VoteParams):
+    """(C,) bool: the partition's unique cells (5.2), uniqueness above ``theta_u``."""
+    return table.leaf & (table.uniqueness > params.theta_u)
+
+
 def _lambda(table: cells.CellTable, state: VoteState, target_new, config: VoteConfig,
             params: VoteParams):
     """Lambda (5.10) of new (F,) target counts against the model's, ``table`` its partition.
@@ -413,7 +419,7 @@ def _lambda(table: cells.CellTable, state: VoteState, target_new, config: VoteCo
     ``config.anchor`` it is capped by the first frame's model: ``min(Lambda, Lambda_0 **
     anchor)``.
     """
-    unique_old = table.leaf & (table.uniqueness > params.theta_u)
+    unique_old = _unique_cells(table, params)
     lam = _intersection(state.target, target_new, unique_old[table.cell_of_bin], config)
     if config.anchor:
         lam0 = _intersection(state.anchor, target_new, state.anchor > 0, config)
@@ -424,7 +430,7 @@ def _lambda(table: cells.CellTable, state: VoteState, target_new, config: VoteCo
 def _untrusted(table: cells.CellTable, target_new, config: VoteConfig, params: VoteParams):
     """(C,) bool untrusted slots (5.7) of the old partition given new (F,) target counts."""
     t_new = cells.pool_levels(target_new, base=config.base, depth=config.depth)
-    unique_old = table.leaf & (table.uniqueness > params.theta_u)
+    unique_old = _unique_cells(table, params)
     ratio = (table.target + 1.0) / (t_new + 1.0)
     return unique_old & ((ratio > params.theta_h) | (ratio < params.theta_l))
 
@@ -477,9 +483,9 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     ref = hough.peak(_vote_scores(_vote_weights(maps), config, params)).score
     positive, negative = _confidence_parts(maps, inside, _window_center(config), config, params)
     core, contrast = _core(positive - params.background_weight * negative, inside, config)
-    unique = maps.table.leaf & (maps.table.uniqueness > params.theta_u)
+    unique = _unique_cells(maps.table, params)[maps.table.cell_of_bin]
     return state._replace(
-        anchor=jnp.where(unique[maps.table.cell_of_bin], target, 0.0),
+        anchor=jnp.where(unique, target, 0.0),
         vote_ref=jnp.maximum(ref, 1e-6), core=core, contrast=jnp.maximum(contrast, 1e-3),
         trackability=_trackability_score(maps.table, bins, inside, config, params))
 
