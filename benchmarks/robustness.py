@@ -4,6 +4,7 @@ sequence, over all sequences and per attribute group.
     python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] \
         [--methods color vote] [--opencv CSRT MIL KCF] [--protocols OPE TRE SRE] \
         [--vote NAME[:KEY=VALUE,...]] [--json FILE]
+    python benchmarks/robustness.py --merge FILE [FILE...]
 
 Default: the 19 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
 jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF (in opencv-contrib; see
@@ -12,7 +13,10 @@ overrides (as in benchmarks/vote_scale.py, e.g. ``--vote anchored:anchor=0.5,red
 named ``vote:NAME``. Prints one line per sequence as it is done, then the mean AUC (each
 sequence weighs the same) per method and protocol over all sequences and per attribute group,
 and the wall time of each method. Stopped early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it
-prints the tables of the sequences done so far, marked partial.
+prints the tables of the sequences done so far, marked partial. ``--merge`` tracks nothing: it
+prints the same tables from the ``--json`` files of earlier runs, so a long run can be split
+into processes by method (e.g. one per core) and read as one; each method and protocol comes
+from one file.
 
 Attribute groups (a sequence may be in several):
 
@@ -88,6 +92,8 @@ def mean_auc(results, names) -> float:
 
 
 def print_tables(done, groups, seconds, methods, protocols, partial):
+    """The tables of ``done[sequence][method][protocol]`` (pooled metrics); a method's rows only
+    for the protocols it has, ``seconds[method][protocol]`` where known."""
     names = list(done)
     print()
     print(f"mean AUC over {len(names)} sequences{' (PARTIAL: stopped early)' if partial else ''}"
@@ -99,20 +105,69 @@ def print_tables(done, groups, seconds, methods, protocols, partial):
     print(head)
     print("-" * len(head))
     for m in methods:
-        for p in protocols:
+        for p in (p for p in protocols if p in done[names[0]][m]):
             per = {n: done[n][m][p] for n in names}
             row = f"{m:<{w}}{p:<10}{mean_auc(per, names):>10.3f}" + "".join(
                 f"{mean_auc(per, members[g]):>15.3f}" if members[g] else f"{'-':>15}"
                 for g in GROUPS)
-            print(row + f"{seconds[m][p]:>10.0f}")
+            sec = seconds.get(m, {}).get(p)
+            print(row + (f"{sec:>10.0f}" if sec is not None else f"{'-':>10}"))
     for g in GROUPS:
         print(f"  {g}: {', '.join(members[g]) or '-'}")
     for p in protocols:
+        have = [m for m in methods if p in done[names[0]][m]]
         print()
         print(f"{p} AUC per sequence")
-        print(f"{'sequence':<19}" + "".join(f"{m:>{w}}" for m in methods))
+        print(f"{'sequence':<19}" + "".join(f"{m:>{w}}" for m in have))
         for n in names:
-            print(f"{n:<19}" + "".join(f"{float(done[n][m][p].auc):>{w}.3f}" for m in methods))
+            print(f"{n:<19}" + "".join(f"{float(done[n][m][p].auc):>{w}.3f}" for m in have))
+
+
+def load_runs(paths):
+    """``(done, groups, methods, protocols)`` of earlier runs' ``--json`` files, merged.
+
+    The files must cover the same sequences; each (method, protocol) may come from one file only
+    (a method's OPE from one run and its TRE from another is fine). Raises ``ValueError`` naming
+    the file and the problem.
+    """
+    done, groups, source = {}, {}, {}
+    for index, path in enumerate(paths):
+        try:
+            run = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise ValueError(f"{path}: not a readable JSON file ({error})") from None
+        if not isinstance(run, dict) or not run:
+            raise ValueError(f"{path}: expected the per-sequence object that --json writes")
+        if done and set(run) != set(done):
+            raise ValueError(f"{path}: its sequences differ from {paths[0]}'s: only in this "
+                             f"file {sorted(set(run) - set(done))}, missing "
+                             f"{sorted(set(done) - set(run))}")
+        for name, entry in run.items():
+            groups[name] = set(entry.get("groups", ()))
+            for method, by_protocol in entry.items():
+                if method == "groups":
+                    continue
+                for protocol, values in by_protocol.items():
+                    if protocol not in robustness.PROTOCOLS:
+                        raise ValueError(f"{path}: {name} {method}: unknown protocol {protocol!r}")
+                    key = (method, protocol)
+                    if source.setdefault(key, index) != index:
+                        raise ValueError(f"{path}: {method} {protocol} is also in "
+                                         f"{paths[source[key]]}")
+                    try:
+                        metrics = evaluation.metrics_from_dict(values)
+                    except ValueError as error:
+                        raise ValueError(f"{path}: {name} {method} {protocol}: {error}") from None
+                    done.setdefault(name, {}).setdefault(method, {})[protocol] = metrics
+    methods = list(dict.fromkeys(m for m, _ in source))
+    for name in done:
+        for m in methods:
+            have = {p for (mm, p) in source if mm == m}
+            if set(done[name].get(m, {})) != have:
+                raise ValueError(f"{paths[source[(m, min(have))]]}: {name} lacks some of {m}'s "
+                                 f"protocols {sorted(have)}")
+    protocols = [p for p in robustness.PROTOCOLS if any(pp == p for _, pp in source)]
+    return done, groups, methods, protocols
 
 
 def main(argv=None) -> int:
@@ -129,7 +184,17 @@ def main(argv=None) -> int:
                         metavar="NAME[:KEY=VALUE,...]",
                         help="also the vote tracker with these overrides (repeat)")
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
+    parser.add_argument("--merge", nargs="+", metavar="FILE",
+                        help="track nothing: print the tables of earlier runs' --json files, "
+                             "their methods side by side")
     args = parser.parse_args(argv)
+    if args.merge:
+        try:
+            done, groups, methods, protocols = load_runs(args.merge)
+        except ValueError as error:
+            parser.error(str(error))
+        print_tables(done, groups, {}, methods, protocols, partial=False)
+        return 0
 
     for m in args.opencv:  # before any work: say what to install when a tracker is missing
         opencv_constructor(m)

@@ -202,6 +202,31 @@ def metrics_to_dict(metrics: SequenceMetrics) -> dict:
     return out
 
 
+def metrics_from_dict(values: dict) -> SequenceMetrics:
+    """The :class:`SequenceMetrics` of a :func:`metrics_to_dict` dict (e.g. read back from JSON).
+
+    Raises ``ValueError`` naming missing or unknown fields and values of the wrong shape (a
+    curve of the wrong length, a list for a score).
+    """
+    fields = SequenceMetrics._fields
+    if set(values) != set(fields):
+        missing, unknown = set(fields) - set(values), set(values) - set(fields)
+        raise ValueError(f"metrics dict: missing fields {sorted(missing)}, unknown fields "
+                         f"{sorted(unknown)}")
+    shapes = {"success": np.shape(SUCCESS_THRESHOLDS), "precision": np.shape(PRECISION_THRESHOLDS)}
+    out = {}
+    for name in fields:
+        try:
+            value = np.asarray(values[name], np.int32 if name == "num_frames" else np.float32)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"metrics dict: {name} is not numeric: {error}") from None
+        if value.shape != shapes.get(name, ()):
+            raise ValueError(f"metrics dict: {name} has shape {value.shape}, expected "
+                             f"{shapes.get(name, ())}")
+        out[name] = jnp.asarray(value)
+    return SequenceMetrics(**out)
+
+
 __all__ = [
     "PRECISION_AT",
     "PRECISION_THRESHOLDS",
@@ -212,6 +237,7 @@ __all__ = [
     "center_error",
     "fill_predictions",
     "mean_metrics",
+    "metrics_from_dict",
     "metrics_to_dict",
     "overlap",
     "sequence_metrics",

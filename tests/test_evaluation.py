@@ -1,6 +1,7 @@
 """OTB one-pass evaluation: hand-computed cases, the NaN/invalid rules, and an independent
 straightforward numpy loop as the reference."""
 
+import json
 import math
 
 import jax
@@ -14,6 +15,7 @@ from jvtrack.evaluation import (
     center_error,
     fill_predictions,
     mean_metrics,
+    metrics_from_dict,
     metrics_to_dict,
     overlap,
     sequence_metrics,
@@ -251,3 +253,25 @@ def test_metrics_to_dict_and_shape_errors():
         sequence_metrics(gt[:, :3], gt[:, :3])
     with pytest.raises(ValueError, match=r"\(T, 4\)"):
         sequence_metrics(gt[:2], gt)
+
+
+def test_metrics_from_dict_round_trip_and_errors():
+    gt = np.tile([0.0, 0.0, 10.0, 10.0], (4, 1))
+    pred = gt + np.array([[0.0, 0, 0, 0], [3, 0, 0, 0], [6, 0, 0, 0], [30, 0, 0, 0]])
+    m = metrics(pred, gt)
+    back = metrics_from_dict(json.loads(json.dumps(metrics_to_dict(m))))
+    for name in SequenceMetrics._fields:
+        np.testing.assert_allclose(np.asarray(getattr(back, name)), np.asarray(getattr(m, name)),
+                                   rtol=1e-6, err_msg=name)
+    assert back.num_frames.dtype == jnp.int32
+    d = metrics_to_dict(m)
+    with pytest.raises(ValueError, match=r"missing fields \['voc'\]"):
+        metrics_from_dict({k: v for k, v in d.items() if k != "voc"})
+    with pytest.raises(ValueError, match=r"unknown fields \['fps'\]"):
+        metrics_from_dict({**d, "fps": 1.0})
+    with pytest.raises(ValueError, match=r"success has shape \(20,\)"):
+        metrics_from_dict({**d, "success": d["success"][:20]})
+    with pytest.raises(ValueError, match=r"auc has shape \(1,\)"):
+        metrics_from_dict({**d, "auc": [d["auc"]]})
+    with pytest.raises(ValueError, match="auc is not numeric"):
+        metrics_from_dict({**d, "auc": "high"})
