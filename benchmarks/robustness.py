@@ -143,6 +143,9 @@ def load_runs(paths):
                              f"file {sorted(set(run) - set(done))}, missing "
                              f"{sorted(set(done) - set(run))}")
         for name, entry in run.items():
+            if not isinstance(entry, dict) or not all(
+                    isinstance(v, dict) for k, v in entry.items() if k != "groups"):
+                raise ValueError(f"{path}: {name}: expected {{method: {{protocol: metrics}}}}")
             groups[name] = set(entry.get("groups", ()))
             for method, by_protocol in entry.items():
                 if method == "groups":
@@ -159,13 +162,11 @@ def load_runs(paths):
                     except ValueError as error:
                         raise ValueError(f"{path}: {name} {method} {protocol}: {error}") from None
                     done.setdefault(name, {}).setdefault(method, {})[protocol] = metrics
-    methods = list(dict.fromkeys(m for m, _ in source))
     for name in done:
-        for m in methods:
-            have = {p for (mm, p) in source if mm == m}
-            if set(done[name].get(m, {})) != have:
-                raise ValueError(f"{paths[source[(m, min(have))]]}: {name} lacks some of {m}'s "
-                                 f"protocols {sorted(have)}")
+        for (method, protocol), index in source.items():
+            if protocol not in done[name].get(method, {}):
+                raise ValueError(f"{paths[index]}: {name} lacks {method} {protocol}")
+    methods = list(dict.fromkeys(m for m, _ in source))
     protocols = [p for p in robustness.PROTOCOLS if any(pp == p for _, pp in source)]
     return done, groups, methods, protocols
 
