@@ -138,10 +138,10 @@ def load_runs(paths):
             raise ValueError(f"{path}: not a readable JSON file ({error})") from None
         if not isinstance(run, dict) or not run:
             raise ValueError(f"{path}: expected the per-sequence object that --json writes")
-        if done and set(run) != set(done):
+        if groups and set(run) != set(groups):
             raise ValueError(f"{path}: its sequences differ from {paths[0]}'s: only in this "
-                             f"file {sorted(set(run) - set(done))}, missing "
-                             f"{sorted(set(done) - set(run))}")
+                             f"file {sorted(set(run) - set(groups))}, missing "
+                             f"{sorted(set(groups) - set(run))}")
         for name, entry in run.items():
             if not isinstance(entry, dict) or not all(
                     isinstance(v, dict) for k, v in entry.items() if k != "groups"):
@@ -162,9 +162,11 @@ def load_runs(paths):
                     except ValueError as error:
                         raise ValueError(f"{path}: {name} {method} {protocol}: {error}") from None
                     done.setdefault(name, {}).setdefault(method, {})[protocol] = metrics
-    for name in done:
+    if not source:
+        raise ValueError(f"{', '.join(paths)}: no method's metrics in them")
+    for name in groups:
         for (method, protocol), index in source.items():
-            if protocol not in done[name].get(method, {}):
+            if protocol not in done.get(name, {}).get(method, {}):
                 raise ValueError(f"{paths[index]}: {name} lacks {method} {protocol}")
     methods = list(dict.fromkeys(m for m, _ in source))
     protocols = [p for p in robustness.PROTOCOLS if any(pp == p for _, pp in source)]
