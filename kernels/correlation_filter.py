@@ -1,13 +1,13 @@
 """A multi-channel discriminative correlation filter on gradient-orientation features.
 
 The linear filter of MOSSE / DSST (Bolme et al. 2010, Danelljan et al. 2014) in the Fourier
-domain, over the channels of :func:`features` (gray level and soft-binned unsigned gradient
-orientations, HOG-like at full resolution): per channel ``c`` the numerator ``A_c = G conj(X_c)``
-and one shared denominator ``B = sum_c X_c conj(X_c)``, with ``G`` the transform of a Gaussian
-label peaked on the target; both are running means over frames (:func:`blend`), and a window's
-response is ``real(IFFT(sum_c A_c Z_c / (B + lambda)))``. Real transforms (``rfft2``) halve the
-work; ``lambda`` is relative to the mean of ``B`` so that the filter does not depend on the
-features' scale.
+domain, over the channels of :func:`features` (gray level and rectified projections of the
+unsigned gradient orientation, on HOG's cells of a few px): per channel ``c`` the numerator
+``A_c = G conj(X_c)`` and one shared denominator ``B = sum_c X_c conj(X_c)``, with ``G`` the
+transform of a Gaussian label peaked on the target; both are running means over frames
+(:func:`blend`), and a window's response is ``real(IFFT(sum_c A_c Z_c / (B + lambda)))``. Real
+transforms (``rfft2``) halve the work; ``lambda`` is relative to the mean of ``B`` so that the
+filter does not depend on the features' scale.
 """
 from __future__ import annotations
 
@@ -15,8 +15,6 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
-
-from jvtrack.kernels.filters import separable_filter
 
 
 class Filter(NamedTuple):
@@ -27,35 +25,64 @@ class Filter(NamedTuple):
 
 
 def features(rgb, *, orientations: int = 6, cell: int = 4):
-    """(1 + orientations, H, W) float32 features of a (3, H, W) RGB window in [0, 255].
+    """(1 + orientations, H // cell, W // cell) float32 features of a (3, H, W) RGB window in
+    [0, 255], on cells of ``cell x cell`` px (HOG's and KCF's cells; H and W multiples of it).
 
-    Channel 0 is the gray level (channel mean / 255) less its mean over the window; the others
-    are the gradient magnitude (central differences of the gray level) soft-assigned to
-    ``orientations`` unsigned orientation bins in [0, pi) (linear between the two nearest bin
-    centres) and summed over a ``cell x cell`` box (``cell`` odd or even, centred), each pixel
-    divided by the window's mean gradient magnitude so that contrast does not scale them.
-    Multiplied by a Hann window (the cosine window of MOSSE), which tapers the borders that
-    the transform wraps around.
+    Channel 0 is the cell's mean gray level (channel mean / 255) less the window's mean. The
+    others encode the unsigned gradient orientation (central differences of the gray level)
+    without an arctangent: with the doubled-angle vector ``m (cos 2 theta, sin 2 theta)`` of a
+    gradient of magnitude ``m`` and direction ``theta``, channel ``k`` is its rectified
+    projection ``m max(cos(2 (theta - k pi / orientations)), 0)`` (a smooth assignment to the
+    orientations within 45 degrees), the cell's mean, divided by the window's mean gradient
+    magnitude so that contrast does not scale them. Multiplied by a Hann window (the cosine
+    window of MOSSE), which tapers the borders that the transform wraps around. Cell ``(i, j)``
+    covers window px ``[cell * j, cell * (j + 1))`` in x: its centre is at
+    ``cell * j + (cell - 1) / 2``.
     """
     gray = jnp.mean(jnp.asarray(rgb, jnp.float32), axis=0) / 255.0
     h, w = gray.shape
+    if h % cell or w % cell:
+        raise ValueError(f"features: the window {h}x{w} must be a multiple of the cell {cell}")
     padded = jnp.pad(gray, 1, mode="edge")
     gx = 0.5 * (padded[1:-1, 2:] - padded[1:-1, :-2])
     gy = 0.5 * (padded[2:, 1:-1] - padded[:-2, 1:-1])
     magnitude = jnp.sqrt(gx * gx + gy * gy)
-    position = (jnp.arctan2(gy, gx) % np.pi) / np.pi * orientations - 0.5  # bin centres at k
-    lower = jnp.floor(position)
-    upper_share = position - lower
-    bins = jnp.arange(orientations, dtype=jnp.float32)[:, None, None]
-    share = (jnp.where(bins == lower % orientations, 1.0 - upper_share, 0.0)
-             + jnp.where(bins == (lower + 1) % orientations, upper_share, 0.0))
-    channels = share * magnitude / jnp.maximum(jnp.mean(magnitude), 1e-6)
-    taps = jnp.ones((2 * (cell // 2) + 1,), jnp.float32)
-    pooled = separable_filter(jnp.moveaxis(channels, 0, -1), taps, border="constant")
-    stack = jnp.concatenate([(gray - jnp.mean(gray))[None], jnp.moveaxis(pooled, -1, 0) / cell],
-                            axis=0)
-    hann = np.outer(np.hanning(h + 2)[1:-1], np.hanning(w + 2)[1:-1]).astype(np.float32)
-    return stack * hann
+    inverse = 1.0 / jnp.maximum(magnitude, 1e-12)
+    cos2, sin2 = (gx * gx - gy * gy) * inverse, 2.0 * gx * gy * inverse  # m cos 2t, m sin 2t
+    phi = 2.0 * np.pi * np.arange(orientations) / orientations
+    directions = jnp.asarray(np.stack([np.cos(phi), np.sin(phi)], axis=1), jnp.float32)
+    channels = jnp.maximum(directions[:, 0, None, None] * cos2 + directions[:, 1, None, None]
+                           * sin2, 0.0) / jnp.maximum(jnp.mean(magnitude), 1e-6)
+    stack = jnp.concatenate([(gray - jnp.mean(gray))[None], channels], axis=0)
+    # cell means as two matrix products over the last axis (on the CPU several times faster
+    # than a reshaped mean)
+    cols = jnp.asarray(np.kron(np.eye(w // cell), np.full((cell, 1), 1.0 / cell)), jnp.float32)
+    rows = jnp.asarray(np.kron(np.eye(h // cell), np.full((cell, 1), 1.0 / cell)), jnp.float32)
+    c = stack.shape[0]
+    pooled = (stack.reshape(c * h, w) @ cols).reshape(c, h, w // cell).transpose(0, 2, 1)
+    pooled = (pooled.reshape(c * (w // cell), h) @ rows).reshape(c, w // cell, h // cell)
+    pooled = pooled.transpose(0, 2, 1)
+    hann = np.outer(np.hanning(h // cell + 2)[1:-1], np.hanning(w // cell + 2)[1:-1])
+    return pooled * hann.astype(np.float32)
+
+
+def to_cells(points, *, cell: int = 4):
+    """(..., 2) window px (x, y) -> the same points in cell units of :func:`features`."""
+    return (jnp.asarray(points, jnp.float32) - (cell - 1) / 2.0) / cell
+
+
+def sample(response, points):
+    """(M,) bilinear samples of a (h, w) map at (M, 2) (x, y) points in its units, clamped to
+    the map."""
+    h, w = response.shape
+    x = jnp.clip(points[:, 0], 0.0, w - 1.0)
+    y = jnp.clip(points[:, 1], 0.0, h - 1.0)
+    x0 = jnp.minimum(jnp.floor(x), w - 2).astype(jnp.int32)
+    y0 = jnp.minimum(jnp.floor(y), h - 2).astype(jnp.int32)
+    fx, fy = x - x0, y - y0
+    top = (1 - fx) * response[y0, x0] + fx * response[y0, x0 + 1]
+    bottom = (1 - fx) * response[y0 + 1, x0] + fx * response[y0 + 1, x0 + 1]
+    return (1 - fy) * top + fy * bottom
 
 
 def gaussian_label(center, *, shape, sigma):

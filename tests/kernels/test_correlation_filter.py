@@ -10,7 +10,7 @@ H, W = 40, 48  # H != W
 
 
 def _features_reference(rgb, orientations, cell):
-    """The features written out pixel by pixel in numpy (float64)."""
+    """The features written out pixel by pixel and cell by cell in numpy (float64)."""
     gray = rgb.astype(np.float64).mean(axis=0) / 255.0
     p = np.pad(gray, 1, mode="edge")
     gx = 0.5 * (p[1:-1, 2:] - p[1:-1, :-2])
@@ -19,22 +19,20 @@ def _features_reference(rgb, orientations, cell):
     chans = np.zeros((orientations,) + gray.shape)
     for y in range(gray.shape[0]):
         for x in range(gray.shape[1]):
-            angle = np.arctan2(gy[y, x], gx[y, x]) % np.pi
-            pos = angle / np.pi * orientations - 0.5
-            k = int(np.floor(pos))
-            t = pos - k
-            chans[k % orientations, y, x] += (1 - t) * mag[y, x]
-            chans[(k + 1) % orientations, y, x] += t * mag[y, x]
+            theta = np.arctan2(gy[y, x], gx[y, x])
+            for k in range(orientations):
+                chans[k, y, x] = mag[y, x] * max(np.cos(2 * (theta - k * np.pi / orientations)),
+                                                 0.0)
     chans /= mag.mean()
-    r = cell // 2
-    pooled = np.zeros_like(chans)
-    for y in range(gray.shape[0]):
-        for x in range(gray.shape[1]):
-            pooled[:, y, x] = chans[:, max(y - r, 0):y + r + 1, max(x - r, 0):x + r + 1].sum(
+    stack = np.concatenate([(gray - gray.mean())[None], chans])
+    h, w = gray.shape[0] // cell, gray.shape[1] // cell
+    pooled = np.zeros((stack.shape[0], h, w))
+    for i in range(h):
+        for j in range(w):
+            pooled[:, i, j] = stack[:, cell * i:cell * (i + 1), cell * j:cell * (j + 1)].mean(
                 axis=(1, 2))
-    stack = np.concatenate([(gray - gray.mean())[None], pooled / cell])
-    hann = np.outer(np.hanning(H + 2)[1:-1], np.hanning(W + 2)[1:-1])
-    return stack * hann
+    hann = np.outer(np.hanning(h + 2)[1:-1], np.hanning(w + 2)[1:-1])
+    return pooled * hann
 
 
 @pytest.fixture(scope="module")
@@ -47,13 +45,16 @@ def scene():
 
 def test_features_match_reference(scene):
     rgb = scene[:, 10:10 + H, 20:20 + W]
-    ref = _features_reference(rgb, 6, 4)
-    got = np.asarray(cf.features(rgb, orientations=6, cell=4))
-    assert got.shape == (7, H, W)
-    np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-5)
+    for cell in (1, 4):
+        ref = _features_reference(rgb, 6, cell)
+        got = np.asarray(cf.features(rgb, orientations=6, cell=cell))
+        assert got.shape == (7, H // cell, W // cell)
+        np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-5)
     jitted = jax.jit(cf.features, static_argnames=("orientations", "cell"))
     np.testing.assert_allclose(np.asarray(jitted(rgb, orientations=6, cell=4)), got, rtol=1e-4,
                                atol=1e-6)
+    with pytest.raises(ValueError, match="multiple of the cell"):
+        cf.features(rgb[:, :, :-1], cell=4)
 
 
 def test_features_ignore_contrast_and_brightness_of_the_gradients(scene):
@@ -62,6 +63,19 @@ def test_features_ignore_contrast_and_brightness_of_the_gradients(scene):
     b = np.asarray(cf.features(0.5 * rgb + 40.0))
     np.testing.assert_allclose(b[1:], a[1:], rtol=1e-4, atol=1e-5)  # orientations: unchanged
     np.testing.assert_allclose(b[0], 0.5 * a[0], rtol=1e-4, atol=1e-6)  # gray: mean removed
+
+
+def test_cells_and_bilinear_samples():
+    """Window px 1.5 and 5.5 are the centres of cells 0 and 1 (cell 4); a bilinear sample of a
+    linear ramp is the ramp's value, clamped at the borders."""
+    np.testing.assert_allclose(np.asarray(cf.to_cells(jnp.asarray([[1.5, 5.5], [3.5, 1.5]]))),
+                               [[0.0, 1.0], [0.5, 0.0]])
+    y, x = np.mgrid[0:5, 0:6].astype(np.float32)
+    ramp = jnp.asarray(2.0 * x + 3.0 * y)
+    points = jnp.asarray([[0.0, 0.0], [2.25, 1.5], [4.9, 3.99], [7.0, -1.0]])
+    np.testing.assert_allclose(np.asarray(cf.sample(ramp, points)),
+                               [0.0, 2 * 2.25 + 3 * 1.5, 2 * 4.9 + 3 * 3.99, 2 * 5.0 + 0.0],
+                               rtol=1e-6)
 
 
 def _reference_filter(feats, label, test, lam):
@@ -80,11 +94,11 @@ def test_response_matches_numpy_and_finds_the_shifted_target(scene):
     np.testing.assert_allclose(
         np.asarray(label)[19, 23], np.exp(-0.5 / (2 * 2.0**2)), rtol=1e-6)
     x0, y0 = 40, 30
-    feats = cf.features(scene[:, y0:y0 + H, x0:x0 + W])
+    feats = cf.features(scene[:, y0:y0 + H, x0:x0 + W], cell=1)
     filt = cf.train(feats, label)
     for dx, dy in ((0, 0), (5, -3), (-7, 4)):
         # the window moves by (-dx, -dy): the target appears shifted by (+dx, +dy)
-        test = cf.features(scene[:, y0 - dy:y0 - dy + H, x0 - dx:x0 - dx + W])
+        test = cf.features(scene[:, y0 - dy:y0 - dy + H, x0 - dx:x0 - dx + W], cell=1)
         got = np.asarray(cf.response(filt, test, regularization=0.01))
         ref = _reference_filter(np.asarray(feats), np.asarray(label), np.asarray(test), 0.01)
         np.testing.assert_allclose(got, ref, atol=1e-2 * np.abs(ref).max())  # float32 division
@@ -93,7 +107,7 @@ def test_response_matches_numpy_and_finds_the_shifted_target(scene):
 
 
 def test_blend_is_the_running_mean(scene):
-    feats = cf.features(scene[:, :H, :W])
+    feats = cf.features(scene[:, :H, :W], cell=1)
     a = cf.train(feats, cf.gaussian_label(jnp.asarray([10.0, 12.0]), shape=(H, W), sigma=2.0))
     b = cf.train(feats, cf.gaussian_label(jnp.asarray([30.0, 20.0]), shape=(H, W), sigma=2.0))
     for rate in (0.0, 0.25, 1.0):
