@@ -5,9 +5,11 @@
 
 Default: the 19 shared sequences (``../shared/data/tracking``, "the six", and
 ``../shared/data/train``), every variant of :data:`VARIANTS` (``default``: the current
-defaults; the others: the opt-in scale observations of :mod:`jvtrack.trackers.vote` with a
-looser scale prior), each tracked by :func:`jvtrack.track_many` from the first ground-truth box
-(OPE). Prints per sequence and variant the OPE AUC and the size error, the mean
+defaults; ``chapter5``: chapter 5's observations alone, without the correlation filter, the
+defaults before it; the others: chapter 5's opt-in scale observations of
+:mod:`jvtrack.trackers.vote` with a looser scale prior), each tracked by
+:func:`jvtrack.track_many` from the first ground-truth box (OPE). Prints per sequence and
+variant the OPE AUC and the size error, the mean
 ``|log(box area / true area)|`` over the frames with valid ground truth, and its signed mean
 (``bias``, < 0: the box is too small), beside two frozen-size baselines: ``frozen`` is the
 tracker's own boxes with w, h replaced by the first box's, ``true+first`` the true centres with
@@ -38,9 +40,12 @@ DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 SCALE = ("vot14_car", "David", "Soccer", "vot14_ball")
 MARGIN = 0.02  # an AUC change larger than this counts as a gain / loss
 MAPS = (0.9, 0.95, 1.0, 1.05, 1.1)  # isotropic scales of the scale-aware confidence maps
-LOOSE = dict(temperature=0.03, scale_floor=0.04)  # a scale prior the likelihood can overcome
-VARIANTS = {  # docs/decisions.md, "Vote tracker: following scale"
+# chapter 5's observations only, without the correlation filter, and the scale prior of before
+CHAPTER5 = dict(appearance=False, scale_floor=0.02)
+LOOSE = dict(CHAPTER5, temperature=0.03, scale_floor=0.04)  # a prior the likelihood can overcome
+VARIANTS = {  # docs/decisions.md, "Vote tracker: following scale", "a correlation filter"
     "default": {},
+    "chapter5": dict(CHAPTER5),
     "loose": dict(LOOSE),
     "votes": dict(scale_votes=True, scale_vote_weight=0.5, **LOOSE),
     "maps": dict(map_scales=MAPS, **LOOSE),

@@ -42,17 +42,19 @@ static. The pieces, with the readings chosen where the text is open:
   gain more contrast than it loses votes; the text's own remark that the result "is not solely
   depending on the voting center but also the confidence map" (5.3, Figure 5.10) asks for both.
   With it the search may reach further (6 px of the window, 0.18 box sides, instead of 4)
-  without the contrast pulling the box onto a distractor. With the default temperature the
-  scale prior outweighs the contrast gain of a 2.5 % step, so the box keeps its first size:
+  without the contrast pulling the box onto a distractor. Without the correlation filter
+  (``appearance=False``, scale floor 0.02) the scale prior outweighs the contrast gain of a
+  2.5 % step, so the box keeps its first size:
   looser settings shrink it on some targets, since with the first frame's model the contrast
   optimum on later frames lies inside the true size (the confidence fades first at the
   target's rim), a bias the motion prior cannot remove; what the contrast does improve is the
   choice among the candidate centers (measurements: docs/decisions.md).
-- Following scale (opt-in, off by default; issue 13). Two readings of 5.8-5.9 that let the scale
-  come from the model's geometry, each a second observation in the posterior as the votes are
-  for the center: ``config.scale_votes`` adds the scale-space votes of implicit shape models,
-  every unique pixel voting for the center at its R-table displacement times the candidate's
-  per-axis scale (:func:`jvtrack.kernels.hough.scale_scores` at the voted center), as
+- Chapter 5's scale observations (opt-in, off by default; issue 13). Two readings of 5.8-5.9
+  that let the scale come from the model's geometry, each a second observation in the
+  posterior as the votes are for the center: ``config.scale_votes`` adds the scale-space
+  votes of implicit shape models, every unique pixel voting for the center at its R-table
+  displacement times the candidate's per-axis scale (:func:`jvtrack.kernels.hough.scale_scores`
+  at the voted center), as
   ``scale_vote_weight * log(score(s) / best)``; ``config.map_scales`` computes the confidence
   map (5.8) with the geometry (entries, sigma) at each of a few isotropic scales and scores each
   candidate on the map nearest its scale, so a grown target's rim is not counted against the
@@ -65,6 +67,26 @@ static. The pieces, with the readings chosen where the text is open:
   beyond the target; Crossing shrinks and Coke is lost), as with the looser prior alone (which
   leaves the four's size error at 0.96 of the frozen box's and shrinks David), so the defaults
   stay (measurements: docs/decisions.md, command ``python benchmarks/vote_scale.py``).
+- Appearance (``config.appearance``, on by default; not in the dissertation, issue 13): a
+  correlation filter (:mod:`jvtrack.kernels.correlation_filter`, MOSSE / DSST's linear filter
+  on the window's gray level and gradient orientations) is a third observation in 5.9. The
+  colour votes place the target by colours alone and their model is nearly memoryless (the
+  learning factor Lambda^2 is about 0.7 a frame), so a box that slides onto similarly coloured
+  background keeps voting for itself; the filter sees the target's structure and keeps a long
+  memory (``filter_rate`` 0.025 a frame, DSST's; label sigma 0.1 of the box side, KCF's;
+  regularization 0.01, DSST's, relative to the mean energy). It learns from the features within
+  ``filter_support`` (2) times the box only, so that a textured background that stays put
+  does not hold the box still while the target moves (CSRT's spatial reliability, in its
+  simplest form), and not while lost. In 5.9 it adds ``filter_weight * log(r(u) / r_peak)``
+  to each candidate center (as the votes do, floored at 1e-3; the response is on cells of
+  ``filter_cell`` px, sampled bilinearly), candidate centers are searched around its peak too
+  (every second px within ``search_radius``) as well as around the vote peak, and its peak
+  response on windows of the box scaled by ``config.filter_scales`` (0.95, 1, 1.05;
+  interpolated in log scale) observes the scale with ``filter_scale_weight`` (20), against a
+  motion prior whose scale floor is 0.04 a frame. ``filter_weight`` 4 and
+  ``filter_scale_weight`` 20 were chosen on the 19 shared sequences; halving or doubling
+  either (2 and 6, 10 and 30) moves the mean OPE AUC by at most 0.03. The filter roughly
+  halves the speed (measurements: docs/decisions.md, "Vote tracker: a correlation filter").
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
@@ -100,7 +122,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.kernels import boxes, cells, hough, scale_search
+from jvtrack.kernels import boxes, cells, correlation_filter, hough, scale_search
 from jvtrack.kernels.color import rgb_bin_index
 from jvtrack.kernels.crops import crop_resize
 from jvtrack.kernels.histogram import weighted_histogram
@@ -137,14 +159,26 @@ class VoteConfig:
     redetect: int = 1
     # Lambda is min(Lambda, Lambda_0 ** anchor), Lambda_0 that of the first frame's model (0: off)
     anchor: float = 0.0
+    # a correlation filter on gradient orientations observes the center in 5.9, and candidate
+    # centers are searched around its peak too (False: chapter 5's observations only)
+    appearance: bool = True
+    # isotropic window scales at which the filter's peak observes the scale (None: none; used
+    # only with appearance)
+    filter_scales: tuple[float, ...] | None = (0.95, 1.0, 1.05)
+    filter_cell: int = 4  # the filter's feature cells, window px (HOG's and KCF's 4)
 
     def __post_init__(self):
         if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
-                or self.redetect < 1 or self.anchor < 0):
+                or self.redetect < 1 or self.anchor < 0 or self.filter_cell < 1
+                or self.window % self.filter_cell):
             raise ValueError(f"VoteConfig: invalid {self}")
         if self.map_scales is not None and (not self.map_scales or min(self.map_scales) <= 0):
             raise ValueError(f"VoteConfig: map_scales must be positive scales, got "
                              f"{self.map_scales}")
+        if self.filter_scales is not None and (len(self.filter_scales) < 2
+                                               or min(self.filter_scales) <= 0):
+            raise ValueError(f"VoteConfig: filter_scales must be two or more positive scales, got "
+                             f"{self.filter_scales}")
 
     @property
     def box_px(self) -> float:
@@ -173,6 +207,15 @@ class VoteParams(NamedTuple):
     scale_floor: jax.Array  # motion model: min scale-change std per frame
     learn_power: jax.Array  # k: the learning factor is Lambda ** k (5.11)
     occlusion: jax.Array  # Lambda below this: occluded, lost, no update
+    # the filter's likelihood of a center in 5.9: (response / peak) ** filter_weight
+    filter_weight: jax.Array
+    filter_rate: jax.Array  # the filter's learning rate per frame (not lost)
+    filter_sigma: jax.Array  # the filter's Gaussian label sigma, fraction of the box side
+    filter_lambda: jax.Array  # the filter's regularization, fraction of its mean energy
+    # the filter learns from the features inside this multiple of the box (0: the whole window)
+    filter_support: jax.Array
+    # the filter's likelihood of a scale pair: (peak at sqrt(s_x s_y) / best) ** filter_scale_weight
+    filter_scale_weight: jax.Array
 
 
 def default_params(**overrides) -> VoteParams:
@@ -185,7 +228,9 @@ def default_params(**overrides) -> VoteParams:
     values = dict(
         theta_u=0.05, theta_v=0.2, theta_h=3.0, theta_l=1 / 3, min_count=8.0, vote_sigma=0.08,
         conf_sigma=0.1, background_weight=0.5, temperature=0.1, vote_weight=0.7,
-        scale_vote_weight=0.0, center_floor=0.5, scale_floor=0.02, learn_power=2.0, occlusion=0.3,
+        scale_vote_weight=0.0, center_floor=0.5, scale_floor=0.04, learn_power=2.0, occlusion=0.3,
+        filter_weight=4.0, filter_rate=0.025, filter_sigma=0.1, filter_lambda=0.01,
+        filter_scale_weight=20.0, filter_support=2.0,
     )
     return params_from(VoteParams, values, overrides)
 
@@ -210,6 +255,8 @@ class VoteState(NamedTuple):
     trackability: jax.Array  # () float32 track-ability score at initialization
     lost: jax.Array  # () bool the target was occluded / lost in the last frame
     anchor: jax.Array  # (F,) float32 the first frame's target counts on its unique cells' bins
+    # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
+    appearance: correlation_filter.Filter
 
 
 class VoteOutput(NamedTuple):
@@ -239,8 +286,8 @@ def _vote_offsets(config: VoteConfig) -> tuple[tuple[int, int], ...]:
     return tuple((int(round(dx)), int(round(dy))) for dx, dy in _entry_centers(config))
 
 
-def _search_shifts(config: VoteConfig) -> np.ndarray:
-    r = np.arange(-config.search_radius, config.search_radius + 1, dtype=np.float32)
+def _search_shifts(config: VoteConfig, step: int = 1) -> np.ndarray:
+    r = np.arange(-config.search_radius, config.search_radius + 1, step, dtype=np.float32)
     gx, gy = np.meshgrid(r, r, indexing="xy")
     return np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1)
 
@@ -259,13 +306,62 @@ def _window_box(box, config: VoteConfig):
 
 
 def _observe(frame, box, image_hw, config: VoteConfig):
-    """Fine HSV bin (N, N) int32 and in-image mask (N, N) bool of the window around ``box``."""
+    """Fine HSV bin (N, N) int32, in-image mask (N, N) bool and the filter's features (C, n, n)
+    float32 on n = N / ``filter_cell`` cells (C = 0 without ``config.appearance``) of the window
+    around ``box``."""
     crop, inside = crop_resize(frame, _window_box(box, config),
                                out_hw=(config.window, config.window), image_hw=image_hw,
                                channels_first=True)
     g = cells.fine_levels(base=config.base, depth=config.depth)
+    n = config.window // config.filter_cell
+    feats = (correlation_filter.features(crop, cell=config.filter_cell) if config.appearance
+             else jnp.zeros((0, n, n), jnp.float32))
     # read by several gathers and scatters: computed once (jvtrack.kernels.materialize)
-    return materialize(lambda rgb: rgb_bin_index(rgb, bins=(g, g, g), channel_axis=0), crop), inside
+    bins = materialize(lambda rgb: rgb_bin_index(rgb, bins=(g, g, g), channel_axis=0), crop)
+    return bins, inside, feats
+
+
+def _filter_scale_log_likelihood(state: VoteState, frame, image_hw, peak, config: VoteConfig,
+                                 params: VoteParams):
+    """(S, S) ``filter_scale_weight * log(p(sqrt(s_x s_y)) / max p)`` for the scale pairs of
+    ``config.scales``: ``p(g)`` the peak of the filter's response to the window of the box
+    scaled by ``g`` (each of ``config.filter_scales``; resampled to the same window px, so a
+    target grown by ``g`` looks as the filter learned it), interpolated linearly in ``log g``
+    (clamped at the ends); peaks floored at ``_VOTE_FLOOR`` of the best. ``peak`` () is the
+    peak at scale 1 (the step's own window)."""
+    peaks = []
+    for g in config.filter_scales:
+        if g == 1.0:
+            peaks.append(peak)
+        else:
+            crop, _ = crop_resize(frame, _window_box(boxes.scale(state.box, g), config),
+                                  out_hw=(config.window, config.window), image_hw=image_hw,
+                                  channels_first=True)
+            f = correlation_filter.features(crop, cell=config.filter_cell)
+            peaks.append(jnp.max(correlation_filter.response(
+                state.appearance, f, regularization=params.filter_lambda)))
+    peaks = jnp.stack(peaks)
+    log_p = jnp.log(jnp.maximum(peaks / jnp.maximum(jnp.max(peaks), 1e-9), _VOTE_FLOOR))
+    s = np.log(np.asarray(config.scales, np.float32))
+    iso = jnp.asarray(0.5 * (s[:, None] + s[None, :]))
+    order = np.argsort(config.filter_scales)
+    at = jnp.interp(iso, jnp.asarray(np.log(np.asarray(config.filter_scales, np.float32))[order]),
+                    log_p[order])
+    return params.filter_scale_weight * at
+
+
+def _train_filter(feats, inside, center, size, config: VoteConfig, params: VoteParams):
+    """The filter of one window's (C, n, n) features, its label peaked at the window-px
+    ``center``; it learns from the features of the cells within ``filter_support`` times the
+    box ``size`` (window px) around it, weighted by their share of in-image pixels."""
+    cell, n = config.filter_cell, config.window // config.filter_cell
+    label = correlation_filter.gaussian_label(
+        correlation_filter.to_cells(center, cell=cell), shape=(n, n),
+        sigma=params.filter_sigma * config.box_px / cell)
+    support = jnp.where(params.filter_support > 0,
+                        _box_mask(center, size * params.filter_support, config), True) & inside
+    share = support.astype(jnp.float32).reshape(n, cell, n, cell).mean(axis=(1, 3))
+    return correlation_filter.train(feats * share, label)
 
 
 def _box_mask(center, size, config: VoteConfig):
@@ -462,7 +558,7 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     """
     del weights
     box = jnp.asarray(box, jnp.float32)
-    bins, inside = _observe(frame, box, image_hw, config)
+    bins, inside, feats = _observe(frame, box, image_hw, config)
     size = jnp.full((2,), config.box_px, jnp.float32)
     target, background, codebook = _learn(bins, inside, _window_center(config), size, config)
     state = VoteState(
@@ -478,6 +574,7 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         trackability=jnp.float32(0.0),
         lost=jnp.bool_(False),
         anchor=target,
+        appearance=_train_filter(feats, inside, _window_center(config), size, config, params),
     )
     maps = _maps(state, bins, inside, config, params)
     ref = hough.peak(_vote_scores(_vote_weights(maps), config, params)).score
@@ -517,7 +614,8 @@ def _redetect(state: VoteState, table: cells.CellTable, frame, image_hw, config:
     shapes static."""
     wide = dataclasses.replace(config, window=config.window * config.redetect,
                                window_ratio=config.window_ratio * config.redetect)
-    bins, inside = _observe(frame, state.box, image_hw, wide)
+    bins, inside, _ = _observe(frame, state.box, image_hw, dataclasses.replace(wide,
+                                                                                appearance=False))
     peak = hough.peak(_vote_scores(_vote_weights(_maps(state, bins, inside, wide, params, table)),
                                    wide, params))
     size = jnp.full((2,), wide.box_px, jnp.float32)
@@ -549,7 +647,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     if config.redetect > 1:
         state = jax.lax.cond(state.lost, lambda s: _redetect(s, table, frame, image_hw, config,
                                                                 params), lambda s: s, state)
-    bins, inside = _observe(frame, state.box, image_hw, config)
+    bins, inside, feats = _observe(frame, state.box, image_hw, config)
     maps = _maps(state, bins, inside, config, params, table)
     # motion model, in window px (x and y scale differently: the window is resampled per axis)
     floor = jnp.concatenate([params.center_floor * state.box[2:],
@@ -567,13 +665,30 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
     voted = jnp.where(trusted, peak.center, predicted)
+    if config.appearance:
+        filter_scores = correlation_filter.response(state.appearance, feats,
+                                                    regularization=params.filter_lambda)
+        filter_peak = hough.peak(filter_scores)
+        filter_center = config.filter_cell * filter_peak.center + (config.filter_cell - 1) / 2
     centers = voted + jnp.asarray(_search_shifts(config))
+    if config.appearance:
+        around_filter = filter_center + jnp.asarray(_search_shifts(config, 2))
+        centers = jnp.concatenate([centers, around_filter])
     # the votes as a second observation of the center in 5.9 (none when they are not trusted)
     vote_ll = jnp.where(trusted, _vote_log_likelihood(scores, peak, centers, params), 0.0)
+    if config.appearance:
+        at = correlation_filter.sample(
+            filter_scores, correlation_filter.to_cells(centers, cell=config.filter_cell))
+        ratio = at / jnp.maximum(filter_peak.score, 1e-9)
+        vote_ll = vote_ll + params.filter_weight * jnp.log(jnp.maximum(ratio, _VOTE_FLOOR))
     scale_ll = None
     if config.scale_votes:
         scale_ll = jnp.where(trusted, _scale_log_likelihood(weights, peak.center, config, params),
                              0.0)
+    if config.appearance and config.filter_scales:
+        filter_ll = _filter_scale_log_likelihood(state, frame, image_hw, filter_peak.score, config,
+                                                 params)
+        scale_ll = filter_ll if scale_ll is None else scale_ll + filter_ll
     # confidence map (5.8) and MAP state (5.9)
     confidence = [positive - params.background_weight * negative for positive, negative in (
         _confidence_parts(maps, inside, voted, config, params, scale=g)
@@ -595,6 +710,11 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     rate = jnp.where(lost, 0.0, lam**params.learn_power)
     drop = jnp.where(lost, False, untrusted)[maps.table.cell_of_bin]
     blend = lambda old, new: (1.0 - rate) * old + rate * new
+    appearance = state.appearance
+    if config.appearance:
+        appearance = correlation_filter.blend(
+            appearance, _train_filter(feats, inside, found.center, found.size, config, params),
+            jnp.where(lost, 0.0, params.filter_rate))
     # image box: the scale is kept while lost (an occluder says nothing about the target size)
     scale = jnp.where(lost, 1.0, found.scale)
     wbox = _window_box(state.box, config)
@@ -615,6 +735,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         trackability=state.trackability,
         lost=lost,
         anchor=state.anchor,
+        appearance=appearance,
     )
     status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)
     return new_state, VoteOutput(box=box, score=lam, lost=lost, status=status, vote=vote,

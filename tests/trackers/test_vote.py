@@ -1,6 +1,8 @@
 """The unique feature vote tracker (chapter 5): accuracy on the synthetic and a shared sequence,
 jit == eager, batch == loop, no retracing, the track-ability check."""
 
+import dataclasses
+import functools
 from pathlib import Path
 
 import jax
@@ -17,8 +19,8 @@ TRACKER = get_tracker("vote")
 CFG = vote.DEFAULT
 
 
-SYNTHETIC_AUC = 0.6  # measured 0.732 (first 50 frames of make_sequence(), default params)
-CROSSING_AUC = 0.6  # measured 0.665 (first 60 frames of Crossing, default params)
+SYNTHETIC_AUC = 0.72  # measured 0.770 (first 50 frames of make_sequence(), the defaults)
+CROSSING_AUC = 0.64  # measured 0.680 (first 60 frames of Crossing, the defaults)
 
 
 JIT_INIT = jax.jit(lambda f, b, hw, p: vote.init(f, b, hw, config=CFG, params=p))
@@ -88,17 +90,28 @@ def test_init_history_matches_step_coordinates(small):
 def test_first_box_is_the_map_state_of_the_first_frame(small):
     """Tracking the first frame again keeps the first box, even with a likelihood much sharper
     than the scale prior: the contrast is of the box ``core`` times the candidate, the size at
-    which the first frame's contrast is the largest."""
+    which the first frame's contrast is the largest. The rule is the contrast's, so the filter
+    is off: its scale observation, learned from the box's support and read on whole windows at
+    0.95-1.05, need not peak at 1 (this box is at the image's corner, where the scaled windows
+    replicate different borders): with its defaults the box moves by at most one scale step."""
     seq = small[1]
     hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
     box = jnp.asarray(seq.boxes[0], jnp.float32)
+    plain = dataclasses.replace(CFG, appearance=False)
+    init = jax.jit(functools.partial(vote.init, config=plain))
+    step = jax.jit(functools.partial(vote.step, config=plain))
     loose = TRACKER.default_params(temperature=0.01, scale_floor=0.5)
-    state = JIT_INIT(seq.frames[0], box, hw, loose)
+    state = init(seq.frames[0], box, hw, params=loose)
     core = np.asarray(state.core)
     assert np.all((core >= min(CFG.core_scales)) & (core <= max(CFG.core_scales)))
     assert 0.0 < float(state.contrast) <= 2.0
-    _, out = JIT_STEP(state, seq.frames[0], hw, loose)
+    _, out = step(state, seq.frames[0], hw, params=loose)
     np.testing.assert_allclose(np.asarray(out.box[2:]), np.asarray(box[2:]), rtol=1e-5)
+    np.testing.assert_allclose(np.asarray(out.box[:2]), np.asarray(box[:2]), atol=1.5)
+    default = TRACKER.default_params()
+    _, out = JIT_STEP(JIT_INIT(seq.frames[0], box, hw, default), seq.frames[0], hw, default)
+    # measured 0.975: one step of CFG.scales
+    np.testing.assert_allclose(np.asarray(out.box[2:]), np.asarray(box[2:]), rtol=0.026)
     np.testing.assert_allclose(np.asarray(out.box[:2]), np.asarray(box[:2]), atol=1.5)
 
 

@@ -1,5 +1,7 @@
 """The vote tracker's performance measure, update and gates (dissertation 5.7, 5.10, 5.11, the
-theta_v vote gate) against hand-computed cases.
+theta_v vote gate) and its correlation filter's update and search against hand-computed cases.
+The chapter-5 rules run without the filter (``appearance=False``), so that each rule alone
+decides the case; the filter's rules run with the defaults.
 
 Hand-made frames: a 20 x 20 px red square on green (120 x 120 px). The window is 2.8 x the box
 = 56 image px resampled to 96 px, so one window px is 56 / 96 image px.
@@ -12,11 +14,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack.kernels import cells
+from jvtrack.kernels import boxes as box_geometry
+from jvtrack.kernels import cells, correlation_filter
 from jvtrack.kernels.color import rgb_bin_index
 from jvtrack.trackers import vote
 
-CFG = vote.DEFAULT
+CFG = dataclasses.replace(vote.DEFAULT, appearance=False)  # chapter 5's observations only
 G = cells.fine_levels(base=CFG.base, depth=CFG.depth)  # fine HSV levels per axis
 HW = jnp.array([120, 120], jnp.int32)
 BOX = jnp.array([50.0, 50.0, 20.0, 20.0])
@@ -206,7 +209,7 @@ def test_redetection_brings_the_box_back(first):
     again, _ = STEP(lost_state, hidden, HW, config=cfg, params=params)
     kept = vote._redetect(lost_state, vote._table(lost_state, cfg, params), hidden, HW, cfg,
                           params)
-    for a, b in zip(kept, lost_state):
+    for a, b in zip(jax.tree.leaves(kept), jax.tree.leaves(lost_state)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert bool(again.lost)
 
@@ -226,7 +229,57 @@ def test_redetection_ignores_a_smaller_lookalike(first):
     np.testing.assert_array_equal(np.asarray(kept.box), np.asarray(lost_state.box))
     # the gate that stops it is the box's Lambda, not the vote: a wide vote does peak there
     wide = dataclasses.replace(cfg, window=cfg.window * 3, window_ratio=cfg.window_ratio * 3)
-    bins, inside = vote._observe(jnp.asarray(f), lost_state.box, HW, wide)
+    bins, inside, _ = vote._observe(jnp.asarray(f), lost_state.box, HW, wide)
     scores = vote._vote_scores(vote._vote_weights(vote._maps(lost_state, bins, inside, wide,
                                                              params, table)), wide, params)
     assert float(jnp.max(scores)) >= float(params.theta_v * lost_state.vote_ref)
+
+
+FILTERED = vote.DEFAULT
+
+
+@pytest.fixture(scope="module")
+def first_filtered():
+    return INIT(_frame(), BOX, HW, config=FILTERED, params=vote.default_params())
+
+
+def test_filter_learns_at_its_rate_and_not_while_lost(first_filtered):
+    """The correlation filter is a running mean (1 - rate) old + rate new, ``rate`` =
+    ``filter_rate`` on a tracked frame, the new filter learned from this frame's window with the
+    label peaked on the found centre (and the found box as its support); on an occluded (lost)
+    frame it is kept as it is."""
+    state = first_filtered
+    frame = _frame(dx=6)
+    for rate in (0.025, 0.5):
+        params = vote.default_params(filter_rate=rate)
+        new, out = STEP(state, frame, HW, config=FILTERED, params=params)
+        assert not bool(out.lost)
+        wbox = vote._window_box(state.box, FILTERED)
+        centre = box_geometry.points_to_window(box_geometry.centre(out.box)[None], wbox,
+                                               out_hw=(CFG.window, CFG.window))[0]
+        _, inside, feats = vote._observe(frame, state.box, HW, FILTERED)
+        size = out.box[2:] / state.box[2:] * FILTERED.box_px
+        learned = vote._train_filter(feats, inside, centre, size, FILTERED, params)
+        want = correlation_filter.blend(state.appearance, learned, rate)
+        for got, ref in zip(new.appearance, want):
+            scale = float(jnp.max(jnp.abs(ref)))
+            np.testing.assert_allclose(np.asarray(got), np.asarray(ref), atol=1e-4 * scale)
+    lost, out = STEP(state, _frame(occluded_columns=16), HW, config=FILTERED,
+                     params=vote.default_params())
+    assert bool(out.lost)
+    for got, ref in zip(lost.appearance, state.appearance):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
+
+
+def test_filter_places_the_search_where_the_votes_are_not_trusted(first_filtered):
+    """As in test_vote_gate_theta_v, theta_v above the vote: the search around the motion
+    prediction reaches 6 window px = 3.5 image px, less than the 6 px move; with the filter the
+    candidates around its peak (the square's edges, 10.3 window px away) let the box follow."""
+    params = vote.default_params()
+    _, trusted = STEP(first_filtered, _frame(dx=6), HW, config=FILTERED, params=params)
+    gated = vote.default_params(theta_v=float(trusted.vote) + 0.01)
+    _, near = STEP(first_filtered, _frame(dx=6), HW,
+                   config=CFG, params=gated)
+    assert abs(float(near.box[0]) - 50.0) <= CFG.search_radius * WINDOW_PX + 1e-3
+    _, followed = STEP(first_filtered, _frame(dx=6), HW, config=FILTERED, params=gated)
+    assert abs(float(followed.box[0]) - 56.0) < 1.0, followed.box  # measured

@@ -1,5 +1,7 @@
-"""The vote tracker's opt-in scale observations (5.9) follow a target that grows by 2x and shrinks
-back (the default keeps its first size: docs/decisions.md, "Vote tracker: following scale")."""
+"""The vote tracker follows a target that grows by 2x and shrinks back: by default with the
+correlation filter's scale observation, and with chapter 5's opt-in scale observations (5.9)
+without the filter (docs/decisions.md, "Vote tracker: following scale", "a correlation
+filter")."""
 
 import dataclasses
 
@@ -10,8 +12,11 @@ import pytest
 from jvtrack import evaluation
 from jvtrack.trackers import driver, vote
 
-SIZE_ERROR_RATIO = 0.15  # tracked / frozen mean |log(area / true area)|; measured 0.070
-AUC = 0.85  # measured 0.921
+# tracked / frozen mean |log(area / true area)| and AUC: (opt-in observations, the default)
+SIZE_ERROR_RATIO = {"observations": 0.15, "default": 0.35}  # measured 0.070, 0.290
+AUC = {"observations": 0.85, "default": 0.77}  # measured 0.921, 0.810
+# box / true side at the largest size (a frozen box: 0.5); measured 0.974, 0.777
+MID_SIDE = {"observations": 0.8, "default": 0.72}
 
 
 def growing_target(num_frames: int = 61, *, height: int = 120, width: int = 160, seed: int = 0):
@@ -55,30 +60,36 @@ def _size_error(pred, gt):
 
 # the opt-in scale observations (benchmarks/vote_scale.py "maps+votes"; not the default, see
 # docs/decisions.md): scale-aware confidence maps, scale-space votes, a looser scale prior
-CONFIG = dataclasses.replace(vote.DEFAULT, map_scales=(0.9, 0.95, 1.0, 1.05, 1.1),
-                             scale_votes=True)
-PARAMS = vote.default_params(scale_vote_weight=0.5, temperature=0.03, scale_floor=0.04)
+SETUPS = {
+    # without the filter, chapter 5's two scale observations (benchmarks/vote_scale.py
+    # "maps+votes") with a looser scale prior
+    "observations": (dataclasses.replace(vote.DEFAULT, appearance=False,
+                                         map_scales=(0.9, 0.95, 1.0, 1.05, 1.1), scale_votes=True),
+                     vote.default_params(scale_vote_weight=0.5, temperature=0.03)),
+    "default": (vote.DEFAULT, vote.default_params()),
+}
 
 
-@pytest.fixture(scope="module")
-def run():
+@pytest.fixture(scope="module", params=list(SETUPS))
+def run(request):
+    config, params = SETUPS[request.param]
     frames, gt = growing_target()
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     out = driver.track_sequence(vote.TRACKER, frames, gt[0].astype(np.float32),
-                                jnp.int32(len(frames)), hw, config=CONFIG, params=PARAMS)
-    return gt, np.concatenate([gt[:1], np.asarray(out.box, np.float64)])
+                                jnp.int32(len(frames)), hw, config=config, params=params)
+    return request.param, gt, np.concatenate([gt[:1], np.asarray(out.box, np.float64)])
 
 
 def test_scale_search_follows_growth_and_shrinkage(run):
-    gt, pred = run
+    name, gt, pred = run
     frozen = np.tile(gt[:1], (len(gt), 1))
     ratio = _size_error(pred, gt) / _size_error(frozen, gt)
-    assert ratio < SIZE_ERROR_RATIO, ratio
-    mid, end = len(gt) // 2, len(gt) - 1
-    assert 0.8 < pred[mid, 2] / gt[mid, 2] < 1.25, (pred[mid], gt[mid])  # grown to 2x
-    assert 0.8 < pred[end, 2] / gt[end, 2] < 1.25, (pred[end], gt[end])  # and back
     auc = float(evaluation.sequence_metrics(pred, gt).auc)
-    assert auc > AUC, auc
+    assert ratio < SIZE_ERROR_RATIO[name], ratio
+    mid, end = len(gt) // 2, len(gt) - 1
+    assert MID_SIDE[name] < pred[mid, 2] / gt[mid, 2] < 1.25, (pred[mid], gt[mid])  # grown to 2x
+    assert 0.8 < pred[end, 2] / gt[end, 2] < 1.25, (pred[end], gt[end])  # and back
+    assert auc > AUC[name], auc
 
 
 def test_map_scales_are_checked():
