@@ -665,15 +665,14 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
     voted = jnp.where(trusted, peak.center, predicted)
-    if config.appearance:
+    centers = voted + jnp.asarray(_search_shifts(config))
+    if config.appearance:  # the filter's response, and candidates around its peak too
         filter_scores = correlation_filter.response(state.appearance, feats,
                                                     regularization=params.filter_lambda)
         filter_peak = hough.peak(filter_scores)
         filter_center = config.filter_cell * filter_peak.center + (config.filter_cell - 1) / 2
-    centers = voted + jnp.asarray(_search_shifts(config))
-    if config.appearance:
-        around_filter = filter_center + jnp.asarray(_search_shifts(config, 2))
-        centers = jnp.concatenate([centers, around_filter])
+        centers = jnp.concatenate([centers,
+                                   filter_center + jnp.asarray(_search_shifts(config, 2))])
     # the votes as a second observation of the center in 5.9 (none when they are not trusted)
     vote_ll = jnp.where(trusted, _vote_log_likelihood(scores, peak, centers, params), 0.0)
     if config.appearance:
