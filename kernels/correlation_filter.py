@@ -4,7 +4,8 @@ The linear filter of MOSSE / DSST (Bolme et al. 2010, Danelljan et al. 2014) in 
 domain, over the channels of :func:`features` (gray level and rectified projections of the
 unsigned gradient orientation, on HOG's cells of a few px): per channel ``c`` the numerator
 ``A_c = G conj(X_c)`` and one shared denominator ``B = sum_c X_c conj(X_c)``, with ``G`` the
-transform of a Gaussian label peaked on the target; both are running means over frames
+transform of a Gaussian label peaked on the target
+(:func:`jvtrack.kernels.filters.gaussian_window`); both are running means over frames
 (:func:`blend`), and a window's response is ``real(IFFT(sum_c A_c Z_c / (B + lambda)))``. Real
 transforms (``rfft2``) halve the work; ``lambda`` is relative to the mean of ``B`` so that the
 filter does not depend on the features' scale.
@@ -83,15 +84,6 @@ def sample(response, points):
     top = (1 - fx) * response[y0, x0] + fx * response[y0, x0 + 1]
     bottom = (1 - fx) * response[y0 + 1, x0] + fx * response[y0 + 1, x0 + 1]
     return (1 - fy) * top + fy * bottom
-
-
-def gaussian_label(center, *, shape, sigma):
-    """(H, W) float32 Gaussian ``exp(-|p - center|^2 / (2 sigma^2))`` of the pixel centres
-    ``p`` (x, y), ``center`` (2,) float (x, y) px, ``sigma`` () float px."""
-    h, w = shape
-    x = jnp.arange(w, dtype=jnp.float32) - center[0]
-    y = jnp.arange(h, dtype=jnp.float32) - center[1]
-    return jnp.exp(-(y[:, None] ** 2 + x[None, :] ** 2) / (2.0 * sigma**2))
 
 
 def train(feats, label) -> Filter:

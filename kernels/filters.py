@@ -63,17 +63,20 @@ def separable_filter(x, taps, *, border):
     return sum(taps[k] * p[:, k:k + w] for k in range(2 * radius + 1))
 
 
-def gaussian_window(h, w, *, sigma_y, sigma_x):
-    """Unnormalized 2-D Gaussian centred in an h x w window (peak 1 at the centre).
+def gaussian_window(h, w, *, sigma_y, sigma_x, center=None):
+    """Unnormalized 2-D Gaussian in an h x w window (peak 1 at ``center``).
 
     Args:
       h, w: static ints.
       sigma_y, sigma_x: () float, px (may be traced).
+      center: optional (2,) float (x, y) px of the peak (may be traced; default the window's
+        centre ``((w - 1) / 2, (h - 1) / 2)``).
     Returns:
-      (h, w) float32 ``exp(-(dy^2 / (2 sy^2) + dx^2 / (2 sx^2)))``, dy = y - (h - 1) / 2.
+      (h, w) float32 ``exp(-(dy^2 / (2 sy^2) + dx^2 / (2 sx^2)))``, dy = y - center_y.
     """
-    dy = jnp.arange(h, dtype=jnp.float32) - (h - 1) / 2.0
-    dx = jnp.arange(w, dtype=jnp.float32) - (w - 1) / 2.0
+    cx, cy = ((w - 1) / 2.0, (h - 1) / 2.0) if center is None else (center[0], center[1])
+    dy = jnp.arange(h, dtype=jnp.float32) - cy
+    dx = jnp.arange(w, dtype=jnp.float32) - cx
     gy = jnp.exp(-(dy * dy) / (2.0 * jnp.asarray(sigma_y, jnp.float32) ** 2))
     gx = jnp.exp(-(dx * dx) / (2.0 * jnp.asarray(sigma_x, jnp.float32) ** 2))
     return gy[:, None] * gx[None, :]

@@ -122,7 +122,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.kernels import boxes, cells, correlation_filter, hough, scale_search
+from jvtrack.kernels import boxes, cells, correlation_filter, filters, hough, scale_search
 from jvtrack.kernels.color import rgb_bin_index
 from jvtrack.kernels.crops import crop_resize
 from jvtrack.kernels.histogram import weighted_histogram
@@ -305,13 +305,18 @@ def _window_box(box, config: VoteConfig):
 # per-window pieces
 
 
+def _window_crop(frame, box, image_hw, config: VoteConfig):
+    """(3, N, N) float32 RGB window around ``box`` (resampled to N = ``config.window`` px) and
+    its (N, N) bool in-image mask."""
+    return crop_resize(frame, _window_box(box, config), out_hw=(config.window, config.window),
+                       image_hw=image_hw, channels_first=True)
+
+
 def _observe(frame, box, image_hw, config: VoteConfig):
     """Fine HSV bin (N, N) int32, in-image mask (N, N) bool and the filter's features (C, n, n)
     float32 on n = N / ``filter_cell`` cells (C = 0 without ``config.appearance``) of the window
     around ``box``."""
-    crop, inside = crop_resize(frame, _window_box(box, config),
-                               out_hw=(config.window, config.window), image_hw=image_hw,
-                               channels_first=True)
+    crop, inside = _window_crop(frame, box, image_hw, config)
     g = cells.fine_levels(base=config.base, depth=config.depth)
     n = config.window // config.filter_cell
     feats = (correlation_filter.features(crop, cell=config.filter_cell) if config.appearance
@@ -334,9 +339,7 @@ def _filter_scale_log_likelihood(state: VoteState, frame, image_hw, peak, config
         if g == 1.0:
             peaks.append(peak)
         else:
-            crop, _ = crop_resize(frame, _window_box(boxes.scale(state.box, g), config),
-                                  out_hw=(config.window, config.window), image_hw=image_hw,
-                                  channels_first=True)
+            crop, _ = _window_crop(frame, boxes.scale(state.box, g), image_hw, config)
             f = correlation_filter.features(crop, cell=config.filter_cell)
             peaks.append(jnp.max(correlation_filter.response(
                 state.appearance, f, regularization=params.filter_lambda)))
@@ -355,9 +358,9 @@ def _train_filter(feats, inside, center, size, config: VoteConfig, params: VoteP
     ``center``; it learns from the features of the cells within ``filter_support`` times the
     box ``size`` (window px) around it, weighted by their share of in-image pixels."""
     cell, n = config.filter_cell, config.window // config.filter_cell
-    label = correlation_filter.gaussian_label(
-        correlation_filter.to_cells(center, cell=cell), shape=(n, n),
-        sigma=params.filter_sigma * config.box_px / cell)
+    sigma = params.filter_sigma * config.box_px / cell
+    label = filters.gaussian_window(n, n, sigma_y=sigma, sigma_x=sigma,
+                                    center=correlation_filter.to_cells(center, cell=cell))
     support = jnp.where(params.filter_support > 0,
                         _box_mask(center, size * params.filter_support, config), True) & inside
     share = support.astype(jnp.float32).reshape(n, cell, n, cell).mean(axis=(1, 3))

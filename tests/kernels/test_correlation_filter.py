@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from jvtrack.kernels import correlation_filter as cf
+from jvtrack.kernels import filters
 
 H, W = 40, 48  # H != W
 
@@ -78,6 +79,11 @@ def test_cells_and_bilinear_samples():
                                rtol=1e-6)
 
 
+def _label(center):
+    """(H, W) Gaussian label of sigma 2 px peaked at ``center`` (x, y)."""
+    return filters.gaussian_window(H, W, sigma_y=2.0, sigma_x=2.0, center=center)
+
+
 def _reference_filter(feats, label, test, lam):
     """MOSSE / DSST with numpy's full complex FFT: A = G conj(X), B = sum |X|^2."""
     x = np.fft.fft2(feats.astype(np.float64))
@@ -90,7 +96,7 @@ def _reference_filter(feats, label, test, lam):
 
 def test_response_matches_numpy_and_finds_the_shifted_target(scene):
     center = jnp.asarray([23.5, 19.5])
-    label = cf.gaussian_label(center, shape=(H, W), sigma=2.0)
+    label = _label(center)
     np.testing.assert_allclose(
         np.asarray(label)[19, 23], np.exp(-0.5 / (2 * 2.0**2)), rtol=1e-6)
     x0, y0 = 40, 30
@@ -108,8 +114,8 @@ def test_response_matches_numpy_and_finds_the_shifted_target(scene):
 
 def test_blend_is_the_running_mean(scene):
     feats = cf.features(scene[:, :H, :W], cell=1)
-    a = cf.train(feats, cf.gaussian_label(jnp.asarray([10.0, 12.0]), shape=(H, W), sigma=2.0))
-    b = cf.train(feats, cf.gaussian_label(jnp.asarray([30.0, 20.0]), shape=(H, W), sigma=2.0))
+    a = cf.train(feats, _label(jnp.asarray([10.0, 12.0])))
+    b = cf.train(feats, _label(jnp.asarray([30.0, 20.0])))
     for rate in (0.0, 0.25, 1.0):
         got = cf.blend(a, b, rate)
         np.testing.assert_allclose(np.asarray(got.numerator),
