@@ -3,20 +3,21 @@ sequence, over all sequences and per attribute group.
 
     python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] \
         [--methods color vote] [--opencv CSRT MIL KCF] [--protocols OPE TRE SRE] \
-        [--vote NAME[:KEY=VALUE,...]] [--json FILE]
+        [--vote NAME[:KEY=VALUE,...]] [--color NAME:KEY=VALUE,...] [--json FILE]
     python benchmarks/robustness.py --merge FILE [FILE...]
 
 Default: the 19 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
 jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF (in opencv-contrib; see
 benchmarks/README.md), all three protocols. ``--vote`` adds the vote tracker with a variant's
 overrides (as in benchmarks/vote_scale.py, e.g. ``--vote anchored:anchor=0.5,redetect=3``),
-named ``vote:NAME``. Prints one line per sequence as it is done, then the mean AUC (each
-sequence weighs the same) per method and protocol over all sequences and per attribute group,
-and the wall time of each method. Stopped early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it
-prints the tables of the sequences done so far, marked partial. ``--merge`` tracks nothing: it
-prints the same tables from the ``--json`` files of earlier runs, so a long run can be split
-into processes by method (e.g. one per core) and read as one; each method and protocol comes
-from one file.
+named ``vote:NAME``, and ``--color`` the color tracker with a variant's (``--color
+slow:size_rate=0.5``), named ``color:NAME`` (benchmarks/tracker_variants.py). Prints one line
+per sequence as it is done, then the mean AUC (each sequence weighs the same) per method and
+protocol over all sequences and per attribute group, and the wall time of each method. Stopped
+early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it prints the tables of the sequences done so
+far, marked partial. ``--merge`` tracks nothing: it prints the same tables from the ``--json``
+files of earlier runs, so a long run can be split into processes by method (e.g. one per core)
+and read as one; each method and protocol comes from one file.
 
 Attribute groups (a sequence may be in several):
 
@@ -46,11 +47,12 @@ import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import tracker_variants  # noqa: E402
 from opencv_trackers import OPENCV_METHODS, opencv_constructor, track_opencv  # noqa: E402
-from vote_scale import parse_variant, variant_setup  # noqa: E402
+from vote_scale import VARIANTS  # noqa: E402
 
 from jvtrack import evaluation, robustness, sequences  # noqa: E402
-from jvtrack.trackers import METHODS  # noqa: E402
+from jvtrack.trackers import METHODS, color, vote  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 OCCLUSION = frozenset({"Biker", "Girl", "Coke", "Tiger1", "Soccer", "Skating1", "vot14_car"})
@@ -183,9 +185,12 @@ def main(argv=None) -> int:
                         choices=OPENCV_METHODS)
     parser.add_argument("--protocols", nargs="+", default=list(robustness.PROTOCOLS),
                         choices=robustness.PROTOCOLS)
-    parser.add_argument("--vote", type=parse_variant, action="append", default=[],
-                        metavar="NAME[:KEY=VALUE,...]",
+    parser.add_argument("--vote", action="append", default=[], metavar="NAME[:KEY=VALUE,...]",
+                        type=lambda text: tracker_variants.parse(text, vote.TRACKER, VARIANTS),
                         help="also the vote tracker with these overrides (repeat)")
+    parser.add_argument("--color", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                        type=lambda text: tracker_variants.parse(text, color.TRACKER),
+                        help="also the color tracker with these overrides (repeat)")
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
     parser.add_argument("--merge", nargs="+", metavar="FILE",
                         help="track nothing: print the tables of earlier runs' --json files, "
@@ -206,8 +211,10 @@ def main(argv=None) -> int:
         seqs = sequences.find_sequences(args.sequences, names=args.names or None)
     except sequences.SequenceError as error:
         parser.error(str(error))
-    options = {f"vote:{name}": dict(zip(("config", "params"), variant_setup(overrides)))
-               for name, overrides in args.vote}
+    options = {f"{tracker.name}:{name}": dict(zip(("config", "params"),
+                                                  tracker_variants.setup(overrides, tracker)))
+               for tracker, chosen in ((vote.TRACKER, args.vote), (color.TRACKER, args.color))
+               for name, overrides in chosen}
     methods = list(args.methods) + list(options) + list(args.opencv)
     print(f"{len(seqs)} sequences, {sum(s.num_frames for s in seqs)} frames; methods "
           f"{', '.join(methods)}; protocols {', '.join(args.protocols)}", file=sys.stderr)

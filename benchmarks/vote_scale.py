@@ -24,13 +24,13 @@ about 30 s a variant.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import tracker_variants
 
 import jvtrack
 from jvtrack import evaluation, sequences
@@ -52,40 +52,6 @@ VARIANTS = {  # docs/decisions.md, "Vote tracker: following scale", "a correlati
     "maps+votes": dict(map_scales=MAPS, scale_votes=True, scale_vote_weight=0.5, **LOOSE),
     "maps+votes1": dict(map_scales=MAPS, scale_votes=True, scale_vote_weight=1.0, **LOOSE),
 }
-
-
-def parse_variant(text: str) -> tuple[str, dict]:
-    """``NAME:KEY=VALUE,...`` -> (NAME, {KEY: value}); ``NAME`` alone is one of :data:`VARIANTS`.
-    KEY is a :class:`~jvtrack.trackers.vote.VoteConfig` field or a ``VoteParams`` name; VALUE a
-    number, or numbers joined by ``/`` for a tuple (``map_scales=0.9/1/1.1``)."""
-    name, _, body = text.partition(":")
-    if not body:
-        if name not in VARIANTS:
-            raise argparse.ArgumentTypeError(f"unknown variant {name!r} (known: {list(VARIANTS)})")
-        return name, VARIANTS[name]
-    pairs = [item.split("=") for item in body.split(",")]
-    if any(len(p) != 2 for p in pairs):
-        raise argparse.ArgumentTypeError(f"{text!r}: want NAME:KEY=VALUE,...")
-    known = {f.name for f in dataclasses.fields(vote.VoteConfig)} | set(vote.VoteParams._fields)
-    unknown = sorted({k for k, _ in pairs} - known)
-    if unknown:
-        raise argparse.ArgumentTypeError(f"{text!r}: {unknown} are neither VoteConfig fields nor "
-                                         f"VoteParams names")
-    return name, {k: tuple(float(x) for x in v.split("/")) if "/" in v else float(v)
-                  for k, v in pairs}
-
-
-def variant_setup(overrides: dict) -> tuple[vote.VoteConfig, vote.VoteParams]:
-    """The vote tracker's (config, params) for a variant's overrides: the keys that are
-    :class:`~jvtrack.trackers.vote.VoteConfig` fields go to the config (cast to the field's
-    bool or int), the others to :func:`~jvtrack.trackers.vote.default_params`."""
-    fields = {f.name: type(getattr(vote.DEFAULT, f.name))
-              for f in dataclasses.fields(vote.VoteConfig)}
-    config = dataclasses.replace(vote.DEFAULT, **{
-        k: fields[k](v) if fields[k] in (bool, int) else v for k, v in overrides.items()
-        if k in fields})
-    params = vote.default_params(**{k: v for k, v in overrides.items() if k not in fields})
-    return config, params
 
 
 def size_error(pred, gt) -> float:
@@ -114,7 +80,8 @@ def main(argv=None) -> int:
     parser.add_argument("--sequences", nargs="+", metavar="DIR",
                         default=[str(DATA / "tracking"), str(DATA / "train")])
     parser.add_argument("--names", nargs="+", metavar="NAME", help="only these sequences")
-    parser.add_argument("--variant", action="append", type=parse_variant, dest="variants",
+    parser.add_argument("--variant", action="append", dest="variants",
+                        type=lambda text: tracker_variants.parse(text, vote.TRACKER, VARIANTS),
                         metavar="NAME[:KEY=VALUE,...]",
                         help="vote parameters to run (repeat; default: every one of VARIANTS)")
     parser.add_argument("--json", metavar="FILE", help="also write every number here")
@@ -136,7 +103,7 @@ def main(argv=None) -> int:
     for n, gt in zip(names, gts):  # the true centres, the first box's size
         truth[n] = frozen(np.where(np.isfinite(gt), gt, gt[0]), gt[0])
     for name, overrides in variants.items():
-        config, params = variant_setup(overrides)
+        config, params = tracker_variants.setup(overrides, vote.TRACKER)
         start = time.perf_counter()
         boxes = jvtrack.track_many(frames, [g[0] for g in gts], method="vote", config=config,
                                    params=params)
