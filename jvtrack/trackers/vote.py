@@ -85,8 +85,9 @@ static. The pieces, with the readings chosen where the text is open:
   interpolated in log scale) observes the scale with ``filter_scale_weight`` (20), against a
   motion prior whose scale floor is 0.04 a frame. ``filter_weight`` 4 and
   ``filter_scale_weight`` 20 were chosen on the 19 shared sequences; halving or doubling
-  either (2 and 6, 10 and 30) moves the mean OPE AUC by at most 0.03. The filter roughly
-  halves the speed (measurements: docs/decisions.md, "Vote tracker: a correlation filter").
+  either (2 and 6, 10 and 30) moves the mean OPE AUC by at most 0.03. The filter costs about
+  1 ms a frame (on the six, 385 FPS against chapter 5's 469 in idle runs; measurements:
+  docs/decisions.md, "Vote tracker: a correlation filter").
 - Performance measure (5.10): Lambda = sum of ``min(n_old, n_new)`` over the old unique cells'
   target counts (pooled on a coarse ``lambda_grid^3`` grid) divided by ``sum n_old``: the
   "delta" of 5.10 as a histogram intersection, in [0, 1], low when the target is occluded.
