@@ -39,8 +39,10 @@ at a color edge mix two colors into a third bin) and reads one pixel per sample 
 6. **Lambda (4.7) and update (4.8).** New counts are voted with the silhouette as target in the
    surrounds of the new box; Lambda is the histogram intersection of the new and the stored
    long-time histograms (in [0, 1]; the dissertation's "delta" similarity of bins read as the
-   overlap of two normalized histograms). Each model is blended with learning factor
-   ``learn_k * Lambda`` (eq. 4.8 with ``learn_k = 1`` in :data:`PAPER`).
+   overlap of two normalized histograms). The short- and long-time models are blended with
+   learning factors ``learn_short * Lambda`` and ``learn_long * Lambda`` (eq. 4.8 with both 1
+   in :func:`paper_params`; the defaults 0.15 and 0.05 learn less background while a box drifts:
+   docs/decisions.md).
 7. **States (4.2.5).** ``Lambda >= track_threshold``: tracked (box and models updated);
    ``lost_threshold <= Lambda < track_threshold``: partially detected (models kept; the box keeps
    its size and moves by ``partial_follow`` towards the best candidate: 0 is the dissertation's
@@ -139,7 +141,7 @@ def make_params(**overrides) -> ColorParams:
         redetect_sigma=4.0,
         track_threshold=0.3,
         lost_threshold=0.1,
-        learn_short=0.3,
+        learn_short=0.15,
         learn_long=0.05,
         max_scale_change=0.02,
         max_aspect_change=0.02,

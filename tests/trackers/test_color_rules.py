@@ -164,7 +164,7 @@ def test_redetection_window_and_states(frame):
 
 def test_football1_whole_sequence_auc():
     """All 74 frames of Football1: long enough for a wrong model update to lose the target
-    (a reversed eq. 4.8 blend measured 0.203 in issue 13)."""
+    (a reversed eq. 4.8 blend measured 0.203 in issue 13, 0.214 with learn_short 0.15)."""
     if not (DATA / "Football1").is_dir():
         pytest.skip(f"shared tracking data not found at {DATA}")
     from jvtrack.sequences import load_frames, load_sequence
@@ -177,6 +177,6 @@ def test_football1_whole_sequence_auc():
                                 jnp.asarray(frames.shape[1:3], jnp.int32),
                                 config=color.DEFAULT, params=color.default_params())
     boxes = np.concatenate([seq.boxes[:1], np.asarray(out.box)])
-    # measured 0.592 (all 74 frames, DEFAULT, default_params; the same call as here, printed by
-    # float(sequence_metrics(boxes, seq.boxes).auc) in a script, 2026-12-16)
+    # measured 0.586 (all 74 frames, DEFAULT, default_params; the same call as here, printed by
+    # float(sequence_metrics(boxes, seq.boxes).auc) in a script, 2026-12-18)
     assert float(sequence_metrics(boxes, seq.boxes).auc) > 0.55
