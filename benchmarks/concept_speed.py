@@ -6,7 +6,7 @@ Prints the median time (ms) of each stage of one step, each jitted on its own wi
 of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
 the two window crops, the backbone (EfficientNet-Lite0 at the configured window size, its last
 map and the correlation tower's map from one pass), the heat map, the correlation localizer
-(response, peak and size change with the heat map's centre of mass), the trained regression
+(response, peak and size change with the heat map's center of mass), the trained regression
 localizer (``ConceptConfig(localizer="regression")``: heat channel, search embedding, box
 regression) and the concept update with the quality check; beside them the whole jitted step,
 and the grouped convolution the backbone avoids (the same network with

@@ -2,7 +2,7 @@
 
     python benchmarks/stereo_precision.py [--spacing 15] [--stops 14]
 
-Nine straight tracks over the table (a 3 x 3 grid of centres, 100 mm apart), two tilts of the
+Nine straight tracks over the table (a 3 x 3 grid of centers, 100 mm apart), two tilts of the
 holder (40 and 10 degrees from vertical), 14 stops 15 mm apart on each track (the text's 20 cm
 interval cannot fit 14 stops on the table), one stereo pair per stop rendered by the simulator
 (mm) and tracked from scratch with the registered default rig. Printed in cm like the paper:

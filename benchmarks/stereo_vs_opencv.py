@@ -6,7 +6,7 @@ Frames: the simulator's tracing path at 1280 x 720 (with its three hidden-LED ev
 memory. jvtrack: ``pipeline.track_sequence`` (search windows, whole-frame acquisition only to
 acquire or re-acquire). OpenCV, written here, the same steps: max(R, G, B), cv2.threshold
 (TOZERO, 7.1), cv2.GaussianBlur, cv2.connectedComponentsWithStats, the size filter, cv2.moments
-of the thresholded image per blob (7.3), the mean colour (cv2.mean with the blob's mask) and
+of the thresholded image per blob (7.3), the mean color (cv2.mean with the blob's mask) and
 (7.2), cv2.undistortPoints + epipolar distances, cv2.triangulatePoints, the same post-
 processing and tip; run twice: on the whole frame every pair, and with the same 48 px search
 windows and whole-frame fallback as jvtrack. Pairs per second are the median of ``--repeats``

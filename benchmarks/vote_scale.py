@@ -12,9 +12,9 @@ defaults before it; the others: chapter 5's opt-in scale observations of
 variant the OPE AUC and the size error, the mean
 ``|log(box area / true area)|`` over the frames with valid ground truth, and its signed mean
 (``bias``, < 0: the box is too small), beside two frozen-size baselines: ``frozen`` is the
-tracker's own boxes with w, h replaced by the first box's, ``true+first`` the true centres with
+tracker's own boxes with w, h replaced by the first box's, ``true+first`` the true centers with
 the first box's size. Both have the same size error (the first box's area against the truth,
-whatever the centres), so the size error has one baseline and the AUC two. Then, per variant,
+whatever the centers), so the size error has one baseline and the AUC two. Then, per variant,
 the means over the strong-scale sequences (:data:`SCALE`), over all and over the six, the
 ratio of the size error to the frozen one on the scale sequences (issue 13's target: at most
 0.5), and how many sequences gain or lose more than 0.02 AUC against the first variant. About
@@ -69,7 +69,7 @@ def size_bias(pred, gt) -> float:
 
 
 def frozen(boxes, first) -> np.ndarray:
-    """``boxes`` (T, 4) with their centres kept and w, h replaced by those of ``first``."""
+    """``boxes`` (T, 4) with their centers kept and w, h replaced by those of ``first``."""
     c = boxes[:, :2] + boxes[:, 2:] / 2
     size = np.broadcast_to(np.asarray(first[2:], np.float64), c.shape)
     return np.concatenate([c - size / 2, size], axis=1)
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
 
     rows = {}
     truth = {n: gt.copy() for n, gt in zip(names, gts)}
-    for n, gt in zip(names, gts):  # the true centres, the first box's size
+    for n, gt in zip(names, gts):  # the true centers, the first box's size
         truth[n] = frozen(np.where(np.isfinite(gt), gt, gt[0]), gt[0])
     for name, overrides in variants.items():
         config, params = tracker_variants.setup(overrides, vote.TRACKER)
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
 
     first = next(iter(variants))
-    print("\nper sequence: AUC (frozen: own centres, first size | true+first: true centres, "
+    print("\nper sequence: AUC (frozen: own centers, first size | true+first: true centers, "
           "first size) and size error mean |log(area / true area)| (frozen: the first box's)")
     head = f"{'sequence':<19}{'variant':<14}{'AUC':>7}{'frozen':>8}{'true+first':>11}" \
            f"{'size err':>10}{'frozen':>8}{'ratio':>7}{'bias':>7}"

@@ -56,7 +56,7 @@ def project(cameras, points, cam_idx, pt_idx):
 
 
 def _bal_cameras(rng, rotations, centers):
-    """(C, 9) BAL cameras [rodrigues, t = -R c, f, k1, k2] from rotations (C, 3, 3) and centres
+    """(C, 9) BAL cameras [rodrigues, t = -R c, f, k1, k2] from rotations (C, 3, 3) and centers
     (C, 3), with random intrinsics (f about 500 px, mild barrel distortion)."""
     num_cameras = len(centers)
     return np.concatenate([
@@ -120,7 +120,7 @@ def _observed(rng, cameras, rotations, centers, points, cam_idx, pt_idx, point_s
     start_cameras = cameras.copy()
     start_rotations = rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations
     start_cameras[:, :3] = _matrix_to_rodrigues(start_rotations)
-    # t = -R c from the perturbed R and the true centre (perturbing R alone would move a camera
+    # t = -R c from the perturbed R and the true center (perturbing R alone would move a camera
     # at distance d from the origin by about 2e-3 d: metres at d in the thousands), then noise
     start_cameras[:, 3:6] = (-np.einsum("cij,cj->ci", start_rotations, centers)
                              + rng.normal(0.0, 0.02, (num_cameras, 3)))
@@ -135,8 +135,8 @@ def synthetic_collection(num_cameras, num_points, *, mean_track=4.7, noise_px=0.
                          outlier_fraction=1e-3, outlier_px=30.0, seed=0) -> SyntheticBAL:
     """A random BAL problem like a community photo collection (BAL's Trafalgar, Dubrovnik).
 
-    The cameras stand on an arc of 120 degrees around one scene (6 to 10 m from its centre,
-    random heights) and look at its centre; the points fill a ball of radius 3 m. Each point
+    The cameras stand on an arc of 120 degrees around one scene (6 to 10 m from its center,
+    random heights) and look at its center; the points fill a ball of radius 3 m. Each point
     has a viewing direction on the arc and is seen by the cameras nearest it in angle, with a
     random jitter, so that the camera graph is clustered but not banded; its track length is
     ``1 + geometric`` (at least 2, mean ``mean_track``, a long tail, as in real collections:
@@ -158,7 +158,7 @@ def synthetic_collection(num_cameras, num_points, *, mean_track=4.7, noise_px=0.
     radius = rng.uniform(6.0, 10.0, num_cameras)
     centers = np.stack([radius * np.sin(angle), -radius * np.cos(angle),
                         rng.normal(0.0, 0.5, num_cameras)], axis=-1)
-    # camera z = from the scene centre to the camera (BAL cameras look along -z), x horizontal
+    # camera z = from the scene center to the camera (BAL cameras look along -z), x horizontal
     z = centers / np.linalg.norm(centers, axis=1, keepdims=True)
     x = np.cross([0.0, 0.0, 1.0], z)
     x /= np.linalg.norm(x, axis=1, keepdims=True)

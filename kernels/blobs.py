@@ -1,4 +1,4 @@
-"""Statistics of labelled blobs: size filter, intensity-weighted centres (7.3) and mean colours.
+"""Statistics of labelled blobs: size filter, intensity-weighted centers (7.3) and mean colors.
 
 Works on one small labelled image (a search window); ``jax.vmap`` it over windows. Blobs are
 identified by their root, the smallest flat index among their pixels, which is how
@@ -18,7 +18,7 @@ from jvtrack.kernels import components
 class Blobs(NamedTuple):
     """The first ``max_blobs`` blobs (in root order) that pass the size filter."""
 
-    centre: jax.Array  # (B, 2) float32 (x, y) intensity-weighted centre (7.3), window px
+    center: jax.Array  # (B, 2) float32 (x, y) intensity-weighted center (7.3), window px
     color: jax.Array  # (B, 3) float32 mean value of each channel over the blob's pixels
     area: jax.Array  # (B,) int32 pixel count
     root: jax.Array  # (B,) int32 flat index (row-major) of the blob's root pixel
@@ -32,11 +32,11 @@ def blob_stats(labels, weights, channels, *, max_blobs, min_area, max_area):
     Args:
       labels: (H, W) int32 from ``components.connected_components`` (0 background).
       weights: (H, W) float32 pixel weights w_j of (7.3) (e.g. the thresholded gray value).
-      channels: (H, W, C) float32 values averaged per blob (the colour of (7.2)).
+      channels: (H, W, C) float32 values averaged per blob (the color of (7.2)).
       max_blobs: static int B.
       min_area, max_area: () size filter in pixels (inclusive; may be traced).
     Returns:
-      Blobs. Centre of a blob i: ``sum_j w_j (x_j, y_j) / sum_j w_j`` over its pixels.
+      Blobs. Center of a blob i: ``sum_j w_j (x_j, y_j) / sum_j w_j`` over its pixels.
     """
     h, w = labels.shape
     n = h * w
@@ -64,7 +64,7 @@ def blob_stats(labels, weights, channels, *, max_blobs, min_area, max_area):
     safe = jnp.where(total > 0, total, 1.0)
     area = sums[:, 3]
     return Blobs(
-        centre=sums[:, 1:3] / safe[:, None],
+        center=sums[:, 1:3] / safe[:, None],
         color=sums[:, 5:] / jnp.maximum(area, 1.0)[:, None],
         area=area.astype(jnp.int32),
         root=root,
@@ -74,7 +74,7 @@ def blob_stats(labels, weights, channels, *, max_blobs, min_area, max_area):
 
 
 def main_color(mean_rgb):
-    """Main colour (7.2) of blobs with mean channel values (..., 3) [C_r, C_g, C_b]:
+    """Main color (7.2) of blobs with mean channel values (..., 3) [C_r, C_g, C_b]:
     argmax of S_r = C_r^2 - C_g C_b, S_g = C_g^2 - C_r C_b, S_b = C_b^2 - C_g C_r (the text's
     superscripts 2 belong to the first terms). Returns (...,) int32 0 red, 1 green, 2 blue."""
     r, g, b = mean_rgb[..., 0], mean_rgb[..., 1], mean_rgb[..., 2]

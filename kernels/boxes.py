@@ -1,18 +1,18 @@
 """Axis-aligned box geometry, in the one convention of the whole package.
 
-A box is (..., 4) float ``[x, y, w, h]`` in 0-based pixel coordinates with pixel centres at
+A box is (..., 4) float ``[x, y, w, h]`` in 0-based pixel coordinates with pixel centers at
 integer coordinates (OpenCV's): pixel ``i`` covers ``[i - 0.5, i + 0.5]``, the box covers
 ``[x - 0.5, x + w - 0.5] x [y - 0.5, y + h - 0.5]``, so an integer box holds the pixels
-``x .. x + w - 1`` (as ``cv::Rect``), its centre is ``x + (w - 1) / 2``, and ``[0, 0, W, H]`` is
+``x .. x + w - 1`` (as ``cv::Rect``), its center is ``x + (w - 1) / 2``, and ``[0, 0, W, H]`` is
 the whole ``W x H`` image. Boxes in the pixels of a resampled window follow the same convention.
 
 A window is an image box ``wbox`` resampled to ``out_hw = (oh, ow)`` pixels: window pixel
-``j`` has its centre at image ``x - 0.5 + (j + 0.5) * w / ow`` (as ``cv2.resize``), so a point
+``j`` has its center at image ``x - 0.5 + (j + 0.5) * w / ow`` (as ``cv2.resize``), so a point
 maps by :func:`points_to_image` / :func:`points_to_window` and a box's extent by
 :func:`to_image` / :func:`to_window` (scale and shift the covered region).
 
 Where two algebraically equal expressions exist, the one here is the one the trackers were
-measured with (e.g. :func:`centre` computes ``x + w / 2 - 0.5``), so floats stay as they were.
+measured with (e.g. :func:`center` computes ``x + w / 2 - 0.5``), so floats stay as they were.
 """
 from __future__ import annotations
 
@@ -21,24 +21,24 @@ import jax.numpy as jnp
 from jvtrack.kernels.materialize import materialize
 
 
-def centre(box):
-    """(..., 2) float ``(cx, cy)``: the centre ``x + (w - 1) / 2`` of (..., 4) boxes."""
+def center(box):
+    """(..., 2) float ``(cx, cy)``: the center ``x + (w - 1) / 2`` of (..., 4) boxes."""
     box = jnp.asarray(box, jnp.float32)
     return box[..., :2] + box[..., 2:] / 2.0 - 0.5
 
 
-def from_centre(centre_xy, size):
-    """(..., 4) box of centre (..., 2) ``(cx, cy)`` and size (..., 2) ``(w, h)``: the inverse of
-    :func:`centre`."""
-    centre_xy = jnp.asarray(centre_xy, jnp.float32)
-    size = jnp.broadcast_to(jnp.asarray(size, jnp.float32), centre_xy.shape)
-    return jnp.concatenate([centre_xy - size / 2.0 + 0.5, size], axis=-1)
+def from_center(center_xy, size):
+    """(..., 4) box of center (..., 2) ``(cx, cy)`` and size (..., 2) ``(w, h)``: the inverse of
+    :func:`center`."""
+    center_xy = jnp.asarray(center_xy, jnp.float32)
+    size = jnp.broadcast_to(jnp.asarray(size, jnp.float32), center_xy.shape)
+    return jnp.concatenate([center_xy - size / 2.0 + 0.5, size], axis=-1)
 
 
 def scale(box, factor):
-    """(4,) box scaled about its centre by ``factor`` (() or per-axis (2,) ``(fx, fy)``)."""
+    """(4,) box scaled about its center by ``factor`` (() or per-axis (2,) ``(fx, fy)``)."""
     box = jnp.asarray(box, jnp.float32)
-    c = box[:2] + box[2:] / 2.0  # the centre + 0.5: the offset cancels in c - wh / 2
+    c = box[:2] + box[2:] / 2.0  # the center + 0.5: the offset cancels in c - wh / 2
     wh = box[2:] * factor
     return jnp.concatenate([c - wh / 2.0, wh])
 
@@ -67,8 +67,8 @@ def points_to_window(points, wbox, *, out_hw):
     return (jnp.asarray(points, jnp.float32) - wbox[:2] + 0.5) / _window_scale(wbox, out_hw) - 0.5
 
 
-def sample_centres(wbox, *, out_hw):
-    """Image coordinates of the window's pixel centres: ``(ys (oh,), xs (ow,))`` float32 (the
+def sample_centers(wbox, *, out_hw):
+    """Image coordinates of the window's pixel centers: ``(ys (oh,), xs (ow,))`` float32 (the
     per-axis form of :func:`points_to_image` of every window pixel)."""
     wbox = jnp.asarray(wbox, jnp.float32)
     oh, ow = out_hw
@@ -97,7 +97,7 @@ def to_image(box, wbox, *, out_hw):
 
 
 def mask(box, *, shape):
-    """(h, w) bool: the pixels of a grid of static ``shape = (h, w)`` whose centre lies in the
+    """(h, w) bool: the pixels of a grid of static ``shape = (h, w)`` whose center lies in the
     region ``[x - 0.5, x + w - 0.5) x [y - 0.5, y + h - 0.5)`` of the (4,) ``box`` (computed as
     ``x <= j + 0.5 < x + w``)."""
     def spans(box):
@@ -110,5 +110,5 @@ def mask(box, *, shape):
     return in_y[:, None] & in_x[None, :]
 
 
-__all__ = ["centre", "from_centre", "image_box", "mask", "points_to_image", "points_to_window",
-           "sample_centres", "scale", "to_image", "to_window"]
+__all__ = ["center", "from_center", "image_box", "mask", "points_to_image", "points_to_window",
+           "sample_centers", "scale", "to_image", "to_window"]

@@ -37,7 +37,7 @@ def features(rgb, *, orientations: int = 6, cell: int = 4):
     orientations within 45 degrees), the cell's mean, divided by the window's mean gradient
     magnitude so that contrast does not scale them. Multiplied by a Hann window (the cosine
     window of MOSSE), which tapers the borders that the transform wraps around. Cell ``(i, j)``
-    covers window px ``[cell * j, cell * (j + 1))`` in x: its centre is at
+    covers window px ``[cell * j, cell * (j + 1))`` in x: its center is at
     ``cell * j + (cell - 1) / 2``.
     """
     gray = jnp.mean(jnp.asarray(rgb, jnp.float32), axis=0) / 255.0
@@ -102,7 +102,7 @@ def blend(old: Filter, new: Filter, rate) -> Filter:
 
 def response(filt: Filter, feats, *, regularization):
     """(H, W) float32 response of the filter to a window's (C, H, W) features; it peaks where
-    the target's centre lies (where the label peaked in training). ``regularization`` () float:
+    the target's center lies (where the label peaked in training). ``regularization`` () float:
     lambda as a fraction of the mean of the denominator."""
     z = jnp.fft.rfft2(feats)
     den = filt.denominator + regularization * jnp.mean(filt.denominator)

@@ -1,7 +1,7 @@
 """Axis-aligned crops resampled to a fixed size (a search window).
 
 Boxes and the window's pixel grid follow :mod:`jvtrack.kernels.boxes`: output pixel ``j`` of a
-window ``ow`` pixels wide has its centre at image ``x - 0.5 + (j + 0.5) * w / ow`` (as
+window ``ow`` pixels wide has its center at image ``x - 0.5 + (j + 0.5) * w / ow`` (as
 ``cv2.resize`` with ``INTER_LINEAR``), and ``[0, 0, W, H]`` is the whole image.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     """Resampling of the window ``box`` of ``image`` into ``out_hw`` pixels.
 
     Samples outside the real image take the nearest edge pixel (``BORDER_REPLICATE``); the
-    returned mask says which output pixels have their centre inside the real image.
+    returned mask says which output pixels have their center inside the real image.
 
     Args:
       image: (H, W, C) or (H, W) uint8 or float; may be zero-padded beyond ``image_hw``.
@@ -26,7 +26,7 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
       channels_first: static; return (C, oh, ow) planes instead of (oh, ow, C) (cheaper for
         per-channel work that follows, such as :func:`jvtrack.kernels.color.rgb_bin_index`).
       interpolation: static; ``"linear"`` (bilinear, as ``cv2.INTER_LINEAR``) or ``"nearest"``
-        (the pixel under each sample centre, as ``cv2.INTER_NEAREST_EXACT``; one read per
+        (the pixel under each sample center, as ``cv2.INTER_NEAREST_EXACT``; one read per
         sample instead of four, and only colors that occur in the image).
     Returns:
       ``(crop, inside)``: (oh, ow[, C]) (or (C, oh, ow)) float32 in the image's units, and
@@ -58,8 +58,8 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     else:
         (_, r0, r1), (_, c0, c1) = spans
         # the weights stay outside the loop, so the crop is differentiable in ``box``
-        centres = _clipped(boxes.sample_centres(box, out_hw=(oh, ow)), hw)
-        fy, fx = (c - jnp.floor(c) for c in centres)
+        centers = _clipped(boxes.sample_centers(box, out_hw=(oh, ow)), hw)
+        fy, fx = (c - jnp.floor(c) for c in centers)
         fx, fy = fx[None, :], fy[:, None]
         corners = [rr[:, None] + cc[None, :] for rr in (r0, r1) for cc in (c0, c1)]
 
@@ -73,15 +73,15 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     return jnp.stack(planes, axis=0 if channels_first else -1), inside
 
 
-def _clipped(centres, hw):
+def _clipped(centers, hw):
     """``(ys, xs)`` clipped into the real image ``hw``."""
-    return tuple(jnp.clip(c, 0.0, (hw[k] - 1).astype(jnp.float32)) for k, c in enumerate(centres))
+    return tuple(jnp.clip(c, 0.0, (hw[k] - 1).astype(jnp.float32)) for k, c in enumerate(centers))
 
 
 def _sampling(box, hw, out_hw, strides, interpolation):
-    """Per axis (rows, then columns): the inside flags of the sample centres and the flat offsets
+    """Per axis (rows, then columns): the inside flags of the sample centers and the flat offsets
     of the pixels they read: the nearest one, or the bilinear pair (clamped to the image)."""
-    raw = boxes.sample_centres(box, out_hw=out_hw)
+    raw = boxes.sample_centers(box, out_hw=out_hw)
     out = []
     for axis, (r, c, stride) in enumerate(zip(raw, _clipped(raw, hw), strides)):
         inside = (r >= -0.5) & (r < hw[axis] - 0.5)

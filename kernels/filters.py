@@ -1,4 +1,4 @@
-"""Gaussian kernels, separable filtering and blur, and centred Gaussian weight windows."""
+"""Gaussian kernels, separable filtering and blur, and centerd Gaussian weight windows."""
 from __future__ import annotations
 
 import jax.numpy as jnp
@@ -44,7 +44,7 @@ def separable_filter(x, taps, *, border):
 
     Args:
       x: (H, W) or (H, W, C) float.
-      taps: (2r + 1,) float, centred (may be traced; r static through its shape).
+      taps: (2r + 1,) float, centerd (may be traced; r static through its shape).
       border: static; ``"reflect"`` (``BORDER_REFLECT_101``, as OpenCV's filters) or
         ``"constant"`` (zeros outside).
     Returns:
@@ -70,7 +70,7 @@ def gaussian_window(h, w, *, sigma_y, sigma_x, center=None):
       h, w: static ints.
       sigma_y, sigma_x: () float, px (may be traced).
       center: optional (2,) float (x, y) px of the peak (may be traced; default the window's
-        centre ``((w - 1) / 2, (h - 1) / 2)``).
+        center ``((w - 1) / 2, (h - 1) / 2)``).
     Returns:
       (h, w) float32 ``exp(-(dy^2 / (2 sy^2) + dx^2 / (2 sx^2)))``, dy = y - center_y.
     """

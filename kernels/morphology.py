@@ -1,7 +1,7 @@
 """Binary morphology with a square structuring element (as ``cv2.erode`` / ``cv2.dilate``).
 
 Pixels outside the array are neutral: they never erode a pixel and never dilate into one
-(OpenCV's default border for these operations). The anchor is the element's centre,
+(OpenCV's default border for these operations). The anchor is the element's center,
 ``size // 2``, as in OpenCV.
 """
 from __future__ import annotations

@@ -93,9 +93,9 @@ def target_concept(feats, class_weights, rect):
     return concept, a
 
 
-def mass_centre(heat):
-    """Centre of mass ``[u, v]`` (2,) float32 of a heat map (h, w) >= 0, in fractions of the
-    window its cells tile (cell j of h spans [j/h, (j+1)/h]); the window's centre if it is all
+def mass_center(heat):
+    """Center of mass ``[u, v]`` (2,) float32 of a heat map (h, w) >= 0, in fractions of the
+    window its cells tile (cell j of h spans [j/h, (j+1)/h]); the window's center if it is all
     zero."""
     h, w = heat.shape
     total = heat.sum() + EPS

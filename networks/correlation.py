@@ -3,10 +3,10 @@ window, and how much it grew (the concept tracker's localizer, 6.4, read as a co
 
 Both windows go through the same frozen tower (EfficientNet-Lite0 up to
 :data:`jvtrack.networks.efficientnet.MID_BLOCK`, stride 16: the Siamese network with shared
-weights of 6.4). The *template* is the target's cells of the first window's map (its centre
+weights of 6.4). The *template* is the target's cells of the first window's map (its center
 half, the window being twice the box); its normalized cross-correlation with the search map is
 the *response*. The response's peak, after a cosine window that favours small moves, gives the
-centre; the best of three resampled search maps (the target grown by ``1 / step``, 1,
+center; the best of three resampled search maps (the target grown by ``1 / step``, 1,
 ``step``; the changes penalized by ``penalty``) gives the size change. This is SiamFC's
 reading of a Siamese localizer (Bertinetto et al., "Fully-convolutional Siamese networks for
 object tracking", 2016), whose published constants are the defaults of
@@ -39,8 +39,8 @@ def _band(n: int, k: int):
 def response(search, templ):
     """Normalized cross-correlation (h + 1, w + 1) in [-1, 1] of the template (k, kw, C), k and
     kw even, with each (k, kw) patch of the search map (h, w, C) (zeros beyond it), both made
-    zero-mean per channel: element (i, j) is the patch centred on the cell corner (i, j),
-    window fraction ``(j / w, i / h)``, so an unmoved target peaks at the centre (h/2, w/2).
+    zero-mean per channel: element (i, j) is the patch centerd on the cell corner (i, j),
+    window fraction ``(j / w, i / h)``, so an unmoved target peaks at the center (h/2, w/2).
 
     Written as matrix products (XLA:CPU runs this small convolution and window sums several
     times slower): every padded cell against every template cell in one product, then the k * kw
@@ -61,13 +61,13 @@ def response(search, templ):
 
 
 def cosine_window(h: int, w: int):
-    """(h, w) Hann window (zero one element beyond each border, one at the centre for odd
+    """(h, w) Hann window (zero one element beyond each border, one at the center for odd
     sides)."""
     return jnp.outer(jnp.hanning(h + 2)[1:-1], jnp.hanning(w + 2)[1:-1])
 
 
 def peak(resp, *, window_influence):
-    """Centre ``[u, v]`` (2,) in window fractions of the maximum of a :func:`response` (h + 1,
+    """Center ``[u, v]`` (2,) in window fractions of the maximum of a :func:`response` (h + 1,
     w + 1): the response interpolated (cubic) at UPSAMPLE points per cell, its own samples
     among them, scaled to [0, 1] and mixed with a cosine window, ``(1 - w) * r + w * hann``
     (SiamFC's motion prior)."""
@@ -85,7 +85,7 @@ def peak(resp, *, window_influence):
 
 
 def zoomed(feats, factor):
-    """The map (h, w, C) magnified ``factor`` about its centre (bilinear, same shape): a target
+    """The map (h, w, C) magnified ``factor`` about its center (bilinear, same shape): a target
     that grew by s looks as in the template after a zoom of 1 / s."""
     h, w = feats.shape[:2]
     f = jnp.asarray(factor, jnp.float32)

@@ -65,7 +65,7 @@ def register(subparsers) -> None:
                    help="smoothed tip in smooth_* columns and in the stream (default none)")
     tip = t.add_mutually_exclusive_group()
     tip.add_argument("--tip-offset", type=float, default=0.0,
-                     help="D of (7.7): LED centre to tip along T/|T|, calibration units")
+                     help="D of (7.7): LED center to tip along T/|T|, calibration units")
     tip.add_argument("--pivot", help="pivot.json (tip in the holder frame) instead of D")
     t.add_argument("--fps", type=float, help="recorded input rate: t = frame / fps (default: "
                                              "wall-clock time)")

@@ -3,7 +3,7 @@
 The server sends it in its ``hello`` message; the viewer builds the table, the four markers and
 the arm from it and maps the table frame to the display (the ``up`` vector, the table normal
 towards the cameras, becomes the display's vertical). Lengths in mm, in the table frame of
-7.3.1 as ``jvtrack.stereo.table`` defines it: origin at the centre of the top-left marker, X
+7.3.1 as ``jvtrack.stereo.table`` defines it: origin at the center of the top-left marker, X
 towards the top-right marker, Z up out of the table, Y = Z x X (the bottom markers at y < 0).
 The default is the simulator's table and arm (``jvtrack.stereo.table.DEFAULT_LAYOUT`` and
 ``jvtrack.stereo.simulate.arm_height``; tests/server/test_scene.py checks they agree).
@@ -15,7 +15,7 @@ import math
 
 DEFAULT_SCENE = {
     "unit": "mm",
-    # marker centres: top-left (the origin), top-right, bottom-right, bottom-left
+    # marker centers: top-left (the origin), top-right, bottom-right, bottom-left
     "fiducials": [[0.0, 0.0, 0.0], [500.0, 0.0, 0.0], [500.0, -300.0, 0.0], [0.0, -300.0, 0.0]],
     "marker_size": 60.0,  # side of a square marker
     "up": [0.0, 0.0, 1.0],  # table normal pointing to the cameras
@@ -44,7 +44,7 @@ def check_scene(scene: dict) -> dict:
         fiducials = scene["fiducials"]
         arm = scene["arm"]
         if len(fiducials) != 4:
-            raise ValueError("scene: fiducials must hold 4 marker centres")
+            raise ValueError("scene: fiducials must hold 4 marker centers")
         out = {
             "unit": str(scene["unit"]),
             "fiducials": [_vector(f, f"fiducials[{i}]") for i, f in enumerate(fiducials)],

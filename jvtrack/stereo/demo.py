@@ -66,7 +66,7 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     true_m[:3, :3], true_m[:3, 3] = r_l.T, -r_l.T @ t_l
     reg_err = np.linalg.norm(table_mod.apply(reg.T_table_left, [0.0, 0.0, 0.0])
                              - true_m[:3, 3])
-    log(f"registration: {reg.left.rms:.3f} / {reg.right.rms:.3f} px rms, left camera centre "
+    log(f"registration: {reg.left.rms:.3f} / {reg.right.rms:.3f} px rms, left camera center "
         f"{reg_err:.2f} mm from the truth")
 
     prot, ptip = simulate.pivot_path(n=min(90, frames))

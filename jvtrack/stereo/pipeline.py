@@ -6,7 +6,7 @@ like the others): ``I_th = v`` where ``v >= theta_A`` else 0; a Gaussian filter 
 = connected components (``jvtrack.kernels.components``) of ``G(I_th) >= theta_A / 2`` (the
 filter drops isolated noisy pixels, which blur below theta_A / 2, and closes gaps in a
 saturated spot); blobs filtered by size and dropped when they reach the window's border (a cut
-blob has a biased centre); the main colour by (7.2) from the blob's mean R, G, B; the centre
+blob has a biased center); the main color by (7.2) from the blob's mean R, G, B; the center
 by (7.3) with w_j = I_th (``jvtrack.kernels.blobs``).
 
 Where the windows go: while tracking, one window per LED per camera around its position
@@ -16,7 +16,7 @@ failure, or when the windows fail in this frame): 8 x 8 cell maxima of v, thresh
 labelled, and a window on each of the ``acquire_windows`` brightest coarse blobs. A blob seen
 by two windows counts once (same root pixel).
 
-Stereo: same-colour blobs of the two images are matched when their symmetric epipolar distance
+Stereo: same-color blobs of the two images are matched when their symmetric epipolar distance
 (``calibration.epipolar``, undistorted pixels) is below ``epipolar_tol`` px, and triangulated
 (``calibration.triangulation.linear``, DLT on undistorted normalized coordinates: it agrees
 with cv2.triangulatePoints to 0.02 mm in the tests, and an LM refinement per point would be a
@@ -24,7 +24,7 @@ loop per pair). Post-processing as the text says: points too far from
 the table (height outside [height_min, height_max] in the table frame; without a table,
 depth outside [near, far] in the left camera) are removed, then points farther than
 ``max_spread`` from the candidates' average (a coordinate-wise median, robust to the outliers
-it is meant to remove) are removed; fewer than one point of some colour is a failed frame
+it is meant to remove) are removed; fewer than one point of some color is a failed frame
 (MISSING), more than one (AMBIGUOUS) too. Not in the text: collinear LEDs (DEGENERATE), and a
 triangle whose sides differ from the ones learned on earlier frames by more than ``side_tol``
 (GEOMETRY), so that a wrong match is reported as a failure, never as a tip.
@@ -142,7 +142,7 @@ class StereoPose(NamedTuple):
     tip: jax.Array  # (3,) per-frame tip (7.7 / holder frame)
     direction: jax.Array  # (3,) T / |T| (7.6)
     rotation: jax.Array  # (3, 3) holder -> output frame (tip.holder_frame)
-    uv: jax.Array  # (2, 3, 2) the LEDs' detected centres in both images, px
+    uv: jax.Array  # (2, 3, 2) the LEDs' detected centers in both images, px
     acquired: jax.Array  # () bool, the whole frame was searched
 
 
@@ -189,7 +189,7 @@ def _window_blobs(crops, origins, valid_windows, width, cfg, params):
                                min_area=params.min_area, max_area=params.max_area)
         ry, rx = jnp.divmod(b.root, s)
         key = (origin[0] + ry) * width + origin[1] + rx
-        xy = b.centre + origin[::-1].astype(jnp.float32)
+        xy = b.center + origin[::-1].astype(jnp.float32)
         return xy, blobs_k.main_color(b.color), b.valid & ~b.touches, key
 
     xy, color, valid, key = jax.vmap(one)(crops, origins)
@@ -225,8 +225,8 @@ def _acquire_origins(frames, i, cfg, params):
         jnp.stack([wt, wt * (xx * c + 0.5 * (c - 1)), wt * (yy * c + 0.5 * (c - 1))], -1)
     )[1:]
     score, idx = lax.top_k(sums[:, 0], cfg.acquire_windows)
-    centre = sums[idx, 1:] / jnp.maximum(score, 1e-6)[:, None]  # (x, y)
-    origin = jnp.round(centre[:, ::-1] - 0.5 * (cfg.window - 1)).astype(jnp.int32)
+    center = sums[idx, 1:] / jnp.maximum(score, 1e-6)[:, None]  # (x, y)
+    origin = jnp.round(center[:, ::-1] - 0.5 * (cfg.window - 1)).astype(jnp.int32)
     return origin, score > 0
 
 
@@ -285,8 +285,8 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
         reasons.OK,
     ).astype(jnp.int32)
     ok = reason == reasons.OK
-    rot, centre = tip_mod.holder_frame(leds)
-    tip = centre + rot @ geom.tip_holder
+    rot, center = tip_mod.holder_frame(leds)
+    tip = center + rot @ geom.tip_holder
     nan = jnp.float32(jnp.nan)
     uv_out = jnp.stack([cl.xy[il[pick]], cr.xy[ir[pick]]])
     return StereoPose(

@@ -1,11 +1,11 @@
 """Pivot calibration: the tip in the holder frame, and D of (7.7), from a recording in which the
 tip rests on one point while the holder is turned about it.
 
-Every tracked pair i gives the holder frame (``tip.holder_frame``: R_i, centre c_i); the tip
+Every tracked pair i gives the holder frame (``tip.holder_frame``: R_i, center c_i); the tip
 p (holder frame) and the pivot point q (world frame) satisfy ``R_i p + c_i = q``. Stacked,
 ``[R_i, -I] [p; q] = -c_i`` is a linear least-squares problem in 6 unknowns (needs rotations
 about at least two axes). D = p_z (the text's distance along T / |T|); p_x, p_y is how far
-the tip sits off the normal through the LED centre.
+the tip sits off the normal through the LED center.
 """
 
 from __future__ import annotations

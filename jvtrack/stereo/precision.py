@@ -35,7 +35,7 @@ PAPER_TABLE_7_2_CM = {  # standard deviation of the distances, cm
 }
 PAPER_OVERALL_CM = {"mean": 0.066, "std": 0.036}
 
-# nine track centres (table mm) and two tilts: angle 1 less facing the cameras (40 degrees),
+# nine track centers (table mm) and two tilts: angle 1 less facing the cameras (40 degrees),
 # angle 2 more (10 degrees), as the text's angle 1 gave the larger errors
 POSITIONS = np.array([[x, y] for y in (-60.0, -150.0, -240.0) for x in (150.0, 250.0, 350.0)])
 TILTS_DEG = (40.0, 10.0)

@@ -5,7 +5,7 @@ The jitted pipeline returns the int code; traj.csv and the pose stream carry its
 
 OK = 0  # three LEDs found, matched and triangulated
 MISSING = 1  # fewer than three LEDs left after matching and post-processing
-AMBIGUOUS = 2  # more than one candidate left for some colour after post-processing
+AMBIGUOUS = 2  # more than one candidate left for some color after post-processing
 DEGENERATE = 3  # the three LEDs are (nearly) collinear: the normal T of (7.5) is undefined
 GEOMETRY = 4  # the LED triangle's sides differ from the holder's: a wrong match
 

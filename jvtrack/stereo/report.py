@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from jvtrack.stereo import sources
 
-LED_BGR = ((60, 60, 255), (60, 255, 60), (255, 120, 60))  # drawing colours of red, green, blue
+LED_BGR = ((60, 60, 255), (60, 255, 60), (255, 120, 60))  # drawing colors of red, green, blue
 
 
 def _save(fig, path):
@@ -66,7 +66,7 @@ def plot_errors(path, tip_err, led_err, ok, hidden_frames):
 
 def annotated_pairs(lefts, rights, uv, ok, *, truth_uv=None, scale=0.5):
     """Side-by-side frames (left | right), downscaled, detections drawn as circles in the LED
-    colours (truth as small crosses). lefts, rights: (T, H, W, 3) RGB; uv: (T, 2, 3, 2)."""
+    colors (truth as small crosses). lefts, rights: (T, H, W, 3) RGB; uv: (T, 2, 3, 2)."""
     for i in range(len(lefts)):
         halves = []
         for c, img in enumerate((lefts[i], rights[i])):

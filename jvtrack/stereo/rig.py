@@ -8,7 +8,7 @@ cv2.stereoCalibrate), T in the calibration's length unit.
 The shipped default (``data/default_rig.json``, built by ``default_rig_geometry``) is the
 simulator's rig, in mm: two 1280x720 cameras (fx about 1100 px, a 60 degree horizontal field
 of view, mild barrel distortion, cx != cy) 300 mm apart, 850 mm above the table and 250 mm in
-front of its centre, both aimed at a point 60 mm above the table's centre (20 degrees from vertical,
+front of its center, both aimed at a point 60 mm above the table's center (20 degrees from vertical,
 converging by 20.5 degrees). Its rms values are 0: the rig is synthetic and its calibration exact.
 """
 

@@ -12,7 +12,7 @@ Rendering of one short-exposure frame per camera: the table through the lens mod
 every pixel's ray (4 x 4 samples per pixel, so the spot's shape follows the viewing angle),
 with a Lambertian-like emission lobe, a core bright enough to saturate, a lens PSF and a glow;
 specular reflections of the LEDs in the table (the mirror images of the discs, dimmer and
-blurred: same-colour distractors); read and shot noise; 8-bit quantization. Registration
+blurred: same-color distractors); read and shot noise; 8-bit quantization. Registration
 frames use a long exposure (the table bright, as for the paper's hand-clicked fiducials).
 
 Ground truth (``Truth``): every LED and the tip in 3D (table frame) and their projections in
@@ -36,7 +36,7 @@ class Holder(NamedTuple):
     """The LED holder in its own frame: LEDs at z = 0, facing -z; z towards the tip."""
 
     leds: np.ndarray  # (3, 3) red, green, blue positions, mm
-    tip_offset: float  # D of (7.7): tip = LED centre + D T / |T|, mm
+    tip_offset: float  # D of (7.7): tip = LED center + D T / |T|, mm
     led_radius: float  # emitting disc radius, mm
 
 
@@ -200,7 +200,7 @@ def _texture(layout: table_mod.FiducialLayout, mm_per_texel=0.5):
     aruco = cv2.aruco.getPredefinedDictionary(table_mod.ARUCO_DICT)
     side = int(round(layout.size / mm_per_texel))
     margin = int(round(10.0 / mm_per_texel))
-    for mid, (cx, cy) in zip(layout.ids, layout.centres):
+    for mid, (cx, cy) in zip(layout.ids, layout.centers):
         img = cv2.aruco.generateImageMarker(aruco, mid, side).astype(float) / 255.0
         img = 0.04 + 0.86 * img
         col = int(round((cx - x0) / mm_per_texel - side / 2))
@@ -211,7 +211,7 @@ def _texture(layout: table_mod.FiducialLayout, mm_per_texel=0.5):
 
 
 def _pixel_rays(scene: Scene, cam):
-    """(H, W, 3) table-frame ray directions and the camera centre (3,) for every pixel."""
+    """(H, W, 3) table-frame ray directions and the camera center (3,) for every pixel."""
     w, h = scene.image_size
     k, dist = _k_dist(scene.rig.intrinsics[cam])
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -303,21 +303,21 @@ class Renderer:
                                           hidden[i])
         return left, right
 
-    def _spot(self, img, cam, centre, normal, color, scale, extra_sigma):
-        """Add one emitting disc (camera-frame centre (3,), normal (3,)) to img in place."""
+    def _spot(self, img, cam, center, normal, color, scale, extra_sigma):
+        """Add one emitting disc (camera-frame center (3,), normal (3,)) to img in place."""
         cfg = self.scene.render
         intr = self.scene.rig.intrinsics[cam]
         k, dist = _k_dist(intr)
-        if centre[2] <= 0:
+        if center[2] <= 0:
             return
-        to_cam = -centre / np.linalg.norm(centre)
+        to_cam = -center / np.linalg.norm(center)
         cos_a = float(np.dot(normal, to_cam))
         lobe = ((1.0 + cos_a) / 2.0) ** cfg.emission_power
         if scale < 1.0:  # a mirror image: lit by the LED's side emission, a flat lobe
             lobe = max(lobe, 0.5)
         amp = cfg.led_gain * lobe * scale
-        x0 = centre[:2] / centre[2]
-        p0 = cv2.projectPoints(centre.reshape(1, 1, 3), np.zeros(3), np.zeros(3), k,
+        x0 = center[:2] / center[2]
+        p0 = cv2.projectPoints(center.reshape(1, 1, 3), np.zeros(3), np.zeros(3), k,
                                dist)[0].reshape(2)
         eps = 1e-6
         jac = np.empty((2, 2))
@@ -343,8 +343,8 @@ class Renderer:
         xn = x0[0] + jinv[0, 0] * su + jinv[0, 1] * sv
         yn = x0[1] + jinv[1, 0] * su + jinv[1, 1] * sv
         denom = normal[0] * xn + normal[1] * yn + normal[2]
-        s = np.dot(normal, centre) / np.where(np.abs(denom) > 1e-9, denom, 1e-9)
-        dx, dy, dz = s * xn - centre[0], s * yn - centre[1], s - centre[2]
+        s = np.dot(normal, center) / np.where(np.abs(denom) > 1e-9, denom, 1e-9)
+        dx, dy, dz = s * xn - center[0], s * yn - center[1], s - center[2]
         inside = (dx * dx + dy * dy + dz * dz) < self.scene.holder.led_radius**2
         core = inside.mean(axis=(-1, -2)).astype(np.float32)
         sigma = float(np.hypot(cfg.psf_sigma, extra_sigma))

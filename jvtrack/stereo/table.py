@@ -1,13 +1,13 @@
 """Registration to the operating table (dissertation 7.3.1).
 
-Table frame: origin at the centre of the top-left fiducial, X towards the top-right fiducial,
+Table frame: origin at the center of the top-left fiducial, X towards the top-right fiducial,
 Z up out of the table (towards the cameras), Y = Z x X, so the bottom fiducials have y < 0.
 (Figure 7.4's drawing is not in the text; this is the right-handed frame with heights above
 the table positive.) The fiducials are four ArUco markers (``cv2.aruco`` DICT_4X4_50, ids
 0..3 = top-left, top-right, bottom-right, bottom-left), found automatically where the paper
-clicked their centres by hand. Each camera's pose is the LM solution of the collinearity
+clicked their centers by hand. Each camera's pose is the LM solution of the collinearity
 equations (``calibration.registration.register_camera``) on the 16 marker corners (4 per
-fiducial; their centres are the paper's ground control points); the residuals and the
+fiducial; their centers are the paper's ground control points); the residuals and the
 disagreement between the two poses and the stereo calibration are reported. The transform the
 tracker uses is the left pose refined once more by LM on both cameras' corners, the right
 camera tied to the left by the stereo calibration.
@@ -37,7 +37,7 @@ class FiducialLayout(NamedTuple):
     """Where the four fiducials sit on the table (mm, table frame)."""
 
     ids: tuple  # (4,) ArUco ids: top-left, top-right, bottom-right, bottom-left
-    centres: np.ndarray  # (4, 2) marker centres (x, y), mm; centres[0] = (0, 0)
+    centers: np.ndarray  # (4, 2) marker centers (x, y), mm; centers[0] = (0, 0)
     size: float  # marker side (black square), mm
 
     def corners(self) -> np.ndarray:
@@ -45,13 +45,13 @@ class FiducialLayout(NamedTuple):
         image's top-left, top-right, bottom-right, bottom-left; image top towards +Y)."""
         h = self.size / 2.0
         offsets = np.array([[-h, h], [h, h], [h, -h], [-h, -h]])
-        xy = self.centres[:, None, :] + offsets[None]
+        xy = self.centers[:, None, :] + offsets[None]
         return np.concatenate([xy, np.zeros(xy.shape[:2] + (1,))], axis=-1)
 
 
 DEFAULT_LAYOUT = FiducialLayout(
     ids=(0, 1, 2, 3),
-    centres=np.array([[0.0, 0.0], [500.0, 0.0], [500.0, -300.0], [0.0, -300.0]]),
+    centers=np.array([[0.0, 0.0], [500.0, 0.0], [500.0, -300.0], [0.0, -300.0]]),
     size=60.0,
 )
 
@@ -184,7 +184,7 @@ def save(path, reg: TableRegistration, *, layout=DEFAULT_LAYOUT) -> None:
         "stereo_check": {"rotation_deg": reg.stereo_rotation_deg,
                          "translation": reg.stereo_translation},
         "calibration": reg.calibration,
-        "layout": {"ids": list(layout.ids), "centres": layout.centres.tolist(),
+        "layout": {"ids": list(layout.ids), "centers": layout.centers.tolist(),
                    "size": layout.size},
     }
     Path(path).write_text(json.dumps(out, indent=2) + "\n")

@@ -1,13 +1,13 @@
 """The scalpel tip and the holder's orientation from the three LEDs (7.4-7.7).
 
-    centre = (L_r + L_g + L_b) / 3                        (7.4)
+    center = (L_r + L_g + L_b) / 3                        (7.4)
     T = (L_r - L_g) x (L_r - L_b)                          (7.5; the text's dot is the cross)
     T_normal = T / |T|                                     (7.6)
-    tip = T_normal * D + centre                            (7.7)
+    tip = T_normal * D + center                            (7.7)
 
-The holder frame (``holder_frame``): origin at the centre, z = T_normal, x towards the red LED
+The holder frame (``holder_frame``): origin at the center, z = T_normal, x towards the red LED
 (orthogonalized), y = z x x. A tip known in that frame (from a pivot calibration, ``pivot``)
-generalizes (7.7): ``tip = centre + R_holder @ tip_holder``; ``tip_holder = (0, 0, D)`` is (7.7)
+generalizes (7.7): ``tip = center + R_holder @ tip_holder``; ``tip_holder = (0, 0, D)`` is (7.7)
 exactly. All functions are pure jnp and broadcast over leading axes (..., 3, 3) of LEDs.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 
-def centre(leds):
+def center(leds):
     """(..., 3) mean of the LEDs (..., 3, 3) [red, green, blue] (7.4)."""
     return jnp.mean(leds, axis=-2)
 
@@ -34,14 +34,14 @@ def direction(leds):
 
 
 def tip(leds, tip_offset):
-    """Tip (..., 3) of (7.7): centre + D T / |T|; tip_offset D () in the LEDs' unit."""
-    return centre(leds) + tip_offset * direction(leds)
+    """Tip (..., 3) of (7.7): center + D T / |T|; tip_offset D () in the LEDs' unit."""
+    return center(leds) + tip_offset * direction(leds)
 
 
 def holder_frame(leds):
     """Holder -> world rotation (..., 3, 3) (columns x, y, z = T / |T|) and origin (..., 3)."""
     z = direction(leds)
-    c = centre(leds)
+    c = center(leds)
     x = leds[..., 0, :] - c
     x = x - jnp.sum(x * z, axis=-1, keepdims=True) * z
     x = x / jnp.linalg.norm(x, axis=-1, keepdims=True)
@@ -50,6 +50,6 @@ def holder_frame(leds):
 
 
 def tip_from_holder(leds, tip_holder):
-    """Tip (..., 3) from the tip's holder-frame coordinates (3,): centre + R tip_holder."""
+    """Tip (..., 3) from the tip's holder-frame coordinates (3,): center + R tip_holder."""
     rot, c = holder_frame(leds)
     return c + jnp.einsum("...ij,j->...i", rot, tip_holder)

@@ -25,7 +25,7 @@ at a color edge mix two colors into a third bin) and reads one pixel per sample 
    ``a v_l + (1 - a) v_s`` with ``a = 0.5``.
 4. **Candidates.** Boxes of the previous size at every ``config.stride``-th window pixel are scored
    by their mean short-time confidence (integral image) times a spatial Gaussian motion penalty
-   ``exp(-d^2 / 2 (sigma box)^2)`` around the previous centre. The best one is *the best
+   ``exp(-d^2 / 2 (sigma box)^2)`` around the previous center. The best one is *the best
    candidate*.
 5. **Silhouette.** The corrected map is thresholded, filtered morphologically (opening then
    closing with a ``config.morph_size`` square), split into connected regions, and the regions
@@ -125,7 +125,7 @@ class ColorParams(NamedTuple):
     max_aspect_change: jax.Array  # per frame, relative change of w / h
     trim: jax.Array  # quantile trimmed off each side of the silhouette for its circum-rectangle
     fallback_fraction: jax.Array  # circum-rectangle area below this x candidate's: fallback
-    silhouette_centre: jax.Array  # new centre = candidate's + this x (silhouette's - candidate's)
+    silhouette_center: jax.Array  # new center = candidate's + this x (silhouette's - candidate's)
     size_rate: jax.Array  # new size = old + this x (circum-rectangle's - old), then bounded
     partial_follow: jax.Array  # partially detected: fraction of the move to the candidate
     inbox_background: jax.Array  # vote weight of non-silhouette pixels inside the box as surround
@@ -147,7 +147,7 @@ def make_params(**overrides) -> ColorParams:
         max_aspect_change=0.02,
         trim=0.02,
         fallback_fraction=0.5,
-        silhouette_centre=1.0,
+        silhouette_center=1.0,
         size_rate=1.0,
         partial_follow=1.0,
         inbox_background=1.0,
@@ -313,14 +313,14 @@ def _circum_box(mask, trim):
 def _best_candidate(v_s, win, box, sigma, config):
     """Best box of the previous size (window px) under the motion penalty, and its score."""
     n, st = config.window, config.stride
-    centres = jnp.arange(st // 2, n, st, dtype=jnp.int32)
+    centers = jnp.arange(st // 2, n, st, dtype=jnp.int32)
 
     def grid(box, wbox, sigma):  # (m,) corner and penalty vectors per axis, computed once
         prev_box = _to_window(box, wbox, n)
         bwh = jnp.maximum(jnp.round(prev_box[2:]), 1.0).astype(jnp.int32)  # (w, h) window px
-        prev = boxes.centre(prev_box)  # previous centre, window px
-        lo = [centres - bwh[k] // 2 for k in range(2)]
-        # the candidate of corner lo and size bwh has its centre at lo + (bwh - 1) / 2
+        prev = boxes.center(prev_box)  # previous center, window px
+        lo = [centers - bwh[k] // 2 for k in range(2)]
+        # the candidate of corner lo and size bwh has its center at lo + (bwh - 1) / 2
         mid = [lo[k].astype(jnp.float32) + (bwh[k] - 1).astype(jnp.float32) / 2 for k in range(2)]
         d = [(mid[k] - prev[k]) / (sigma * bwh[k]) for k in range(2)]
         return lo, [jnp.exp(-0.5 * dk * dk) for dk in d], bwh  # exp(-d^2 / 2) splits per axis
@@ -332,7 +332,7 @@ def _best_candidate(v_s, win, box, sigma, config):
     sums = sums / (bwh[0] * bwh[1]).astype(jnp.float32)
     score = sums * gy[:, None] * gx[None, :]
     k = jnp.argmax(score)
-    iy, ix = k // centres.shape[0], k % centres.shape[0]
+    iy, ix = k // centers.shape[0], k % centers.shape[0]
     best = jnp.stack([x0[ix], y0[iy], bwh[0], bwh[1]]).astype(jnp.float32)
     return best, sums[iy, ix]
 
@@ -443,13 +443,13 @@ def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: Col
     fallback = (sil_count == 0) | (sil_box[2] * sil_box[3]
                                    < params.fallback_fraction * cand[2] * cand[3])
     found = boxes.to_image(jnp.where(fallback, cand, sil_box), wbox, out_hw=(n, n))
-    cand_centre = boxes.centre(boxes.to_image(cand, wbox, out_hw=(n, n)))
-    centre = boxes.centre(found)
-    centre = cand_centre + params.silhouette_centre * (centre - cand_centre)
+    cand_center = boxes.center(boxes.to_image(cand, wbox, out_hw=(n, n)))
+    center = boxes.center(found)
+    center = cand_center + params.silhouette_center * (center - cand_center)
     wh = box[2:] + params.size_rate * (found[2:] - box[2:])
     wh = _constrain(wh, box[2:], params)
-    centre = jnp.clip(centre, 0.0, hw[::-1] - 1)  # the target centre stays in the image
-    new_box = boxes.from_centre(centre, wh)
+    center = jnp.clip(center, 0.0, hw[::-1] - 1)  # the target center stays in the image
+    new_box = boxes.from_center(center, wh)
 
     target = sil & _mask(_to_window(new_box, wbox, n), n)
     short_new, long_new = _votes(win, target, new_box, config, params)
@@ -459,9 +459,9 @@ def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: Col
     tracked = lam >= params.track_threshold
     lost = lam < params.lost_threshold
     partial = ~tracked & ~lost & ~redetect
-    old_centre = boxes.centre(box)
-    part_centre = old_centre + params.partial_follow * (cand_centre - old_centre)
-    part_box = boxes.from_centre(part_centre, box[2:])
+    old_center = boxes.center(box)
+    part_center = old_center + params.partial_follow * (cand_center - old_center)
+    part_box = boxes.from_center(part_center, box[2:])
     out_box = jnp.where(tracked, new_box, jnp.where(partial, part_box, box))
 
     rate_s = jnp.where(tracked, jnp.clip(params.learn_short * lam, 0, 1), 0.0)

@@ -12,13 +12,13 @@ Per frame, on one search window twice the previous box (6.5):
    window and the search window gives the box in the search window. ``"correlation"`` (the
    default): both windows go through the same frozen backbone to its stride-16 map; the target
    window's box cells are the template, its normalized cross-correlation with the search map
-   gives the centre and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
+   gives the center and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
    reading). ``"regression"``: the trained GOTURN-like network
    (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``) regresses the box from the
    two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
-   both").** Reading chosen: the new centre is the mean of the localizer's centre and the heat
-   map's centre of mass (:func:`jvtrack.networks.concept.mass_centre`), each with the same
+   both").** Reading chosen: the new center is the mean of the localizer's center and the heat
+   map's center of mass (:func:`jvtrack.networks.concept.mass_center`), each with the same
    weight; the new size follows the localizer's at the (6.7) blending rate,
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
    a) (:func:`correlated`, :func:`combined`). Measured (docs/decisions.md): the trained
@@ -164,7 +164,7 @@ class Window(NamedTuple):
 
 
 def window_box(box, config: ConceptConfig):
-    """(4,) image box of the window ``config.context`` times ``box`` about its centre."""
+    """(4,) image box of the window ``config.context`` times ``box`` about its center."""
     return boxes.scale(box, config.context)
 
 
@@ -235,13 +235,13 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
 
 def correlated(win: Window, heat, template, params: ConceptParams):
     """The new box ``[u0, v0, u1, v1]`` (window fractions) from the correlation localizer and the
-    heat map (h, w) >= 0: centre the mean of the response's peak and the heat map's centre of
+    heat map (h, w) >= 0: center the mean of the response's peak and the heat map's center of
     mass (6.4: "we use both"); half sides ``0.25 * (b + (1 - b) * s)``, ``s`` the best of the
     three size changes (:func:`jvtrack.networks.correlation.scale_change`), ``b =
     params.size_rate``."""
     resp = correlation.response(win.mid, template)
     c = 0.5 * (correlation.peak(resp, window_influence=params.window_influence)
-               + cam.mass_centre(heat))
+               + cam.mass_center(heat))
     s = correlation.scale_change(win.mid, template, resp, step=params.scale_step,
                                  penalty=params.scale_penalty)
     b = params.size_rate
@@ -251,10 +251,10 @@ def correlated(win: Window, heat, template, params: ConceptParams):
 
 def combined(rect, heat, params: ConceptParams):
     """The new box ``[u0, v0, u1, v1]`` (window fractions) from the localizer's ``rect`` (4,)
-    and the heat map (h, w) >= 0: centre the mean of the rect's centre and the heat map's centre
+    and the heat map (h, w) >= 0: center the mean of the rect's center and the heat map's center
     of mass; half sides ``b * 0.25 + (1 - b) * rect's`` (0.25: the previous box, as the window
     is twice it; ``b = params.size_rate``), within (1 +- ``params.max_scale_change``) x 0.25."""
-    c = 0.5 * ((rect[:2] + rect[2:]) / 2.0 + cam.mass_centre(heat))
+    c = 0.5 * ((rect[:2] + rect[2:]) / 2.0 + cam.mass_center(heat))
     b, limit = params.size_rate, params.max_scale_change
     half = b * 0.25 + (1.0 - b) * (rect[2:] - rect[:2]) / 2.0
     half = jnp.clip(half, 0.25 * (1 - limit), 0.25 * (1 + limit))
@@ -262,11 +262,11 @@ def combined(rect, heat, params: ConceptParams):
 
 
 def _clamped(box, image_hw):
-    """Box with sides >= MIN_SIDE and its centre inside the image."""
+    """Box with sides >= MIN_SIDE and its center inside the image."""
     hw = jnp.asarray(image_hw, jnp.float32)
     size = jnp.maximum(box[2:], MIN_SIDE)
-    c = jnp.clip(boxes.centre(box), 0.0, hw[::-1] - 1.0)
-    return boxes.from_centre(c, size)
+    c = jnp.clip(boxes.center(box), 0.0, hw[::-1] - 1.0)
+    return boxes.from_center(c, size)
 
 
 def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params: ConceptParams,

@@ -63,15 +63,15 @@ static. The pieces, with the readings chosen where the text is open:
   looser prior (temperature 0.03, scale_floor 0.04). On the 19 shared sequences both, with that
   prior, cut the size error of the four strong-scale sequences to 0.54-0.64 of a frozen box's
   and raise their mean AUC (0.518 -> 0.550-0.564), but move the AUC of 8-10 other sequences up
-  and 8-9 down (the box grows on Football1, Girl, Tiger1 and Lemming, where unique colours reach
+  and 8-9 down (the box grows on Football1, Girl, Tiger1 and Lemming, where unique colors reach
   beyond the target; Crossing shrinks and Coke is lost), as with the looser prior alone (which
   leaves the four's size error at 0.96 of the frozen box's and shrinks David), so the defaults
   stay (measurements: docs/decisions.md, command ``python benchmarks/vote_scale.py``).
 - Appearance (``config.appearance``, on by default; not in the dissertation, issue 13): a
   correlation filter (:mod:`jvtrack.kernels.correlation_filter`, MOSSE / DSST's linear filter
   on the window's gray level and gradient orientations) is a third observation in 5.9. The
-  colour votes place the target by colours alone and their model is nearly memoryless (the
-  learning factor Lambda^2 is about 0.7 a frame), so a box that slides onto similarly coloured
+  color votes place the target by colors alone and their model is nearly memoryless (the
+  learning factor Lambda^2 is about 0.7 a frame), so a box that slides onto similarly colored
   background keeps voting for itself; the filter sees the target's structure and keeps a long
   memory (``filter_rate`` 0.025 a frame, DSST's; label sigma 0.1 of the box side, KCF's;
   regularization 0.01, DSST's, relative to the mean energy). It learns from the features within
@@ -370,7 +370,7 @@ def _train_filter(feats, inside, center, size, config: VoteConfig, params: VoteP
 
 def _box_mask(center, size, config: VoteConfig):
     """(N, N) bool: window pixels of the box of ``center`` and ``size`` (window px)."""
-    return boxes.mask(boxes.from_centre(center, size), shape=(config.window, config.window))
+    return boxes.mask(boxes.from_center(center, size), shape=(config.window, config.window))
 
 
 def _learn(bins, inside, center, size, config: VoteConfig):
@@ -573,7 +573,7 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         vote_ref=jnp.float32(1.0),
         core=jnp.ones((2,), jnp.float32),
         contrast=jnp.float32(1.0),
-        history=jnp.tile(jnp.concatenate([boxes.centre(box), box[2:]])[None], (config.history, 1)),
+        history=jnp.tile(jnp.concatenate([boxes.center(box), box[2:]])[None], (config.history, 1)),
         count=jnp.int32(1),
         trackability=jnp.float32(0.0),
         lost=jnp.bool_(False),
@@ -628,7 +628,7 @@ def _redetect(state: VoteState, table: cells.CellTable, frame, image_hw, config:
              & (_lambda(table, state, target_new, config, params) >= params.occlusion))
     center = boxes.points_to_image(peak.center[None], _window_box(state.box, wide),
                                    out_hw=(wide.window, wide.window))[0]
-    box = jnp.where(found, boxes.from_centre(center, state.box[2:]), state.box)
+    box = jnp.where(found, boxes.from_center(center, state.box[2:]), state.box)
     history = jnp.where(found, jnp.concatenate([center, state.box[2:]])[None], state.history)
     return state._replace(box=box, history=history, count=jnp.where(found, 1, state.count))
 
@@ -723,7 +723,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     wbox = _window_box(state.box, config)
     center_img = boxes.points_to_image(found.center[None], wbox, out_hw=(n, n))[0]
     size_img = state.box[2:] * scale
-    box = boxes.from_centre(center_img, size_img)
+    box = boxes.from_center(center_img, size_img)
     history = jnp.concatenate([state.history[1:], jnp.concatenate([center_img, size_img])[None]])
     new_state = VoteState(
         box=box,

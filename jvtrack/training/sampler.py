@@ -1,11 +1,11 @@
 """Training windows as section 6.6 draws them (GOTURN-like).
 
 The search window of a sample is where a tracker would look if its previous box were off: the
-box's centre moves by ``t * (w, h)`` and its size by the factors ``1 + s`` (per axis), with
+box's center moves by ``t * (w, h)`` and its size by the factors ``1 + s`` (per axis), with
 ``t`` and ``s`` Laplace-distributed about 0 (6.6): ``b_t = 1/15`` for the shift and
 ``b_s = 1/5`` for the scale, as the dissertation gives them (GOTURN uses them the other way
 round). The scale change is kept within +-0.4, and the shift within +-0.6 box sides, so that
-the target's centre stays inside the window (twice the moved box, whose half side is at least
+the target's center stays inside the window (twice the moved box, whose half side is at least
 0.6 box sides) whatever the scale: both by sampling the truncated Laplace distribution exactly
 (inverse CDF), not by clipping. Samples come in two kinds: pairs of frames of one sequence
 (target window in one frame, search window in a later one) and single frames (the paper's
@@ -24,7 +24,7 @@ from jvtrack.kernels import boxes
 B_SHIFT = 1.0 / 15.0  # b_t of (6.6), in box sides
 B_SCALE = 1.0 / 5.0  # b_s of (6.6)
 MAX_SCALE_CHANGE = 0.4  # |s| < 0.4 (6.6)
-MAX_SHIFT = 1.0 - MAX_SCALE_CHANGE  # |t| < 0.6 keeps the centre in any window
+MAX_SHIFT = 1.0 - MAX_SCALE_CHANGE  # |t| < 0.6 keeps the center in any window
 
 
 def truncated_laplace(key, shape, *, b, limit):
@@ -42,7 +42,7 @@ def truncated_laplace(key, shape, *, b, limit):
 class Motion(NamedTuple):
     """One sample's perturbation of the previous box."""
 
-    shift: jax.Array  # (2,) float32 centre shift in box sides (x, y)
+    shift: jax.Array  # (2,) float32 center shift in box sides (x, y)
     scale: jax.Array  # (2,) float32 size factors (x, y), 1 +- < 0.4
 
 
@@ -56,11 +56,11 @@ def sample_motion(key, *, b_shift=B_SHIFT, b_scale=B_SCALE,
 
 
 def moved_box(box, motion: Motion):
-    """The previous box a tracker would hold: ``box`` (4,) with its centre shifted by
+    """The previous box a tracker would hold: ``box`` (4,) with its center shifted by
     ``motion.shift`` box sides and its size scaled by ``motion.scale``."""
     box = jnp.asarray(box, jnp.float32)
-    c = boxes.centre(box) + motion.shift * box[2:]
-    return boxes.from_centre(c, box[2:] * motion.scale)
+    c = boxes.center(box) + motion.shift * box[2:]
+    return boxes.from_center(c, box[2:] * motion.scale)
 
 
 def frame_pairs(rng: np.random.Generator, length: int, *, per_frame: int, max_gap: int,

@@ -47,7 +47,7 @@ def test_collection_is_clustered_with_long_tracks(collection):
     assert 3.7 < m / 150 < 5.7  # mean 4.7 (a little less for the cap)
     assert len(set(zip(problem.cam_idx, problem.pt_idx))) == m  # one view of a point per camera
     # clustered: on 40 cameras, those that share a point stand closer on the arc (6-10 m from
-    # the scene's centre) than cameras at random (measured: 0.21 against 0.68 rad)
+    # the scene's center) than cameras at random (measured: 0.21 against 0.68 rad)
     wide = bal_synthetic.synthetic_collection(40, 300, seed=1)
     rotations = bal_synthetic.rotation_matrices(wide.cameras[:, :3])
     centers = -np.einsum("cji,cj->ci", rotations, wide.cameras[:, 3:6])

@@ -67,7 +67,7 @@ def test_features_ignore_contrast_and_brightness_of_the_gradients(scene):
 
 
 def test_cells_and_bilinear_samples():
-    """Window px 1.5 and 5.5 are the centres of cells 0 and 1 (cell 4); a bilinear sample of a
+    """Window px 1.5 and 5.5 are the centers of cells 0 and 1 (cell 4); a bilinear sample of a
     linear ramp is the ramp's value, clamped at the borders."""
     np.testing.assert_allclose(np.asarray(cf.to_cells(jnp.asarray([[1.5, 5.5], [3.5, 1.5]]))),
                                [[0.0, 1.0], [0.5, 0.0]])

@@ -24,7 +24,7 @@ def test_whole_image_equals_cv2_resize():
 
 def test_nearest_equals_cv2_inter_nearest_exact():
     img = _image(5)
-    # sizes whose sample centres never fall exactly on a pixel edge (where rounding may differ)
+    # sizes whose sample centers never fall exactly on a pixel edge (where rounding may differ)
     for oh, ow in [(16, 24), (64, 80)]:
         ref = cv2.resize(img, (ow, oh), interpolation=cv2.INTER_NEAREST_EXACT)
         got, _ = crop_jit(
@@ -68,7 +68,7 @@ def test_outside_mask_and_padding_not_sampled():
     b, ib = crop_jit(img, box, out_hw=(10, 10), image_hw=jnp.array([20, 30]))
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-4)
     np.testing.assert_array_equal(np.asarray(ia), np.asarray(ib))
-    # sample centres at x = 20.5 + 2 j and y = 10.5 + 2 i: inside for x < 29.5, y < 19.5
+    # sample centers at x = 20.5 + 2 j and y = 10.5 + 2 i: inside for x < 29.5, y < 19.5
     expect = (np.arange(10) < 5)[:, None] & (np.arange(10) < 5)[None, :]
     np.testing.assert_array_equal(np.asarray(ia), expect)
 
@@ -90,11 +90,11 @@ def test_jit_vmap_and_gray():
 
 def test_bilinear_crop_differentiable_in_image_and_box():
     img = jnp.asarray(_image(7, (20, 30, 3)), jnp.float32)
-    box = jnp.array([2.45, 1.85, 15.1, 13.3])  # every sample >= 0.14 px from a pixel centre
+    box = jnp.array([2.45, 1.85, 15.1, 13.3])  # every sample >= 0.14 px from a pixel center
     f = lambda im, b: jnp.sum(crops.crop_resize(im, b, out_hw=(8, 9))[0] ** 2)
     g_img, g_box = jax.grad(f, argnums=(0, 1))(img, box)
     assert np.isfinite(np.asarray(g_img)).all() and float(jnp.sum(jnp.abs(g_img))) > 0
-    for k in range(4):  # central differences (no sample crosses a pixel centre within +-eps)
+    for k in range(4):  # central differences (no sample crosses a pixel center within +-eps)
         e = jnp.zeros(4).at[k].set(1e-2)
         fd = (f(img, box + e) - f(img, box - e)) / 2e-2
         np.testing.assert_allclose(float(g_box[k]), float(fd), rtol=2e-3, atol=1.0)

@@ -42,7 +42,7 @@ def test_gaussian_window():
     np.testing.assert_allclose(g, ref, rtol=1e-6)
     gj = jax.jit(filters.gaussian_window, static_argnums=(0, 1))(5, 8, sigma_y=1.5, sigma_x=3.0)
     np.testing.assert_allclose(np.asarray(gj), g, rtol=1e-6)
-    # off centre, at a traced (x, y) peak
+    # off center, at a traced (x, y) peak
     at = jax.jit(lambda c: filters.gaussian_window(5, 8, sigma_y=1.5, sigma_x=3.0, center=c))(
         jnp.asarray([1.25, 3.0]))
     ref = np.exp(-((y - 3.0) ** 2 / (2 * 1.5**2) + (x - 1.25) ** 2 / (2 * 9.0)))

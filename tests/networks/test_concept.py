@@ -48,8 +48,8 @@ def test_heat_map_and_concept_match_numpy():
 def test_scores_of_the_text():
     """(6.4) and (6.5): a uniform map in a window twice the box scores -0.5, rescaled 0; a map
     all inside the box scores 1, rescaled 1; all outside -1, rescaled -1/3."""
-    centred = np.asarray([0.25, 0.25, 0.75, 0.75], np.float32)
-    cover = cam.coverage(centred, (8, 8))
+    centerd = np.asarray([0.25, 0.25, 0.75, 0.75], np.float32)
+    cover = cam.coverage(centerd, (8, 8))
     uniform = np.ones((8, 8), np.float32)
     assert np.isclose(cam.inside_score(uniform, cover), -0.5, atol=1e-5)
     assert np.isclose(cam.rescale(cam.inside_score(uniform, cover)), 0.0, atol=1e-5)
@@ -58,7 +58,7 @@ def test_scores_of_the_text():
     assert np.isclose(cam.rescale(cam.inside_score(1 - np.asarray(cover > 0), cover)), -1 / 3,
                       atol=1e-5)
     feats = np.ones((8, 8, 3), np.float32)
-    assert np.isclose(cam.quality(feats, np.ones(3, np.float32), centred), 0.0, atol=1e-5)
+    assert np.isclose(cam.quality(feats, np.ones(3, np.float32), centerd), 0.0, atol=1e-5)
 
 
 def test_top_classes():
@@ -66,15 +66,15 @@ def test_top_classes():
     np.testing.assert_array_equal(cam.top_classes(logits, 3), [4, 1, 3])
 
 
-def test_mass_centre():
-    """The heat map's centre of mass in window fractions, against a numpy reference (cell
-    centres at (j + 0.5) / n); a map that is all zero gives the window's centre."""
+def test_mass_center():
+    """The heat map's center of mass in window fractions, against a numpy reference (cell
+    centers at (j + 0.5) / n); a map that is all zero gives the window's center."""
     rng = np.random.default_rng(3)
     heat = rng.random((6, 8)).astype(np.float32) ** 4
     vs, us = np.meshgrid((np.arange(6) + 0.5) / 6, (np.arange(8) + 0.5) / 8, indexing="ij")
     want = [(heat * us).sum() / heat.sum(), (heat * vs).sum() / heat.sum()]
-    np.testing.assert_allclose(jax.jit(cam.mass_centre)(heat), want, atol=1e-5)
+    np.testing.assert_allclose(jax.jit(cam.mass_center)(heat), want, atol=1e-5)
     one = np.zeros((6, 6), np.float32)
     one[1, 4] = 2.0
-    np.testing.assert_allclose(cam.mass_centre(one), [4.5 / 6, 1.5 / 6], atol=1e-5)
-    np.testing.assert_allclose(cam.mass_centre(np.zeros((6, 6), np.float32)), [0.5, 0.5])
+    np.testing.assert_allclose(cam.mass_center(one), [4.5 / 6, 1.5 / 6], atol=1e-5)
+    np.testing.assert_allclose(cam.mass_center(np.zeros((6, 6), np.float32)), [0.5, 0.5])

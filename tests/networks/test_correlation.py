@@ -18,7 +18,7 @@ def _smooth_map(seed, n=12, channels=8):
 
 
 def _np_response(search, templ):
-    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centred on
+    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centerd on
     a cell corner."""
     h, w, _ = search.shape
     k, kw, _ = templ.shape
@@ -42,7 +42,7 @@ def test_response_matches_numpy():
 
 
 def test_unmoved_and_shifted_targets_peak_where_they_are():
-    """The template of a map peaks on itself at the window's centre, and a target moved by
+    """The template of a map peaks on itself at the window's center, and a target moved by
     (-3, +2) cells peaks 3/12 left of it and 2/12 below (window fractions)."""
     m = _smooth_map(2)
     templ = correlation.template(m)
@@ -52,13 +52,13 @@ def test_unmoved_and_shifted_targets_peak_where_they_are():
     moved = np.roll(m, (2, -3), axis=(0, 1))
     got = correlation.peak(correlation.response(moved, templ), window_influence=0.0)
     np.testing.assert_allclose(got, [0.5 - 3 / 12, 0.5 + 2 / 12], atol=1e-6)
-    # a cosine window of weight 1 overrides the response: the centre
+    # a cosine window of weight 1 overrides the response: the center
     np.testing.assert_allclose(correlation.peak(correlation.response(moved, templ),
                                                 window_influence=1.0), [0.5, 0.5])
 
 
 def test_peak_between_cells():
-    """A smooth bump centred between cells is found within a quarter cell (UPSAMPLE = 4)."""
+    """A smooth bump centerd between cells is found within a quarter cell (UPSAMPLE = 4)."""
     n = 13
     yy, xx = np.mgrid[0:n, 0:n]
     bump = np.exp(-((xx - 7.5) ** 2 + (yy - 3.25) ** 2) / 4.0).astype(np.float32)
@@ -66,23 +66,23 @@ def test_peak_between_cells():
     np.testing.assert_allclose(got, [7.5 / 12, 3.25 / 12], atol=0.25 / 12)
 
 
-def test_zoom_about_the_centre():
+def test_zoom_about_the_center():
     m = _smooth_map(3)
     np.testing.assert_allclose(correlation.zoomed(m, 1.0), m, atol=1e-5)
     point = np.zeros((12, 12, 1), np.float32)
-    point[6:8, 6:8] = 1.0  # centred on the corner (7, 7): a cell from the centre (6, 6)
+    point[6:8, 6:8] = 1.0  # centerd on the corner (7, 7): a cell from the center (6, 6)
     big = np.asarray(correlation.zoomed(point, 1.5))[..., 0]
     yy, xx = np.mgrid[0:12, 0:12] + 0.5
-    centre = [(big * xx).sum() / big.sum(), (big * yy).sum() / big.sum()]
-    np.testing.assert_allclose(centre, [7.5, 7.5], atol=0.05)  # 6 + 1.5 * 1
+    center = [(big * xx).sum() / big.sum(), (big * yy).sum() / big.sum()]
+    np.testing.assert_allclose(center, [7.5, 7.5], atol=0.05)  # 6 + 1.5 * 1
     small = np.asarray(correlation.zoomed(point, 0.5))[..., 0]
-    centre = [(small * xx).sum() / small.sum(), (small * yy).sum() / small.sum()]
-    np.testing.assert_allclose(centre, [6.5, 6.5], atol=0.05)  # 6 + 1 / 2
+    center = [(small * xx).sum() / small.sum(), (small * yy).sum() / small.sum()]
+    np.testing.assert_allclose(center, [6.5, 6.5], atol=0.05)  # 6 + 1 / 2
 
 
 def _blobs(seed, zoom=1.0, n=12, channels=8, count=10):
     """(n, n, channels) float32 samples of a continuous map (each channel a sum of Gaussian
-    blobs, sigma one cell) magnified ``zoom`` times about the map's centre."""
+    blobs, sigma one cell) magnified ``zoom`` times about the map's center."""
     rng = np.random.default_rng(seed)
     pos = rng.uniform(0, n, size=(channels, count, 2))
     amp = rng.uniform(0.5, 1.5, size=(channels, count))

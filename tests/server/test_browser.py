@@ -41,11 +41,11 @@ def write_circle(path, n=90, rate=30.0):
     for i in range(n):
         a = 2 * np.pi * i / n
         tip = np.array([250 + 70 * np.cos(a), -150 + 28 * np.sin(a), 30.0])
-        centre = tip + [0.0, -30.0, 85.0]
+        center = tip + [0.0, -30.0, 85.0]
         row = {"frame": i, "ok": True, "reason": "ok", "t": i / rate}
         vals = {"tip": tip, "dir": (0.0, 0.33, -0.94), "smooth": tip + 0.5,
-                "red": centre + [35, 0, 0], "green": centre + [-17, 30, 0],
-                "blue": centre + [-17, -30, 0]}
+                "red": center + [35, 0, 0], "green": center + [-17, 30, 0],
+                "blue": center + [-17, -30, 0]}
         for name, v in vals.items():
             for axis, x in zip("xyz", v):
                 row[f"{name}_{axis}"] = float(x)
@@ -121,8 +121,8 @@ def test_poses_arrive_and_move_the_scalpel(browser, trajectory):
         assert any(np.allclose(state["lastTip"], tip) for tip in sent)
         # the drawn tip sits where the pose put it
         np.testing.assert_allclose(state["scalpelPosition"], state["lastTip"], atol=1e-9)
-        # and in the display: the table's centre at the origin, its up (+Z) vertical (three's
-        # +Y), its X along three's X, in metres (the default scene: centre (250, -150, 0) mm)
+        # and in the display: the table's center at the origin, its up (+Z) vertical (three's
+        # +Y), its X along three's X, in metres (the default scene: center (250, -150, 0) mm)
         x, y, z = state["lastTip"]
         np.testing.assert_allclose(state["scalpelWorld"],
                                    [(x - 250) / 1e3, z / 1e3, -(y + 150) / 1e3], atol=1e-9)

@@ -27,7 +27,7 @@ def test_blob_stats_match_opencv_and_numpy():
     n, cv_labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
     big = [k for k in range(1, n) if 15 <= stats[k, cv2.CC_STAT_AREA] <= 500]
     assert int(b.valid.sum()) == len(big) == 2  # the 1.2 px blob is below the size filter
-    got = sorted(zip(np.asarray(b.centre)[np.asarray(b.valid)].tolist(),
+    got = sorted(zip(np.asarray(b.center)[np.asarray(b.valid)].tolist(),
                      np.asarray(b.area)[np.asarray(b.valid)].tolist()))
     want = []
     for k in big:

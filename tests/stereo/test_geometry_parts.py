@@ -95,7 +95,7 @@ def test_pivot_recovers_the_tip_in_the_holder_frame(scene):
     leds = simulate.pose_leds(holder, rot, tips) + (rot @ off)[:, None, :]
     leds = leds + np.random.default_rng(3).normal(0, 0.02, leds.shape)
     cal = pivot.calibrate(jnp.asarray(leds, jnp.float32), jnp.ones(40, bool))
-    # tip = centre + R p with the holder frame of tip.holder_frame (x towards red)
+    # tip = center + R p with the holder frame of tip.holder_frame (x towards red)
     assert abs(float(cal.tip_holder[2]) - holder.tip_offset) < 0.1
     np.testing.assert_allclose(np.asarray(cal.pivot), tips[0], atol=0.1)
     assert float(cal.rms) < 0.1
@@ -146,7 +146,7 @@ def test_simulator_truth_and_rendering(scene, renderer):
             uv = camera.project(tr.leds[0], np.asarray(rotation.matrix_to_rodrigues(r)), t,
                                 scene.rig.intrinsics[c])
         np.testing.assert_allclose(np.asarray(uv), tr.uv[0, c], atol=1e-6)
-    # the tip is D along T / |T| from the LED centre (7.7)
+    # the tip is D along T / |T| from the LED center (7.7)
     from jvtrack.stereo import tip as tip_mod
     np.testing.assert_allclose(tip_mod.tip(tr.leds[0], 90.0), tr.tip[0], atol=1e-4)
     hidden = np.zeros((2, 3), bool)

@@ -9,9 +9,9 @@ LEDS = np.array([[1.0, 2.0, 3.0], [4.0, 0.0, 3.0], [2.0, -1.0, 5.0]], np.float32
 
 
 def test_equations_by_hand():
-    # (7.4) centre = (7/3, 1/3, 11/3); (7.5) (Lr - Lg) x (Lr - Lb) = (-3, 2, 0) x (-1, 3, -2)
+    # (7.4) center = (7/3, 1/3, 11/3); (7.5) (Lr - Lg) x (Lr - Lb) = (-3, 2, 0) x (-1, 3, -2)
     #  = (2*-2 - 0*3, 0*-1 - (-3)*-2, -3*3 - 2*-1) = (-4, -6, -7); |T| = sqrt(101)
-    np.testing.assert_allclose(tip.centre(LEDS), [7 / 3, 1 / 3, 11 / 3], rtol=1e-6)
+    np.testing.assert_allclose(tip.center(LEDS), [7 / 3, 1 / 3, 11 / 3], rtol=1e-6)
     np.testing.assert_allclose(tip.normal(LEDS), [-4.0, -6.0, -7.0], rtol=1e-6)
     d = np.array([-4.0, -6.0, -7.0]) / np.sqrt(101.0)
     np.testing.assert_allclose(tip.direction(LEDS), d, rtol=1e-6)

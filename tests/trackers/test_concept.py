@@ -101,11 +101,11 @@ def test_concept_update_rule(sequence, weights):
 
 
 def test_combined_box():
-    """Centre: the mean of the localizer's and the heat map's mass centre; half sides blended
+    """Center: the mean of the localizer's and the heat map's mass center; half sides blended
     with the previous box's 0.25 at ``size_rate`` and bounded by ``max_scale_change``."""
     heat = np.zeros((6, 6), np.float32)
-    heat[4, 1] = 1.0  # mass centre (1.5 / 6, 4.5 / 6)
-    rect = np.asarray([0.3, 0.2, 0.9, 0.6], np.float32)  # centre (0.6, 0.4), half (0.3, 0.2)
+    heat[4, 1] = 1.0  # mass center (1.5 / 6, 4.5 / 6)
+    rect = np.asarray([0.3, 0.2, 0.9, 0.6], np.float32)  # center (0.6, 0.4), half (0.3, 0.2)
     params = concept.default_params()
     got = np.asarray(concept.combined(rect, heat, params))
     c = 0.5 * (np.asarray([0.6, 0.4]) + np.asarray([1.5, 4.5]) / 6)
@@ -119,7 +119,7 @@ def test_combined_box():
 
 
 def test_correlated_box(sequence, weights):
-    """Centre: the mean of the correlation peak and the heat map's mass centre; half sides
+    """Center: the mean of the correlation peak and the heat map's mass center; half sides
     ``0.25 * (b + (1 - b) * s)`` with the correlation's size change s; an unmoved frame (the
     first frame again) keeps its box."""
     frames, boxes = sequence
@@ -132,7 +132,7 @@ def test_correlated_box(sequence, weights):
     got = np.asarray(concept.correlated(win, heat, state.template, params))
     resp = correlation.response(win.mid, state.template)
     c = 0.5 * (np.asarray(correlation.peak(resp, window_influence=params.window_influence))
-               + np.asarray(concept.cam.mass_centre(heat)))
+               + np.asarray(concept.cam.mass_center(heat)))
     s = float(correlation.scale_change(win.mid, state.template, resp, step=params.scale_step,
                                        penalty=params.scale_penalty))
     half = 0.25 * (0.5 + 0.5 * s)

@@ -23,7 +23,7 @@ def _init(frame, box, image_hw, *, config, params, weights):
 
 
 def _step(box, frame, image_hw, *, config, params, weights):
-    """Re-centre the box on the brightness centroid of the real (unpadded) image."""
+    """Re-center the box on the brightness centroid of the real (unpadded) image."""
     h, w = frame.shape[:2]
     inside = (jnp.arange(h)[:, None] < image_hw[0]) & (jnp.arange(w)[None, :] < image_hw[1])
     mass = frame[..., 0].astype(jnp.float32) * inside

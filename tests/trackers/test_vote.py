@@ -83,7 +83,7 @@ def test_init_history_matches_step_coordinates(small):
     )[0]
     np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
     np.testing.assert_allclose(
-        np.asarray(box_geometry.from_centre(center, size)), np.asarray(box), atol=1e-4
+        np.asarray(box_geometry.from_center(center, size)), np.asarray(box), atol=1e-4
     )
 
 

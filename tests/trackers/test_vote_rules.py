@@ -137,7 +137,7 @@ def test_occluded_frame_keeps_the_model(first):
 
 
 def test_anchor_stops_a_model_that_drifted(first):
-    """A running model that has drifted onto other colours (here: learned from a yellow square)
+    """A running model that has drifted onto other colors (here: learned from a yellow square)
     keeps the first frame's red model as its anchor. On a yellow frame the running Lambda is
     high, the anchor's Lambda_0 is 0: with ``anchor`` > 0 Lambda = min(Lambda, Lambda_0 **
     anchor) = 0, so the frame is lost and the model is not updated; with ``anchor`` = 0 (the
@@ -172,8 +172,8 @@ def test_anchor_keeps_lambda_on_the_target(first):
 
 def test_vote_gate_theta_v(first):
     """The target moves 6 image px = 10.3 window px. With the vote trusted (vote >= theta_v)
-    the search is centred on the vote peak and the box follows; with theta_v above the vote
-    the search is centred on the motion prediction (zero-mean motion: the previous centre) and
+    the search is centerd on the vote peak and the box follows; with theta_v above the vote
+    the search is centerd on the motion prediction (zero-mean motion: the previous center) and
     can move at most search_radius = 6 window px = 3.5 image px."""
     trusted_new, trusted = STEP(first, _frame(dx=6), HW, config=CFG,
                                 params=vote.default_params())
@@ -246,7 +246,7 @@ def first_filtered():
 def test_filter_learns_at_its_rate_and_not_while_lost(first_filtered):
     """The correlation filter is a running mean (1 - rate) old + rate new, ``rate`` =
     ``filter_rate`` on a tracked frame, the new filter learned from this frame's window with the
-    label peaked on the found centre (and the found box as its support); on an occluded (lost)
+    label peaked on the found center (and the found box as its support); on an occluded (lost)
     frame it is kept as it is."""
     state = first_filtered
     frame = _frame(dx=6)
@@ -255,11 +255,11 @@ def test_filter_learns_at_its_rate_and_not_while_lost(first_filtered):
         new, out = STEP(state, frame, HW, config=FILTERED, params=params)
         assert not bool(out.lost)
         wbox = vote._window_box(state.box, FILTERED)
-        centre = box_geometry.points_to_window(box_geometry.centre(out.box)[None], wbox,
+        center = box_geometry.points_to_window(box_geometry.center(out.box)[None], wbox,
                                                out_hw=(CFG.window, CFG.window))[0]
         _, inside, feats = vote._observe(frame, state.box, HW, FILTERED)
         size = out.box[2:] / state.box[2:] * FILTERED.box_px
-        learned = vote._train_filter(feats, inside, centre, size, FILTERED, params)
+        learned = vote._train_filter(feats, inside, center, size, FILTERED, params)
         want = correlation_filter.blend(state.appearance, learned, rate)
         for got, ref in zip(new.appearance, want):
             scale = float(jnp.max(jnp.abs(ref)))

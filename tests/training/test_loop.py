@@ -74,7 +74,7 @@ def test_resampled_window():
     np.testing.assert_allclose(same_rect, rect, atol=1e-6)
     moved = sampler.Motion(jnp.asarray([0.25, 0.0]), jnp.asarray([1.0, 0.5]))
     img, r = loop._resampled(x, rect, moved)
-    # the window centre moved right by a quarter box (an eighth of the window), its height halved
+    # the window center moved right by a quarter box (an eighth of the window), its height halved
     np.testing.assert_allclose(r, [0.125, 0.0, 0.625, 1.0], atol=1e-5)
     # new window [6, 12, 48, 24] in cached px: columns j read j + 6, rows i read 11.75 + i / 2
     ys = 11.75 + 0.5 * np.arange(s)

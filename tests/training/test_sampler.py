@@ -28,7 +28,7 @@ def test_laplace_parameters_recovered():
     assert np.abs(shift).max() < sampler.MAX_SHIFT
     for x, b, c in ((shift, sampler.B_SHIFT, sampler.MAX_SHIFT),
                     (scale, sampler.B_SCALE, sampler.MAX_SCALE_CHANGE)):
-        assert abs(np.median(x)) < 0.01 * b  # centred: u = 0
+        assert abs(np.median(x)) < 0.01 * b  # centerd: u = 0
         for axis in range(2):
             assert abs(_fit_b(np.abs(x[:, axis]).mean(), c) - b) < 0.03 * b
         # the shape is Laplace: the magnitude's histogram against the truncated density
@@ -44,14 +44,14 @@ def test_moved_box_and_window():
     box = np.asarray([10.0, 20.0, 40.0, 30.0], np.float32)
     m = sampler.Motion(np.asarray([0.5, -0.25], np.float32), np.asarray([1.2, 0.8], np.float32))
     moved = sampler.moved_box(box, m)
-    np.testing.assert_allclose(boxes.centre(moved), np.asarray(boxes.centre(box)) + [20.0, -7.5],
+    np.testing.assert_allclose(boxes.center(moved), np.asarray(boxes.center(box)) + [20.0, -7.5],
                                atol=1e-5)
     np.testing.assert_allclose(moved[2:], [48.0, 24.0], atol=1e-5)
-    # the target's centre is inside the window twice the moved box for every allowed motion
+    # the target's center is inside the window twice the moved box for every allowed motion
     keys = jax.random.split(jax.random.key(1), 2000)
     moved = jax.vmap(lambda k: sampler.moved_box(box, sampler.sample_motion(k)))(keys)
     windows = jax.vmap(lambda b: boxes.scale(b, 2.0))(moved)
-    c = boxes.centre(box)
+    c = boxes.center(box)
     lo, hi = windows[:, :2] - 0.5, windows[:, :2] + windows[:, 2:] - 0.5
     assert bool(((c >= lo) & (c <= hi)).all())
 

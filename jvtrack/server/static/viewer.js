@@ -3,7 +3,7 @@
 //
 // Frames: messages and the scene are in the table frame (mm). The `table` group maps it to
 // three's world (metres, Y up, as WebXR): world Y is the scene's `up`, world X the direction
-// from the top-left to the top-right fiducial, and the table's centre sits at the origin of
+// from the top-left to the top-right fiducial, and the table's center sits at the origin of
 // `stage`, which the AR session places in the room.
 //
 // For tests the page exposes window.jvtrackViewer: status ('connecting', 'connected',
@@ -76,7 +76,7 @@ const v3 = (a) => new THREE.Vector3(a[0], a[1], a[2]);
 const Y = new THREE.Vector3(0, 1, 0);
 
 function placeAlong(mesh, from, to) {
-  // mesh built along +Y with unit length, centred: stretch it from `from` to `to`
+  // mesh built along +Y with unit length, centerd: stretch it from `from` to `to`
   const d = new THREE.Vector3().subVectors(to, from);
   const length = Math.max(d.length(), 1e-6);
   mesh.position.copy(from).addScaledVector(d, 0.5);
@@ -96,12 +96,12 @@ function planeBasis(sceneDef) {
 
 function buildScene(sceneDef) {
   const { a, b, u, f } = planeBasis(sceneDef);
-  const centre = f.reduce((s, p) => s.add(p), new THREE.Vector3()).divideScalar(f.length);
+  const center = f.reduce((s, p) => s.add(p), new THREE.Vector3()).divideScalar(f.length);
   // table -> world: rows of the rotation are a, u, a x u (world X, Y, Z in table coordinates)
   const w = new THREE.Vector3().crossVectors(a, u);
   const R = new THREE.Matrix4().set(
     a.x, a.y, a.z, 0, u.x, u.y, u.z, 0, w.x, w.y, w.z, 0, 0, 0, 0, 1);
-  const t = centre.clone().applyMatrix4(R).multiplyScalar(-MM);
+  const t = center.clone().applyMatrix4(R).multiplyScalar(-MM);
   table.matrix.copy(R).premultiply(new THREE.Matrix4().makeScale(MM, MM, MM))
     .setPosition(t);
   table.matrixWorldNeedsUpdate = true;
@@ -124,7 +124,7 @@ function buildScene(sceneDef) {
   top.quaternion.copy(q);
   top.scale.set(aMax - aMin + 2 * margin, bMax - bMin + 2 * margin, thick);
   sceneObjects.add(top);
-  // markers: black squares with a white centre, at the fiducial centres
+  // markers: black squares with a white center, at the fiducial centers
   const s = sceneDef.marker_size;
   const black = new THREE.MeshBasicMaterial({ color: 0x000000 });
   const white = new THREE.MeshBasicMaterial({ color: 0xffffff });
@@ -226,26 +226,26 @@ function applyPose(msg) {
   metal.opacity = plastic.opacity = 1.0;
   const tip = v3(msg.tip), direction = v3(msg.direction).normalize();
   const found = ['red', 'green', 'blue'].filter((c) => msg.leds && msg.leds[c]);
-  const centre = new THREE.Vector3();
+  const center = new THREE.Vector3();
   if (found.length === 3) {
-    for (const c of found) centre.add(v3(msg.leds[c]));
-    centre.divideScalar(3);
+    for (const c of found) center.add(v3(msg.leds[c]));
+    center.divideScalar(3);
   } else {
-    centre.copy(tip).addScaledVector(direction, -HOLDER_TO_TIP_MM);
+    center.copy(tip).addScaledVector(direction, -HOLDER_TO_TIP_MM);
   }
   for (const c of ['red', 'green', 'blue']) {
     const shown = found.length === 3;
     leds[c].visible = spokes[c].visible = shown;
     if (shown) {
       leds[c].position.copy(v3(msg.leds[c]));
-      placeAlong(spokes[c], centre, leds[c].position);
+      placeAlong(spokes[c], center, leds[c].position);
     }
   }
-  hub.position.copy(centre);
-  const toTip = new THREE.Vector3().subVectors(tip, centre);
+  hub.position.copy(center);
+  const toTip = new THREE.Vector3().subVectors(tip, center);
   const bladeStart = tip.clone().addScaledVector(toTip.clone().normalize(),
     -Math.min(BLADE_MM, 0.5 * toTip.length()));
-  placeAlong(handle, centre, bladeStart);
+  placeAlong(handle, center, bladeStart);
   placeAlong(blade, bladeStart, tip);
   blade.scale.z = 0.25;  // flat blade
   tipMarker.position.copy(tip);
