@@ -7,8 +7,8 @@ DATA_DIR defaults to ../shared/data/calibration/opencv_stereo_9x6 (9x6 inner cor
 differences, and wall times: jvtrack's first call (compile + solve) apart from the mean of
 later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
 (CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); for the left camera also the LM alone,
-jaxopt's LevenbergMarquardt against ``lm.solve``; then the compile times of
-``mono.calibrate`` and ``stereo.calibrate`` with jvtrack's XLA options and with XLA's defaults.
+jaxopt's LevenbergMarquardt against ``lm.solve``; then the compile times of ``mono.calibrate``
+and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with XLA's defaults.
 """
 
 import sys
@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import jaxopt
 import numpy as np
 
-from jvtrack.calibration import chessboard, compiler_options, lm, mono, stereo
+from jvtrack.calibration import chessboard, compiler_options, lm, mono, stereo_calibration
 
 REPEATS = 5
 XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
@@ -57,7 +57,8 @@ def _print_compiles(jobj, cl, cr, jsize):
     """Compile times of the two jitted entry points, jvtrack's XLA options against XLA's
     defaults (``jvtrack.calibration.compiler_options``), each compiled afresh."""
     for name, jitted, args in (("mono.calibrate", mono.calibrate, (jobj, cl, jsize)),
-                               ("stereo.calibrate", stereo.calibrate, (jobj, cl, cr, jsize))):
+                               ("stereo_calibration.calibrate", stereo_calibration.calibrate,
+                                (jobj, cl, cr, jsize))):
         ours = _compile_seconds(jitted, args, compiler_options.options())
         default = _compile_seconds(jitted, args, XLA_DEFAULT)
         print(f"  compile {name}: {ours:.2f} s with {compiler_options.options()}, "
@@ -131,7 +132,7 @@ def main(data_dir):
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
         def ours_stereo():
-            return _block(stereo.calibrate(jobj, cl, cr, jsize))
+            return _block(stereo_calibration.calibrate(jobj, cl, cr, jsize))
 
         ours, first_s, solve_s = _timed(ours_stereo, REPEATS)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
@@ -169,7 +170,8 @@ def main(data_dir):
     )
     print(f"  LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}")
     print(
-        f"  time (cv2: both mono calibrations + stereo; jvtrack: the one jitted stereo.calibrate): "
+        f"  time (cv2: both mono calibrations + stereo; "
+        f"jvtrack: the one jitted stereo_calibration.calibrate): "
         f"jvtrack first call {first_s:.2f} s "
         f"(compile + solve), solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
         f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"

@@ -5,7 +5,7 @@
 
 Default: the 19 shared sequences, ``../shared/data/tracking`` ("the six", the first folder)
 and ``../shared/data/train`` (the 13, every further folder). One default varies at a time
-around its value, every other parameter at its default (``color.make_params``):
+around its value, every other parameter at its default (``color.default_params``):
 
 - ``thresholds``: the Lambda thresholds (``track_threshold``, ``lost_threshold``), five pairs;
 - ``seg_threshold``: the silhouette's corrected-confidence threshold, 0.2 to 0.4, and 0 and 0.1
@@ -54,7 +54,7 @@ def label(overrides: dict) -> str:
 
 def params_key(overrides: dict) -> tuple:
     """The full parameter values of a setting (identical settings are run once)."""
-    return tuple(float(v) for v in color.make_params(**overrides))
+    return tuple(float(v) for v in color.default_params(**overrides))
 
 
 def print_family(name, settings, auc, default_auc, names, six):
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     for overrides in tqdm(todo, desc="settings", file=sys.stderr):
         key = params_key(overrides)
         if key not in runs:
-            result = sweep(items, "color", {}, params=color.make_params(**overrides))
+            result = sweep(items, "color", {}, params=color.default_params(**overrides))
             runs[key] = result.auc[0]
     seconds = time.perf_counter() - start
     default_auc = runs[params_key({})]

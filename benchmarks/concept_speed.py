@@ -31,8 +31,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from jvtrack import api, evaluation, sequences  # noqa: E402
-from jvtrack.networks import concept as cam  # noqa: E402
-from jvtrack.networks import efficientnet, localizer  # noqa: E402
+from jvtrack.networks import (  # noqa: E402
+    class_activation,  # noqa: E402
+    efficientnet,
+    localizer,
+)
 from jvtrack.trackers import concept  # noqa: E402
 
 
@@ -83,7 +86,7 @@ def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
     feats, mid = backbone(weights.backbone, big[None])
     win = concept.Window(feats[0], mid[0], small)
     feats = feats[0]
-    heat = jax.jit(cam.heat_map)
+    heat = jax.jit(class_activation.heat_map)
     corr = jax.jit(lambda w, h, t: concept.correlated(w, h, t, params))
     loc = jax.jit(lambda w, rgb, h, t: localizer.regress(
         w, t[None], localizer.embed(w, localizer.window_input(rgb, concept.heat_input(h))[None],
@@ -91,8 +94,8 @@ def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
     fc = weights.backbone["fc"]["kernel"].T
 
     def update(feats, c, classes, rect):
-        cur, _ = cam.target_concept(feats, fc[classes], rect)
-        return cam.quality(feats, c, rect), 0.5 * c + 0.5 * cur
+        cur, _ = class_activation.target_concept(feats, fc[classes], rect)
+        return class_activation.quality(feats, c, rect), 0.5 * c + 0.5 * cur
 
     rect = jnp.asarray(localizer.CENTERED, jnp.float32)
     step = jax.jit(lambda s, f: concept.step(s, f, hw, config=config, params=params,

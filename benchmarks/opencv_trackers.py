@@ -8,7 +8,8 @@ A module (importable as ``benchmarks.opencv_trackers`` from the repo root, or as
 
 From another benchmark: ``runs = run_opencv(sequences, frames=frames)`` then
 ``results = to_results(runs, sequences)``, add jvtrack's own ``{method: [SequenceResult]}``
-entries to ``results`` and pass it to :func:`jvtrack.report.write_report` or :func:`format_table`.
+entries to ``results`` and pass it to :func:`jvtrack.evaluation_report.write_report` or
+:func:`format_table`.
 
 Timing: tracking only (``init`` plus every ``update``), frames already decoded in memory and
 converted to BGR before the clock starts, one OpenCV thread (``cv2.setNumThreads(1)``). FPS of a
@@ -45,7 +46,7 @@ import cv2
 import numpy as np
 
 from jvtrack.evaluation import sequence_metrics
-from jvtrack.report import SequenceResult, summary, write_report
+from jvtrack.evaluation_report import SequenceResult, summary, write_report
 from jvtrack.sequences import find_sequences, load_frames
 
 # name -> (constructor's attribute path in cv2, takes an integer Rect)
@@ -157,8 +158,9 @@ def run_opencv(
 
 
 def to_results(runs: dict[str, list[TrackRun]], sequences) -> dict[str, list[SequenceResult]]:
-    """Evaluate runs against the sequences' ground truth, in the form :mod:`jvtrack.report` takes
-    (``{method: [SequenceResult]}``), so jvtrack's own runs can be added beside them."""
+    """Evaluate runs against the sequences' ground truth, in the form
+    :mod:`jvtrack.evaluation_report` takes (``{method: [SequenceResult]}``), so jvtrack's own runs can be added beside
+    them."""
     gts = {seq.name: seq.boxes for seq in sequences}
     return {
         method: [
@@ -208,7 +210,7 @@ def main(argv=None) -> int:
         "--methods", nargs="+", default=list(OPENCV_METHODS), choices=OPENCV_METHODS
     )
     parser.add_argument(
-        "--out", metavar="DIR", help="also write plots and tables (jvtrack.report) here"
+        "--out", metavar="DIR", help="also write plots and tables (jvtrack.evaluation_report) here"
     )
     args = parser.parse_args(argv)
     sequences = find_sequences(args.sequences)

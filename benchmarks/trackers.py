@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
 
-from jvtrack import api, evaluation, report, sequences, sweeps  # noqa: E402
+from jvtrack import api, evaluation, evaluation_report, sequences, sweeps  # noqa: E402
 from jvtrack.trackers import METHODS, driver, get_tracker  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
@@ -38,7 +38,8 @@ def run_jvtrack(method, seqs, frames, repeats):
     for seq, f in zip(seqs, frames):
         timed = api.track_timed(f, seq.boxes[0], method=method, repeats=repeats)
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
-        results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics, timed.fps))
+        results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
+                                                        timed.fps))
         compile_s.append(timed.compile_s)
         print(
             f"  {method} on {seq.name}: AUC {float(metrics.auc):.3f}, {timed.fps:.0f} FPS, "
@@ -120,7 +121,7 @@ def main(argv=None) -> int:
         results.update(to_results(runs, seqs))
 
     print(format_table(results))
-    table = report.summary(results)
+    table = evaluation_report.summary(results)
     fps = {m: row["mean"]["fps"] for m, row in table.items()}
     largest = max(range(len(seqs)), key=lambda i: frames[i][0].size)  # decoding costs most here
     print()
@@ -154,7 +155,7 @@ def main(argv=None) -> int:
             f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)"
         )
     if args.out:
-        report.write_report(args.out, results, title="jvtrack vs OpenCV")
+        evaluation_report.write_report(args.out, results, title="jvtrack vs OpenCV")
     return 0
 
 

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack import evaluation, report
+from jvtrack import evaluation, evaluation_report
 from jvtrack import sequences as sequences_io
 from jvtrack.api import thread_count
 from jvtrack.trackers import driver, get_tracker
@@ -240,7 +240,7 @@ def write_sweep(result: SweepResult, out_dir) -> dict[str, Path]:
         "precision20": result.precision20.tolist(),
         "mean_auc": result.mean_auc.tolist(),
     }, indent=1))
-    fig = report.figure(figsize=(max(6.0, 0.45 * len(result.settings) + 3), 4.5))
+    fig = evaluation_report.figure(figsize=(max(6.0, 0.45 * len(result.settings) + 3), 4.5))
     ax = fig.add_subplot()
     x = np.arange(len(result.settings))
     for b, name in enumerate(result.names):

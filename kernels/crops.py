@@ -24,7 +24,7 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
       out_hw: static ``(oh, ow)``.
       image_hw: (2,) int ``[h, w]`` real image size (default the array's ``H, W``).
       channels_first: static; return (C, oh, ow) planes instead of (oh, ow, C) (cheaper for
-        per-channel work that follows, such as :func:`jvtrack.kernels.color.rgb_bin_index`).
+        per-channel work that follows, such as :func:`jvtrack.kernels.color_space.rgb_bin_index`).
       interpolation: static; ``"linear"`` (bilinear, as ``cv2.INTER_LINEAR``) or ``"nearest"``
         (the pixel under each sample center, as ``cv2.INTER_NEAREST_EXACT``; one read per
         sample instead of four, and only colors that occur in the image).

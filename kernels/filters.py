@@ -1,4 +1,4 @@
-"""Gaussian kernels, separable filtering and blur, and centerd Gaussian weight windows."""
+"""Gaussian kernels, separable filtering and blur, and centered Gaussian weight windows."""
 from __future__ import annotations
 
 import jax.numpy as jnp
@@ -44,7 +44,7 @@ def separable_filter(x, taps, *, border):
 
     Args:
       x: (H, W) or (H, W, C) float.
-      taps: (2r + 1,) float, centerd (may be traced; r static through its shape).
+      taps: (2r + 1,) float, centered (may be traced; r static through its shape).
       border: static; ``"reflect"`` (``BORDER_REFLECT_101``, as OpenCV's filters) or
         ``"constant"`` (zeros outside).
     Returns:

@@ -39,7 +39,7 @@ def _band(n: int, k: int):
 def response(search, templ):
     """Normalized cross-correlation (h + 1, w + 1) in [-1, 1] of the template (k, kw, C), k and
     kw even, with each (k, kw) patch of the search map (h, w, C) (zeros beyond it), both made
-    zero-mean per channel: element (i, j) is the patch centerd on the cell corner (i, j),
+    zero-mean per channel: element (i, j) is the patch centered on the cell corner (i, j),
     window fraction ``(j / w, i / h)``, so an unmoved target peaks at the center (h/2, w/2).
 
     Written as matrix products (XLA:CPU runs this small convolution and window sums several

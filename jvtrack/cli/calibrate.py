@@ -194,7 +194,7 @@ def run_stereo(args) -> int:
     import jax
     import jax.numpy as jnp
 
-    from jvtrack.calibration import chessboard, epipolar, stereo
+    from jvtrack.calibration import chessboard, epipolar, stereo_calibration
     from jvtrack.calibration.compilation_cache import enable_compilation_cache
 
     board = chessboard.parse_board(args.board, square=args.square)
@@ -206,7 +206,7 @@ def run_stereo(args) -> int:
     cl, cr, pairs, failed, size = _pairs(args.left, args.right, board)
     enable_compilation_cache()
     with progress.ticking(f"calibrating the pair ({len(pairs)} views, Levenberg-Marquardt)"):
-        result = stereo.calibrate_views(board.object_points(), cl, cr, size)
+        result = stereo_calibration.calibrate_views(board.object_points(), cl, cr, size)
     kl, dl = _to_opencv(result.intrinsics_left)
     kr, dr = _to_opencv(result.intrinsics_right)
     with jax.enable_x64(True):

@@ -1,9 +1,9 @@
 """``jvtrack demo | track | eval | sweep``: tracking from the command line.
 
 Output files (a contract): ``demo`` writes ``demo.mp4``, ``boxes.txt`` and the report of
-:func:`jvtrack.report.write_report` (``success.png``, ``precision.png``, ``metrics.json``,
-``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` (OTB text, 1-based) and
-``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence and the report;
+:func:`jvtrack.evaluation_report.write_report` (``success.png``, ``precision.png``,
+``metrics.json``, ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` (OTB
+text, 1-based) and ``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence and the report;
 ``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output path is checked
 before the work starts, and files are written only once the work is done.
 """
@@ -75,7 +75,7 @@ def _add_method(p):
 
 def run_demo(args) -> int:
     """Handler of ``demo``."""
-    from jvtrack import api, evaluation, report, sequences, synthetic, video
+    from jvtrack import api, evaluation, evaluation_report, sequences, synthetic, video
 
     out = outputs.check_folder(args.out, names=REPORT_FILES + ("demo.mp4", "boxes.txt"))
     seq = synthetic.make_sequence()
@@ -84,8 +84,9 @@ def run_demo(args) -> int:
     _print_trackability(seq.frames, seq.boxes, args.method)
     timed = api.track_timed(seq.frames, seq.boxes[0], method=args.method)
     metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
-    result = report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics, timed.fps)
-    report.write_report(out, {args.method: [result]})
+    result = evaluation_report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics,
+                                              timed.fps)
+    evaluation_report.write_report(out, {args.method: [result]})
     video.write_annotated_video(out / "demo.mp4", seq.frames, timed.boxes, gt=seq.boxes)
     sequences.write_boxes(out / "boxes.txt", timed.boxes)
     print(f"{args.method}: AUC {float(metrics.auc):.3f}  "
@@ -156,7 +157,7 @@ def _keep(frames, kept):
 
 def run_eval(args) -> int:
     """Handler of ``eval``."""
-    from jvtrack import api, evaluation, report, sequences
+    from jvtrack import api, evaluation, evaluation_report, sequences
 
     outputs.check_folder(args.out)
     seqs = sequences.find_sequences(args.dirs)
@@ -167,12 +168,12 @@ def run_eval(args) -> int:
         frames = sequences.load_frames(seq)
         timed = api.track_timed(frames, seq.boxes[0], method=args.method)
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
-        results.append(report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
+        results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
     for name, result in zip(names, results):
         sequences.write_boxes(out / name, result.boxes)
-    report.write_report(out, {args.method: results})
-    print(report.markdown_table({args.method: results}))
+    evaluation_report.write_report(out, {args.method: results})
+    print(evaluation_report.markdown_table({args.method: results}))
     print(f"wrote {out}")
     return 0
 

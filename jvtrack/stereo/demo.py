@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jvtrack.stereo import messages, pipeline, pivot, reasons, report, simulate, smoothing, track
+from jvtrack.stereo import figures, messages, pipeline, pivot, reasons, simulate, smoothing, track
 from jvtrack.stereo import table as table_mod
 
 WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth is wrong
@@ -131,11 +131,11 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
         },
     }
     messages.write_trajectory(out / "trajectory.csv", _rows(pose, t, mean_tip))
-    report.plot_tip_path(out / "tip_path.png", pose.tip, truth.tip, ok, smoothed=mean_tip,
+    figures.plot_tip_path(out / "tip_path.png", pose.tip, truth.tip, ok, smoothed=mean_tip,
                          label=f"mean of {smoothing.TEXT_N + 1}")
-    report.plot_errors(out / "errors.png", tip_err, led_err, ok, hidden_any)
+    figures.plot_errors(out / "errors.png", tip_err, led_err, ok, hidden_any)
     n = min(video_frames, frames)
-    report.write_pairs_video(out / "stereo.mp4", lefts[:n], rights[:n], pose.uv, ok,
+    figures.write_pairs_video(out / "stereo.mp4", lefts[:n], rights[:n], pose.uv, ok,
                              truth_uv=truth.uv, fps=fps)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     return metrics

@@ -74,7 +74,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.kernels import boxes, color, components, crops, histogram, integral, morphology
+from jvtrack.kernels import boxes, color_space, components, crops, histogram, integral, morphology
 from jvtrack.kernels.materialize import materialize
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, PARTIAL, TRACKED, Tracker, params_from
@@ -131,7 +131,7 @@ class ColorParams(NamedTuple):
     inbox_background: jax.Array  # vote weight of non-silhouette pixels inside the box as surround
 
 
-def make_params(**overrides) -> ColorParams:
+def default_params(**overrides) -> ColorParams:
     """:class:`ColorParams` of the defaults, with ``overrides`` (floats) replacing fields."""
     values = dict(
         a=0.5,
@@ -157,12 +157,11 @@ def make_params(**overrides) -> ColorParams:
 
 def paper_params() -> ColorParams:
     """The dissertation's literal choices: learning factor = Lambda, box frozen when partial."""
-    return make_params(learn_short=1.0, learn_long=1.0, partial_follow=0.0)
+    return default_params(learn_short=1.0, learn_long=1.0, partial_follow=0.0)
 
 
 PAPER = ColorConfig(surround=SURROUND_4_3_1)  # 4.3.1's experimental setup
 DEFAULT = ColorConfig(surround=SURROUND_4_2_1)  # chosen by measurement (docs/decisions.md)
-default_params = make_params
 
 
 class ColorState(NamedTuple):
@@ -226,7 +225,8 @@ def _window(frame, wbox, image_hw, config):
                                     channels_first=True,
                                     interpolation=config.interpolation)
     # read by the back-projection gather and the histogram scatters: computed once
-    index = materialize(lambda x: color.rgb_bin_index(x, bins=config.bins, channel_axis=0), rgb)
+    index = materialize(
+        lambda x: color_space.rgb_bin_index(x, bins=config.bins, channel_axis=0), rgb)
     return _Window(wbox, index, inside)
 
 

@@ -18,15 +18,15 @@ Per frame, on one search window twice the previous box (6.5):
    two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
    both").** Reading chosen: the new center is the mean of the localizer's center and the heat
-   map's center of mass (:func:`jvtrack.networks.concept.mass_center`), each with the same
+   map's center of mass (:func:`jvtrack.networks.class_activation.mass_center`), each with the same
    weight; the new size follows the localizer's at the (6.7) blending rate,
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
    a) (:func:`correlated`, :func:`combined`). Measured (docs/decisions.md): the trained
    regression localizer, from the true previous box, is no better than not moving, and its size
    drifts; the correlation localizer holds the targets (mean AUC 0.362 -> 0.631 on the six).
 5. **Quality (6.5, 6.3.3).** ``score`` is the rescaled (6.4) score of the concept's heat map for
-   the new box (:func:`jvtrack.networks.concept.quality`). Reading chosen for the gate: "the
-   predict scores are proportional to initial scores ... we can use the initial score to
+   the new box (:func:`jvtrack.networks.class_activation.quality`). Reading chosen for the gate:
+   "the predict scores are proportional to initial scores ... we can use the initial score to
    estimate the prediction ability of the heat map" (6.3.3), so the threshold is relative to the
    first frame's quality ``q0`` (``state.first_quality``): a frame is ``lost`` when
    ``score < params.quality_threshold * q0``; the box stays where it was, the concept is kept.
@@ -38,7 +38,7 @@ Per frame, on one search window twice the previous box (6.5):
    ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``.
 
 Init: the first window's classifier logits give the top ``config.n`` classes (n = 100, 6.3.3);
-their FC rows combine into the target's concept (6.2.2, :func:`jvtrack.networks.concept.
+their FC rows combine into the target's concept (6.2.2, :func:`jvtrack.networks.class_activation.
 target_concept`). The dissertation classifies a crop 1.6x the box; here the concept comes from
 the same 2x window the tracker searches, so (6.5)'s "uniform map scores -0.5" holds for the
 concept's own window too.
@@ -56,8 +56,7 @@ import jax
 import jax.numpy as jnp
 
 from jvtrack.kernels import boxes, crops
-from jvtrack.networks import concept as cam
-from jvtrack.networks import correlation, efficientnet, localizer
+from jvtrack.networks import class_activation, correlation, efficientnet, localizer
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
@@ -199,7 +198,7 @@ def observe(frame, wbox, image_hw, backbone, config: ConceptConfig) -> Window:
 def heat_input(heat):
     """A heat map (h, w) >= 0 -> the localizer's (SIZE, SIZE) channel in [0, 1] (divided by its
     maximum, bilinear resize)."""
-    heat = heat / (heat.max() + cam.EPS)
+    heat = heat / (heat.max() + class_activation.EPS)
     return jax.image.resize(heat, (localizer.SIZE, localizer.SIZE), "linear")
 
 
@@ -212,10 +211,10 @@ def first_concept(feats, backbone, config: ConceptConfig):
     """``(concept (1280,), classes (n,) int32)`` of a window twice the target box, from its last
     feature map (h, w, 1280)."""
     logits = efficientnet.classify(backbone, feats[None])[0]
-    classes = cam.top_classes(logits, config.n)
+    classes = class_activation.top_classes(logits, config.n)
     fc, _ = efficientnet.class_weights(backbone)
     rect = jnp.asarray(localizer.CENTERED, jnp.float32)
-    concept, _ = cam.target_concept(feats, fc[classes], rect)
+    concept, _ = class_activation.target_concept(feats, fc[classes], rect)
     return concept, classes
 
 
@@ -226,10 +225,10 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
     box = jnp.asarray(box, jnp.float32)
     win = observe(frame, window_box(box, config), image_hw, weights.backbone, config)
     concept, classes = first_concept(win.feats, weights.backbone, config)
-    heat = cam.heat_map(win.feats, concept)
+    heat = class_activation.heat_map(win.feats, concept)
     target = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                              weights.backbone)[0]
-    q = cam.heat_quality(heat, jnp.asarray(localizer.CENTERED, jnp.float32))
+    q = class_activation.heat_quality(heat, jnp.asarray(localizer.CENTERED, jnp.float32))
     return ConceptState(box, concept, classes, target, correlation.template(win.mid), q, q)
 
 
@@ -241,7 +240,7 @@ def correlated(win: Window, heat, template, params: ConceptParams):
     params.size_rate``."""
     resp = correlation.response(win.mid, template)
     c = 0.5 * (correlation.peak(resp, window_influence=params.window_influence)
-               + cam.mass_center(heat))
+               + class_activation.mass_center(heat))
     s = correlation.scale_change(win.mid, template, resp, step=params.scale_step,
                                  penalty=params.scale_penalty)
     b = params.size_rate
@@ -254,7 +253,7 @@ def combined(rect, heat, params: ConceptParams):
     and the heat map (h, w) >= 0: center the mean of the rect's center and the heat map's center
     of mass; half sides ``b * 0.25 + (1 - b) * rect's`` (0.25: the previous box, as the window
     is twice it; ``b = params.size_rate``), within (1 +- ``params.max_scale_change``) x 0.25."""
-    c = 0.5 * ((rect[:2] + rect[2:]) / 2.0 + cam.mass_center(heat))
+    c = 0.5 * ((rect[:2] + rect[2:]) / 2.0 + class_activation.mass_center(heat))
     b, limit = params.size_rate, params.max_scale_change
     half = b * 0.25 + (1.0 - b) * (rect[2:] - rect[:2]) / 2.0
     half = jnp.clip(half, 0.25 * (1 - limit), 0.25 * (1 + limit))
@@ -274,7 +273,7 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     """One frame (H, W, 3) uint8: returns ``(state, ConceptOutput)``."""
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
-    heat = cam.heat_map(win.feats, state.concept)
+    heat = class_activation.heat_map(win.feats, state.concept)
     if config.localizer == "correlation":
         rect = correlated(win, heat, state.template, params)
     else:
@@ -282,10 +281,10 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
                                  weights.backbone)
         rect = localizer.regress(weights.localizer, state.target[None], search)[0]
         rect = combined(rect, heat, params)
-    q = cam.heat_quality(heat, rect)
+    q = class_activation.heat_quality(heat, rect)
     ok = q >= params.quality_threshold * state.first_quality
     fc, _ = efficientnet.class_weights(weights.backbone)
-    current, _ = cam.target_concept(win.feats, fc[state.classes], rect)
+    current, _ = class_activation.target_concept(win.feats, fc[state.classes], rect)
     a = params.update_rate
     box = jnp.where(ok, _clamped(from_fractions(rect, wbox), image_hw), state.box)
     concept = jnp.where(ok, a * state.concept + (1 - a) * current, state.concept)

@@ -124,7 +124,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack.kernels import boxes, cells, correlation_filter, filters, hough, scale_search
-from jvtrack.kernels.color import rgb_bin_index
+from jvtrack.kernels.color_space import rgb_bin_index
 from jvtrack.kernels.crops import crop_resize
 from jvtrack.kernels.histogram import weighted_histogram
 from jvtrack.kernels.materialize import materialize

@@ -24,8 +24,7 @@ from tqdm import tqdm
 
 from jvtrack import sequences
 from jvtrack.kernels import boxes as boxes_lib
-from jvtrack.networks import concept as cam
-from jvtrack.networks import efficientnet
+from jvtrack.networks import class_activation, efficientnet
 from jvtrack.trackers import concept
 from jvtrack.training import sampler
 
@@ -82,7 +81,7 @@ def _targets(backbone, big, small, *, config):
 
     def one(f, rgb):
         c, _ = concept.first_concept(f, backbone, config)
-        return _rgb8(rgb), cam.heat_map(f, c), c
+        return _rgb8(rgb), class_activation.heat_map(f, c), c
 
     return jax.vmap(one)(feats, small)
 
@@ -92,7 +91,7 @@ def _searches(backbone, big, small, concepts):
     """Search windows: RGB (B, SIZE, SIZE, 3) uint8 and heat maps (B, h, w) of the target
     concepts (B, 1280) on the crops (B, S, S, 3)."""
     feats = efficientnet.features(backbone, big)
-    return _rgb8(small), jax.vmap(cam.heat_map)(feats, concepts)
+    return _rgb8(small), jax.vmap(class_activation.heat_map)(feats, concepts)
 
 
 @jax.jit

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack.calibration import camera, chessboard, mono, stereo
+from jvtrack.calibration import camera, chessboard, mono, stereo_calibration
 
 BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
@@ -44,7 +44,7 @@ def test_stereo_R_T_map_left_points_to_right_points():
     right = [x @ r_true.T + t_true for x in left]  # X_right = R X_left + T
     cl = np.stack([_pixels(x, LEFT) for x in left])
     cr = np.stack([_pixels(x, RIGHT) for x in right])
-    ours = stereo.calibrate_views(obj, cl, cr, SIZE)
+    ours = stereo_calibration.calibrate_views(obj, cl, cr, SIZE)
     assert ours.rms < 1e-6
     # the returned R, T applied to the returned left-frame board points give the right frame
     for i, x_true in enumerate(right):

@@ -1,13 +1,13 @@
-"""The single-jit stereo calibration (``stereo.calibrate``: both mono calibrations, the initial
-relative pose and the joint LM in one jitted function) under ``jax.vmap`` and ``jax.grad``, on
-small synthetic stereo problems (no shared data)."""
+"""The single-jit stereo calibration (``stereo_calibration.calibrate``: both mono calibrations,
+the initial relative pose and the joint LM in one jitted function) under ``jax.vmap`` and
+``jax.grad``, on small synthetic stereo problems (no shared data)."""
 import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack.calibration import camera, chessboard, stereo
+from jvtrack.calibration import camera, chessboard, stereo_calibration
 
 BOARD = chessboard.Board(5, 4, 1.0)
 SIZE = (640, 480)
@@ -44,9 +44,10 @@ def test_vmap_over_stereo_problems_matches_one_by_one():
     problems = [_problem(seed) for seed in (1, 2)]
     cl = jnp.asarray(np.stack([p[0] for p in problems]))
     cr = jnp.asarray(np.stack([p[1] for p in problems]))
-    batched = jax.jit(jax.vmap(stereo.calibrate, in_axes=(None, 0, 0, None)))(obj, cl, cr, size)
+    batched = jax.jit(jax.vmap(stereo_calibration.calibrate, in_axes=(None, 0, 0, None)))(
+        obj, cl, cr, size)
     for i, (left, right) in enumerate(problems):
-        single = stereo.calibrate_views(BOARD.object_points(), left, right, SIZE)
+        single = stereo_calibration.calibrate_views(BOARD.object_points(), left, right, SIZE)
         np.testing.assert_allclose(np.asarray(batched.T[i]), single.T, rtol=1e-6, atol=1e-8)
         np.testing.assert_allclose(np.asarray(batched.R[i]), single.R, atol=1e-8)
         np.testing.assert_allclose(np.asarray(batched.T[i]), T_TRUE, atol=0.05)
@@ -59,7 +60,7 @@ def test_grad_through_single_jit_stereo():
     left, right = (jnp.asarray(a) for a in _problem(3))
 
     def baseline_x(corners_left):
-        return stereo.calibrate(obj, corners_left, right, size).T[0]
+        return stereo_calibration.calibrate(obj, corners_left, right, size).T[0]
 
     grad = jax.grad(baseline_x)(left)
     assert grad.shape == left.shape and bool(jnp.all(jnp.isfinite(grad)))

@@ -18,7 +18,7 @@ def _smooth_map(seed, n=12, channels=8):
 
 
 def _np_response(search, templ):
-    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centerd on
+    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centered on
     a cell corner."""
     h, w, _ = search.shape
     k, kw, _ = templ.shape
@@ -58,7 +58,7 @@ def test_unmoved_and_shifted_targets_peak_where_they_are():
 
 
 def test_peak_between_cells():
-    """A smooth bump centerd between cells is found within a quarter cell (UPSAMPLE = 4)."""
+    """A smooth bump centered between cells is found within a quarter cell (UPSAMPLE = 4)."""
     n = 13
     yy, xx = np.mgrid[0:n, 0:n]
     bump = np.exp(-((xx - 7.5) ** 2 + (yy - 3.25) ** 2) / 4.0).astype(np.float32)
@@ -70,7 +70,7 @@ def test_zoom_about_the_center():
     m = _smooth_map(3)
     np.testing.assert_allclose(correlation.zoomed(m, 1.0), m, atol=1e-5)
     point = np.zeros((12, 12, 1), np.float32)
-    point[6:8, 6:8] = 1.0  # centerd on the corner (7, 7): a cell from the center (6, 6)
+    point[6:8, 6:8] = 1.0  # centered on the corner (7, 7): a cell from the center (6, 6)
     big = np.asarray(correlation.zoomed(point, 1.5))[..., 0]
     yy, xx = np.mgrid[0:12, 0:12] + 0.5
     center = [(big * xx).sum() / big.sum(), (big * yy).sum() / big.sum()]

@@ -147,7 +147,7 @@ def test_bad_config():
     with pytest.raises(ValueError, match="surround"):
         color.ColorConfig(surround=(1.0, 1.0))
     with pytest.raises(ValueError, match="unknown"):
-        color.make_params(sigma=1.0)
+        color.default_params(sigma=1.0)
 
 
 def test_shared_sequence_auc():

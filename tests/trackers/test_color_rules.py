@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from jvtrack.evaluation import sequence_metrics
-from jvtrack.kernels import color as color_kernels
+from jvtrack.kernels import color_space as color_kernels
 from jvtrack.trackers import color, driver
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
@@ -76,7 +76,7 @@ def _state(long_red, lost_count=0):
 def test_new_votes_are_the_square(frame):
     """The premise of the cases below: box, silhouette and new votes are the red square."""
     state, _ = _state(0.5)
-    _, out = STEP(state, frame, HW, config=CFG, params=color.make_params())
+    _, out = STEP(state, frame, HW, config=CFG, params=color.default_params())
     np.testing.assert_array_equal(np.asarray(out.box), np.asarray(BOX))
     expected = np.zeros((40, 40), bool)
     expected[10:30, 10:30] = True  # the square in the 2x window, 1:1 px
@@ -91,7 +91,7 @@ def test_tracked_update_blends_towards_new_votes(frame):
     tracked. rate_s = 0.4 x 0.5 = 0.2, rate_l = 0.6 x 0.5 = 0.3 (neither 0.5, where a reversed
     blend would give the same numbers)."""
     state, long_ = _state(0.5, lost_count=3)
-    params = color.make_params(learn_short=0.4, learn_long=0.6)
+    params = color.default_params(learn_short=0.4, learn_long=0.6)
     new, out = STEP(state, frame, HW, config=CFG, params=params)
     assert float(out.score) == pytest.approx(0.5, abs=1e-6)
     assert int(out.status) == color.TRACKED and not bool(out.lost)
@@ -110,7 +110,7 @@ def test_paper_learning_factor_is_lambda(frame):
     stored long model here is red 0.4, blue 0.6 -> Lambda = 0.3990 (eq. 4.2 with the prior),
     both rates Lambda."""
     state, long_ = _state(0.4)
-    params = color.make_params(learn_short=1.0, learn_long=1.0)
+    params = color.default_params(learn_short=1.0, learn_long=1.0)
     new, out = STEP(state, frame, HW, config=CFG, params=params)
     lam = _lambda(0.4)
     assert float(out.score) == pytest.approx(lam, abs=1e-6)
@@ -124,7 +124,7 @@ def test_partial_keeps_models(frame):
     """4.2.5: lost_threshold <= Lambda = 0.197 < track_threshold: partially detected, models
     kept, the lost run neither reset nor extended."""
     state, long_ = _state(0.2, lost_count=2)
-    new, out = STEP(state, frame, HW, config=CFG, params=color.make_params())
+    new, out = STEP(state, frame, HW, config=CFG, params=color.default_params())
     assert float(out.score) == pytest.approx(_lambda(0.2), abs=1e-6)
     assert int(out.status) == color.PARTIAL and not bool(out.lost)
     np.testing.assert_array_equal(np.asarray(new.short_counts), SHORT)
@@ -138,7 +138,7 @@ def test_lost_keeps_models_and_box(frame):
     moved = np.zeros((60, 60, 3), np.uint8)
     moved[...] = GREEN
     moved[24:44, 26:46] = RED  # the target moved: a lost frame must not follow it
-    new, out = STEP(state, jnp.asarray(moved), HW, config=CFG, params=color.make_params())
+    new, out = STEP(state, jnp.asarray(moved), HW, config=CFG, params=color.default_params())
     assert float(out.score) == pytest.approx(_lambda(0.05), abs=1e-6)
     assert int(out.status) == color.LOST and bool(out.lost)
     np.testing.assert_array_equal(np.asarray(new.short_counts), SHORT)
@@ -151,14 +151,14 @@ def test_redetection_window_and_states(frame):
     """After redetect_after lost frames the window is the whole image; there a partial Lambda
     counts as lost (the box is not moved), and a tracked one ends the run."""
     state, long_ = _state(0.2, lost_count=CFG.redetect_after)
-    new, out = STEP(state, frame, HW, config=CFG, params=color.make_params())
+    new, out = STEP(state, frame, HW, config=CFG, params=color.default_params())
     np.testing.assert_array_equal(np.asarray(out.window), [0.0, 0.0, 60.0, 60.0])
     assert float(out.score) == pytest.approx(_lambda(0.2), abs=1e-6)
     assert int(out.status) == color.LOST
     np.testing.assert_array_equal(np.asarray(new.long_counts), long_)
     assert int(new.lost_count) == CFG.redetect_after + 1
     state, _ = _state(0.5, lost_count=CFG.redetect_after)
-    new, out = STEP(state, frame, HW, config=CFG, params=color.make_params())
+    new, out = STEP(state, frame, HW, config=CFG, params=color.default_params())
     assert int(out.status) == color.TRACKED and int(new.lost_count) == 0
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from jvtrack.kernels import boxes as box_geometry
 from jvtrack.kernels import cells, correlation_filter
-from jvtrack.kernels.color import rgb_bin_index
+from jvtrack.kernels.color_space import rgb_bin_index
 from jvtrack.trackers import vote
 
 CFG = dataclasses.replace(vote.DEFAULT, appearance=False)  # chapter 5's observations only
@@ -172,8 +172,8 @@ def test_anchor_keeps_lambda_on_the_target(first):
 
 def test_vote_gate_theta_v(first):
     """The target moves 6 image px = 10.3 window px. With the vote trusted (vote >= theta_v)
-    the search is centerd on the vote peak and the box follows; with theta_v above the vote
-    the search is centerd on the motion prediction (zero-mean motion: the previous center) and
+    the search is centered on the vote peak and the box follows; with theta_v above the vote
+    the search is centered on the motion prediction (zero-mean motion: the previous center) and
     can move at most search_radius = 6 window px = 3.5 image px."""
     trusted_new, trusted = STEP(first, _frame(dx=6), HW, config=CFG,
                                 params=vote.default_params())

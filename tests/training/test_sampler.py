@@ -28,7 +28,7 @@ def test_laplace_parameters_recovered():
     assert np.abs(shift).max() < sampler.MAX_SHIFT
     for x, b, c in ((shift, sampler.B_SHIFT, sampler.MAX_SHIFT),
                     (scale, sampler.B_SCALE, sampler.MAX_SCALE_CHANGE)):
-        assert abs(np.median(x)) < 0.01 * b  # centerd: u = 0
+        assert abs(np.median(x)) < 0.01 * b  # centered: u = 0
         for axis in range(2):
             assert abs(_fit_b(np.abs(x[:, axis]).mean(), c) - b) < 0.03 * b
         # the shape is Laplace: the magnitude's histogram against the truncated density

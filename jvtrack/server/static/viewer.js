@@ -76,7 +76,7 @@ const v3 = (a) => new THREE.Vector3(a[0], a[1], a[2]);
 const Y = new THREE.Vector3(0, 1, 0);
 
 function placeAlong(mesh, from, to) {
-  // mesh built along +Y with unit length, centerd: stretch it from `from` to `to`
+  // mesh built along +Y with unit length, centered: stretch it from `from` to `to`
   const d = new THREE.Vector3().subVectors(to, from);
   const length = Math.max(d.length(), 1e-6);
   mesh.position.copy(from).addScaledVector(d, 0.5);

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jvtrack.evaluation import metrics_to_dict, sequence_metrics
-from jvtrack.report import SequenceResult, markdown_table, summary, write_report
+from jvtrack.evaluation_report import SequenceResult, markdown_table, summary, write_report
 from jvtrack.video import write_annotated_video
 
 T, H, W = 12, 48, 64

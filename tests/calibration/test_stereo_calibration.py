@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from jvtrack.calibration import camera, chessboard, stereo
+from jvtrack.calibration import camera, chessboard, stereo_calibration
 
 DATA = (
     Path(__file__).resolve().parents[2]
@@ -41,7 +41,7 @@ def shared_pairs():
 def test_shared_set_matches_cv2_stereo_calibrate(shared_pairs):
     cl, cr = shared_pairs
     obj = BOARD.object_points()
-    ours = stereo.calibrate_views(obj, cl, cr, SIZE)
+    ours = stereo_calibration.calibrate_views(obj, cl, cr, SIZE)
     o32 = [obj.astype(np.float32)] * len(cl)
     l32 = [c.astype(np.float32)[:, None] for c in cl]
     r32 = [c.astype(np.float32)[:, None] for c in cr]
@@ -84,7 +84,7 @@ def test_synthetic_stereo_recovers_relative_pose():
         rr, tr = cv2.composeRT(rvec, tvec, r_true, t_true)[:2]
         cl.append(cv2.projectPoints(obj, rvec, tvec, kl, dl)[0][:, 0])
         cr.append(cv2.projectPoints(obj, rr, tr, kr, dr)[0][:, 0])
-    ours = stereo.calibrate_views(obj, np.stack(cl), np.stack(cr), SIZE)
+    ours = stereo_calibration.calibrate_views(obj, np.stack(cl), np.stack(cr), SIZE)
     np.testing.assert_allclose(ours.rvec, r_true, atol=1e-8)
     np.testing.assert_allclose(ours.T, t_true, atol=1e-7)
     np.testing.assert_allclose(ours.intrinsics_right, ir, rtol=1e-6, atol=1e-8)
@@ -94,6 +94,6 @@ def test_synthetic_stereo_recovers_relative_pose():
 def test_mismatched_and_too_few_views_raise():
     obj = BOARD.object_points()
     with pytest.raises(ValueError, match="do not match"):
-        stereo.calibrate_views(obj, np.zeros((4, 54, 2)), np.zeros((3, 54, 2)), SIZE)
+        stereo_calibration.calibrate_views(obj, np.zeros((4, 54, 2)), np.zeros((3, 54, 2)), SIZE)
     with pytest.raises(ValueError, match="at least 3 views"):
-        stereo.calibrate_views(obj, np.zeros((2, 54, 2)), np.zeros((2, 54, 2)), SIZE)
+        stereo_calibration.calibrate_views(obj, np.zeros((2, 54, 2)), np.zeros((2, 54, 2)), SIZE)
