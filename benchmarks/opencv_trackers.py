@@ -159,8 +159,8 @@ def run_opencv(
 
 def to_results(runs: dict[str, list[TrackRun]], sequences) -> dict[str, list[SequenceResult]]:
     """Evaluate runs against the sequences' ground truth, in the form
-    :mod:`jvtrack.evaluation_report` takes (``{method: [SequenceResult]}``), so jvtrack's own runs can be added beside
-    them."""
+    :mod:`jvtrack.evaluation_report` takes (``{method: [SequenceResult]}``), so jvtrack's own runs
+    can be added beside them."""
     gts = {seq.name: seq.boxes for seq in sequences}
     return {
         method: [
