@@ -4,8 +4,8 @@ Output files (a contract): ``demo`` writes ``demo.mp4``, ``boxes.txt`` and the r
 :func:`jvtrack.evaluation_report.write_report` (``success.png``, ``precision.png``,
 ``metrics.json``, ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` (OTB
 text, 1-based) and ``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence
-and the report; ``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output path is checked
-before the work starts, and files are written only once the work is done.
+and the report; ``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output
+path is checked before the work starts, and files are written only once the work is done.
 """
 from __future__ import annotations
 
