@@ -5,16 +5,16 @@ Each frame works on one search window resampled to ``config.window`` x ``config.
 size. The dissertation does not say how the window is resampled; the default takes the nearest
 pixel (``config.interpolation``): it votes only colors that occur in the image (bilinear samples
 at a color edge mix two colors into a third bin) and reads one pixel per sample instead of four
-(measured: docs/decisions.md). Boxes, in the image and in window pixels, follow
-:mod:`jvtrack.kernels.boxes`.
+(decision record: "Color tracker: search window resampled to the nearest pixel"). Boxes, in the
+image and in window pixels, follow :mod:`jvtrack.kernels.boxes`.
 
 1. **Color likelihood voting (4.1).** Pixels are binned in HSV (12 x 12 x 5). For a bin b with
    ``T(b)`` target and ``S(b)`` surround votes, ``V(b) = (T - S) / (T + S + prior)`` in [-1, 1]
    (the mean of the +1 / -1 votes of eq. 4.1). Reading chosen: each region's votes are
    normalized to sum 1 (a vote weighs 1 / region size), so a color spread evenly over target
    and surround scores 0 whatever the surround size (raw counts let the 2x / 3x surrounds
-   outvote every target color: docs/decisions.md). ``prior`` (a pseudo-count, in region
-   fractions) pulls rarely seen bins towards 0.
+   outvote every target color; decision record: "Color tracker: each region's votes normalized
+   to sum 1"). ``prior`` (a pseudo-count, in region fractions) pulls rarely seen bins towards 0.
 2. **Two models (4.2).** The short-time model votes the target against a large surround ``B``
    (``config.surround[0]`` times the box, also the search window); the long-time model against a
    small surround ``B_s`` (``config.surround[1]`` times the box). Each model stores its vote
@@ -41,8 +41,8 @@ at a color edge mix two colors into a third bin) and reads one pixel per sample 
    long-time histograms (in [0, 1]; the dissertation's "delta" similarity of bins read as the
    overlap of two normalized histograms). The short- and long-time models are blended with
    learning factors ``learn_short * Lambda`` and ``learn_long * Lambda`` (eq. 4.8 with both 1
-   in :func:`paper_params`; the defaults 0.15 and 0.05 learn less background while a box drifts:
-   docs/decisions.md).
+   in :func:`paper_params`; the defaults 0.15 and 0.05 learn less background while a box drifts;
+   decision record: "Color tracker under SRE: a slower short-time model (learn_short 0.15)").
 7. **States (4.2.5).** ``Lambda >= track_threshold``: tracked (box and models updated);
    ``lost_threshold <= Lambda < track_threshold``: partially detected (models kept; the box keeps
    its size and moves by ``partial_follow`` towards the best candidate: 0 is the dissertation's
@@ -63,7 +63,8 @@ Surround presets: the dissertation gives two, :data:`SURROUND_4_2_1` (4.2.1: ``B
 ``B_s`` = 1.5x the box) and :data:`SURROUND_4_3_1` (4.3.1: 3x for the distinctive colors, 1x for
 the long-time model, read as: the long-time model votes the silhouette against the rest of the
 box). :data:`DEFAULT` uses SURROUND_4_2_1 (the 3x window dilutes the short-time model and the 1x
-long-time model votes the silhouette against very little; measured: docs/decisions.md).
+long-time model votes the silhouette against very little; decision record: "Color tracker: the
+4.2.1 surrounds are the default").
 :data:`PAPER` with :func:`paper_params` is the 4.3.1 setup with the literal learning factor.
 """
 from __future__ import annotations
@@ -132,7 +133,12 @@ class ColorParams(NamedTuple):
 
 
 def default_params(**overrides) -> ColorParams:
-    """:class:`ColorParams` of the defaults, with ``overrides`` (floats) replacing fields."""
+    """:class:`ColorParams` of the defaults, with ``overrides`` (floats) replacing fields.
+
+    ``a`` = 0.5 is the dissertation's (4.3.1, the weight of eq. 4.6); the thresholds, size
+    bounds and learning factors were kept or chosen by measurement (decision records: "Color
+    tracker: the Lambda thresholds, seg_threshold and size bounds kept on the 19", "Color
+    tracker under SRE: a slower short-time model (learn_short 0.15)")."""
     values = dict(
         a=0.5,
         count_prior=0.005,
@@ -161,7 +167,8 @@ def paper_params() -> ColorParams:
 
 
 PAPER = ColorConfig(surround=SURROUND_4_3_1)  # 4.3.1's experimental setup
-DEFAULT = ColorConfig(surround=SURROUND_4_2_1)  # chosen by measurement (docs/decisions.md)
+# chosen by measurement (decision record: "Color tracker: the 4.2.1 surrounds are the default")
+DEFAULT = ColorConfig(surround=SURROUND_4_2_1)
 
 
 class ColorState(NamedTuple):

@@ -21,18 +21,21 @@ Per frame, on one search window twice the previous box (6.5):
    map's center of mass (:func:`jvtrack.networks.class_activation.mass_center`), each with the same
    weight; the new size follows the localizer's at the (6.7) blending rate,
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
-   a) (:func:`correlated`, :func:`combined`). Measured (docs/decisions.md): the trained
-   regression localizer, from the true previous box, is no better than not moving, and its size
-   drifts; the correlation localizer holds the targets (mean AUC 0.362 -> 0.631 on the six).
+   a) (:func:`correlated`, :func:`combined`). Why the correlation localizer is the default
+   (the trained regression localizer is no better than not moving the box, and its size
+   drifts): decision records "The concept tracker's gate and box: heat map and localizer
+   together (jvtrack.trackers.concept)" and "The concept tracker's localizer: Siamese
+   correlation of the backbone's features (jvtrack.networks.correlation)".
 5. **Quality (6.5, 6.3.3).** ``score`` is the rescaled (6.4) score of the concept's heat map for
    the new box (:func:`jvtrack.networks.class_activation.quality`). Reading chosen for the gate:
    "the predict scores are proportional to initial scores ... we can use the initial score to
    estimate the prediction ability of the heat map" (6.3.3), so the threshold is relative to the
    first frame's quality ``q0`` (``state.first_quality``): a frame is ``lost`` when
    ``score < params.quality_threshold * q0``; the box stays where it was, the concept is kept.
-   (Read as an absolute threshold, 0.3 is above the true box's own score in 84 % of Football1's
-   frames and above ``q0`` itself on three of the six sequences with this backbone's 6 x 6 maps:
-   the box froze and the targets walked away.)
+   (Read as an absolute threshold, 0.3 lies above the true box's own score on many frames, and
+   above ``q0`` itself on some sequences, with this backbone's 6 x 6 maps: the box froze and
+   the targets walked away; decision record "The concept tracker's gate and box: heat map and
+   localizer together (jvtrack.trackers.concept)".)
 6. **Concept update (6.7).** Otherwise the concept of the new box on this frame's features
    (the first frame's top-n classes, coefficients from this window) is blended in:
    ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``.

@@ -23,10 +23,10 @@ overlaps tracking and nothing recompiles); :func:`track_chunk_bytes` reads a chu
 raw bytes at an offset, so the chunks of an array whose data is off a 64-byte boundary are read
 in place. For throughput over many sequences on a CPU,
 :func:`jvtrack.track_many` runs :func:`track_sequence` in threads instead of one vmapped batch:
-on XLA:CPU a vmapped step gives boxes up to 2.5 px away from the unbatched one (float
-differences that tracking amplifies), and a vmapped step of six sequences costs as much per
-sequence-frame as an unbatched one (measured on the six shared sequences), where threads use
-every core.
+on XLA:CPU a vmapped step gives boxes that differ from the unbatched step's (float differences
+that tracking amplifies) and costs as much per sequence-frame as an unbatched one, where threads
+use every core and keep each sequence's one-by-one boxes (the thread count: decision record
+"track_many and sweep: threads = usable cores + 1").
 """
 from __future__ import annotations
 
@@ -92,9 +92,9 @@ def _stepped(tracker, carry: Carry, frame_at, index, image_hw, options) -> Carry
 
     The branch reads the frame itself (as an operand the frame would be copied out first);
     ``image_hw`` comes in from outside (sliced inside the branch, it is re-sliced in every fused
-    loop of the step: 1.5x the CPU time per frame, measured on the color tracker). With this,
-    :func:`track_sequence` takes 0.87x the CPU time per frame of a scan over ``frames[1:]``
-    that freezes padding frames with ``jnp.where`` (color tracker, six shared sequences)."""
+    loop of the step, which costs CPU time on every frame). In this form :func:`track_sequence`
+    takes less CPU time per frame than a scan over ``frames[1:]`` that freezes padding frames
+    with ``jnp.where`` (both measured on the color tracker)."""
     state, out = tracker.step(carry.state, frame_at(index), image_hw, **options)
     return Carry(state, out)
 
