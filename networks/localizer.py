@@ -8,9 +8,10 @@ through fully connected layers that regress the target's box in the search windo
 pretrained backbone's stem and first three blocks, frozen (as GOTURN keeps its ImageNet
 CaffeNet layers): trained from scratch on the 10 training sequences, an all-trained tower's
 validation loss rose above that of not moving the box from the first check on. Three trained
-convolutions on the stride-4 features plus the heat map (pooled to their grid) follow; at 48 x
-48 inputs this keeps the localizer at about a millisecond per frame. The output is an offset
-from ``[0.25, 0.25, 0.75, 0.75]``, the box when nothing moved.
+convolutions on the stride-4 features plus the heat map (pooled to their grid) follow, on 48 x
+48 inputs, so the localizer costs little beside the backbone (``benchmarks/concept_speed.py``
+times both). The output is an offset from ``[0.25, 0.25, 0.75, 0.75]``, the box when nothing
+moved.
 """
 from __future__ import annotations
 
