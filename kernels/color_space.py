@@ -65,7 +65,7 @@ def hsv_bin_index(hsv, *, bins=(12, 12, 5)):
 def rgb_bin_index(rgb, *, bins=(12, 12, 5), channel_axis=-1):
     """``hsv_bin_index(rgb_to_hsv(rgb), bins=bins)`` without building the HSV array.
 
-    On XLA:CPU a channel-first (planar) input is about twice as fast: every plane is a contiguous
+    On XLA:CPU a channel-first (planar) input is the faster one: every plane is a contiguous
     vector, where a trailing axis of 3 is read with stride 3.
 
     Args:

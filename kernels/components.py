@@ -61,8 +61,8 @@ def connected_components(mask, *, connectivity=8):
         ext = jnp.append(lab.reshape(-1), sentinel)  # ext[n] = sentinel for background
         return ext[lab]
 
-    # one round per loop trip: measured in the color tracker (30 x 30 grids), 0.89x the time per
-    # frame of two rounds with two jumps each, and fewer ops per trip than the 9-tap minimum
+    # one round per loop trip: in the color tracker (30 x 30 grids) less time per frame than two
+    # rounds with two jumps each, and fewer ops per trip than the 9-tap minimum
     def body(carry):  # the mask rides in the carry: no captured constants, so eager calls
         lab, fg, _ = carry  # of the same shape reuse one compiled loop
         new = jump(jnp.where(fg, _neighbour_min(lab, sentinel, connectivity), sentinel))

@@ -47,7 +47,7 @@ def crop_resize(image, box, *, out_hw, image_hw=None, channels_first=False, inte
     strides = (image.shape[1] * channels, channels)
     # the per-row and per-column vectors (inside flags, flat pixel offsets) are computed once per
     # window: otherwise XLA fuses their arithmetic into the (oh, ow) gathers and masks and redoes
-    # it per output pixel (measured: 5x the cost of the whole crop at 120 x 120)
+    # it per output pixel (kernels.materialize)
     spans = materialize(lambda b, s: _sampling(b, s, (oh, ow), strides, interpolation), box, hw)
     inside = spans[0][0][:, None] & spans[1][0][None, :]
     flat = image.reshape(-1)

@@ -4,10 +4,10 @@ XLA fuses cheap elementwise producers into each of their consumers. When a value
 per-pixel bin index (a few dozen elementwise operations) is read by several gathers and scatters,
 XLA:CPU recomputes it inside every one of them, and inside a gather in scalar code; and a small
 vector broadcast into an image-sized consumer (a crop's sample coordinates, a rectangle's row
-and column spans) has its whole arithmetic redone per pixel. Measured on the color tracker's step:
-the back-projection gather that recomputed the HSV bin index took 13% of the frame time, and the
-120 x 120 window crop cost 5x more with its coordinates fused than with them computed once.
-``lax.optimization_barrier`` does not help there: XLA:CPU drops it before fusion.
+and column spans) has its whole arithmetic redone per pixel. The color tracker's step has both:
+its window's HSV bin index, read by the back-projection gather and the histogram scatters, and
+the coordinates of its window crop. ``lax.optimization_barrier`` does not help there: XLA:CPU
+drops it before fusion.
 """
 from __future__ import annotations
 

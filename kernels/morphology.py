@@ -13,8 +13,8 @@ from jax import lax
 def _window_reduce(mask, size, *, fill, op):
     """Separable square-window reduction: a row then a column ``lax.reduce_window`` on uint8,
     padded with the neutral ``fill``. Inside a larger jitted function this beats chains of
-    shifted slices, which XLA:CPU fuses into each other and recomputes per pixel (measured in
-    the color tracker's step, where opening + closing follow a back-projection)."""
+    shifted slices, which XLA:CPU fuses into each other and recomputes per pixel (as in the
+    color tracker's step, where opening + closing follow a back-projection)."""
     mask = jnp.asarray(mask, jnp.bool_)
     if mask.ndim != 2:
         raise ValueError(f"morphology expects a (H, W) mask, got shape {mask.shape}")
