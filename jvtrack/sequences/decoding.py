@@ -122,9 +122,9 @@ def _iter_frames(seq: Sequence, threads: int, prefetch: int) -> Iterator[np.ndar
 def empty_frames(shape) -> np.ndarray:
     """An uninitialized uint8 array of ``shape`` whose data is 64-byte aligned.
 
-    ``jax.device_put`` on the CPU uses such an array in place; it copies any other (measured:
-    one 1440 x 960 RGB frame in 2.7 ms), and a numpy array passed to a jitted function is
-    copied either way.
+    ``jax.device_put`` on the CPU uses such an array in place; it copies any other (for large
+    frames the copy can cost more than tracking them), and a numpy array passed to a jitted
+    function is copied either way.
     """
     size = int(np.prod(shape))
     raw = np.empty(size + 64, np.uint8)

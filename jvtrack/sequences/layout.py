@@ -7,7 +7,7 @@ Layouts recognized by :func:`load_sequence`:
 - VOT: ``groundtruth.txt`` beside ``imgs/``, ``images/`` or ``color/`` (or the images in the
   folder itself, as in the official VOT2013-2016 packages). VOT coordinates are taken as
   0-based and nothing is subtracted: the VOT toolkit (C region code behind trax) rasterizes
-  regions onto pixel indices starting at (0, 0) (the check behind this reading: docs/decisions.md,
+  regions onto pixel indices starting at (0, 0) (the check behind this reading: decision record
   "VOT ground truth is 0-based"). 8-value rows (polygons) become their axis-aligned bounds,
   4-value rows are ``x, y, w, h``.
 - A plain folder of images, or a video file (frames decoded with ``cv2.VideoCapture``): a first
