@@ -39,7 +39,9 @@ AUC is the mean of the pooled success curve. Over sequences, as for OPE, each se
 the same (:func:`jvtrack.evaluation.mean_metrics`). One difference from the toolkit, kept
 from jvtrack's OPE: frames with invalid ground truth are left out of the counts (the toolkit
 counts them as failures in the denominator). The toolkit's commented-out rescaling of scaled
-SRE results is not applied (it is off in the released toolkit too).
+SRE results is not applied (it is off in the released toolkit too). The reading, and how the
+streamed runs were checked against whole-array ones: decision record "OTB's TRE and SRE: the
+toolkit's reading (jvtrack.robustness)".
 """
 
 from __future__ import annotations
