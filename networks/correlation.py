@@ -42,9 +42,9 @@ def response(search, templ):
     zero-mean per channel: element (i, j) is the patch centered on the cell corner (i, j),
     window fraction ``(j / w, i / h)``, so an unmoved target peaks at the center (h/2, w/2).
 
-    Written as matrix products (XLA:CPU runs this small convolution and window sums several
-    times slower): every padded cell against every template cell in one product, then the k * kw
-    shifted diagonals summed; patch sums through 0/1 band matrices."""
+    Written as matrix products (XLA:CPU runs this small convolution and the window sums as
+    convolutions slower): every padded cell against every template cell in one product, then the
+    k * kw shifted diagonals summed; patch sums through 0/1 band matrices."""
     k, kw = templ.shape[:2]
     if k % 2 or kw % 2:
         raise ValueError(f"correlation.response: template sides {k} x {kw} are not even")
