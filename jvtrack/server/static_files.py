@@ -2,9 +2,9 @@
 
 Only files that exist in the package at start-up are served: the URL table is built by walking
 the folder once, so no request path can reach outside it. ``/`` is ``index.html``. three.js
-(``static/three/``: three.module.js, three.core.js, the OrbitControls and ARButton addons and
-three's LICENSE) comes unmodified from the npm registry's ``three`` package (``npm pack three``,
-version in ``static/three/VERSION``).
+(``static/vendor/three/``) is written by ``scripts/vendor_three.py`` from the tarball that
+``package-lock.json`` pins, its integrity checked; ``static/vendor/three/MANIFEST.json`` records
+the version, the integrity and each file's source and SHA-256.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ CONTENT_TYPES = {
     ".css": "text/css; charset=utf-8",
     ".json": "application/json",
 }
-TEXT = "text/plain; charset=utf-8"  # LICENSE, VERSION and anything else
+TEXT = "text/plain; charset=utf-8"  # LICENSE and anything else
 
 
 def _walk(folder, prefix):

@@ -9,6 +9,7 @@ cannot be fetched here). .ci/run installs it with:
 WebGL runs on Chromium's software renderer (--disable-gpu).
 """
 
+import json
 import shutil
 import threading
 from pathlib import Path
@@ -110,11 +111,15 @@ def test_poses_arrive_and_move_the_scalpel(browser, trajectory):
         page.wait_for_function("window.jvtrackViewer.renderedFrames >= 2", timeout=TIMEOUT_MS)
         later = viewer_state(page)
         shot = page.screenshot()
+        # the three.js the page runs (through its import map) is the version package.json pins
+        revision = page.evaluate("import('three').then((three) => three.REVISION)")
     finally:
         page.close()
         replay.close()
     assert not errors, errors
     assert later["status"] == "connected" and later["webgl"] and later["sceneLoaded"]
+    pinned = json.loads((Path(__file__).parents[2] / "package.json").read_text())
+    assert revision == pinned["dependencies"]["three"].split(".")[1]
     # the stream sends the smoothed tip (smooth_* columns) as tip: one of the file's
     sent = [m["tip"] for m in messages.read_trajectory(trajectory)]
     for state in (first, later):

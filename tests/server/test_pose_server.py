@@ -309,12 +309,13 @@ def test_static_files(server):
         assert r.headers["Content-Type"].startswith("text/html")
         page = r.read().decode()
     assert "viewer.js" in page and "importmap" in page
-    for path in ("/viewer.js", "/three/three.module.js", "/three/three.core.js",
-                 "/three/addons/controls/OrbitControls.js", "/three/addons/webxr/ARButton.js"):
+    for path in ("/viewer.js", "/vendor/three/three.module.js", "/vendor/three/three.core.js",
+                 "/vendor/three/addons/controls/OrbitControls.js",
+                 "/vendor/three/addons/webxr/ARButton.js"):
         with urllib.request.urlopen(base + path) as r:
             assert r.headers["Content-Type"].startswith("text/javascript"), path
             assert len(r.read()) > 1000, path
-    with urllib.request.urlopen(base + "/three/LICENSE") as r:
+    with urllib.request.urlopen(base + "/vendor/three/LICENSE") as r:
         assert "MIT License" in r.read().decode()
     for path in ("/nothing", "/../pyproject.toml", "/%2e%2e/setup.py", "/static/index.html"):
         with pytest.raises(urllib.error.HTTPError) as e:
