@@ -208,15 +208,15 @@ def main():
 
         def end_to_end():
             src = sources.StereoSource(*paths)
-            rows = track.run(iter(src), geom, fps=30.0)
+            pairs = track.run(iter(src), geom, fps=30.0)
             src.close()
-            return rows
+            return pairs
 
         k, td = timed(decode, args.repeats)
-        rows, te = timed(end_to_end, args.repeats)
-        okf = np.mean([r["ok"] for r in rows])
+        pairs, te = timed(end_to_end, args.repeats)
+        okf = np.mean([pair.ok for pair in pairs])
         print(f"end to end from two MJPG videos: decode only {k / td:.1f} pairs/s, decode + "
-              f"track {len(rows) / te:.1f} pairs/s (tracked {okf:.3f})")
+              f"track {len(pairs) / te:.1f} pairs/s (tracked {okf:.3f})")
     sys.stdout.flush()
 
 

@@ -25,7 +25,7 @@ from websockets.asyncio.client import connect
 from websockets.asyncio.server import broadcast, serve
 
 from jvtrack.server import PoseServer
-from jvtrack.stereo.messages import pose_message
+from jvtrack.server.schema import pose_message
 
 WARMUP = 20
 

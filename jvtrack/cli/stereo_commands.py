@@ -10,7 +10,7 @@ Contracts (relied on by users and tests):
 - ``stereo track --calib stereo.json [--table table.json] --left L --right R --out traj.csv
   [--serve HOST:PORT] [--token T] [--smooth none|mean|kalman] [--tip-offset D | --pivot
   pivot.json] [--fps F]``: L, R are videos, image folders or camera indices; traj.csv columns
-  ``jvtrack.stereo.messages.COLUMNS`` then ``t`` (seconds since the first pair) and, when
+  ``jvtrack.server.schema.COLUMNS`` then ``t`` (seconds since the first pair) and, when
   smoothing, ``smooth_x, smooth_y, smooth_z``.
 - ``stereo serve --replay traj.csv [--host H] [--port P] [--token T] [--once]``.
 """
@@ -88,12 +88,12 @@ def _bar(desc):
 
 
 def run_demo(args) -> int:
-    from jvtrack.stereo import demo
+    from jvtrack.cli import stereo_demo
 
     if args.frames < 20:
         raise ValueError(f"--frames must be at least 20, got {args.frames}")
     out = outputs.check_folder(args.out, names=DEMO_FILES)
-    m = demo.run_demo(out, frames=args.frames, seed=args.seed,
+    m = stereo_demo.run_demo(out, frames=args.frames, seed=args.seed,
                       log=lambda s: print(s, file=sys.stderr), progress=_bar("rendering"))
     print(f"{m['frames']} pairs: tracked {m['tracked_fraction']:.3f} outside hidden-LED pairs, "
           f"tip RMS {m['tip_rmse_mm']:.3f} mm, LED RMS {m['led_rmse_mm']:.3f} mm, "
@@ -144,13 +144,13 @@ def _host_port(text):
 
 
 def run_track(args) -> int:
-    from jvtrack.stereo import messages, pipeline, rig, sources, table, track
-    from jvtrack.stereo import pivot as pivot_mod
+    from jvtrack.server import schema
+    from jvtrack.stereo import pipeline, pivot, rig, sources, table, track
 
     out = outputs.check_file(args.out, option="--out", suffixes=(".csv",))
     stereo_rig = rig.load_rig(args.calib)
     m = None if args.table is None else table.load_transform(args.table, stereo_rig)
-    tip_holder = None if args.pivot is None else pivot_mod.load(args.pivot)
+    tip_holder = None if args.pivot is None else pivot.load(args.pivot)
     geom = pipeline.make_geometry(stereo_rig, T_table_left=m, tip_offset=args.tip_offset,
                                   tip_holder=tip_holder)
     source = sources.StereoSource(args.left, args.right, image_size=stereo_rig.image_size)
@@ -163,18 +163,19 @@ def run_track(args) -> int:
             server = PoseServer(host=host, port=port, token=args.token)
             print(f"streaming at {server.url}", file=sys.stderr)
         bar = progress.bar(iter(source), total=source.length, desc="tracking", unit="pair")
-        rows = track.run(bar, geom, smooth=args.smooth, fps=args.fps,
-                         publish=None if server is None else server.publish)
+        publish = None if server is None else (
+            lambda pair: server.publish(schema.pair_message(pair)))
+        pairs = track.run(bar, geom, smooth=args.smooth, fps=args.fps, on_pair=publish)
     finally:
         source.close()
         if server is not None:
             server.close()
-    if not rows:
+    if not pairs:
         raise ValueError("no stereo pairs were read")
     out.parent.mkdir(parents=True, exist_ok=True)
-    messages.write_trajectory(out, rows)
-    ok = sum(r["ok"] for r in rows)
-    print(f"tracked {ok} of {len(rows)} pairs; wrote {out}")
+    schema.write_trajectory(out, (schema.pair_row(pair) for pair in pairs))
+    ok = sum(pair.ok for pair in pairs)
+    print(f"tracked {ok} of {len(pairs)} pairs; wrote {out}")
     return 0
 
 

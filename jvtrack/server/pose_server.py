@@ -15,7 +15,7 @@ Off loopback a token is required: a client presents it as ``/ws?token=...`` or i
 message ``{"type": "hello", "token": ...}`` (within ``AUTH_TIMEOUT_S``); a wrong or missing
 token gets an ``unauthorized`` error and the close code 1008. A browser page from another
 origin (its Origin header naming another host:port than the request's Host) is refused with
-HTTP 403. See ``jvtrack.server.protocol`` for the client messages.
+HTTP 403. ``jvtrack.server.schema`` holds every message's fields.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from __future__ import annotations
 import asyncio
 import collections
 import errno
+import hmac
 import ipaddress
-import json
 import socket
 import threading
 import time
@@ -33,10 +33,9 @@ from urllib.parse import quote, urlsplit
 from websockets.asyncio.server import broadcast, serve
 from websockets.exceptions import ConnectionClosed
 
-from jvtrack.server import protocol, static_files
-from jvtrack.server.scene import DEFAULT_SCENE, check_scene
+from jvtrack.server import schema, static_files
+from jvtrack.server.scene import check_scene, viewer_scene
 
-POSE_FIELDS = ("frame", "t", "ok", "reason", "tip", "direction", "leds")
 AUTH_TIMEOUT_S = 10.0  # time a client has to present its token in a first message
 REPLY_BACKLOG = 16  # control replies (errors, pongs) kept for a client that does not read
 PING_INTERVAL_S = 10.0  # keepalive: a client that does not answer a ping within
@@ -61,6 +60,13 @@ def is_loopback(host: str) -> bool:
     return bool(infos) and all(
         ipaddress.ip_address(info[4][0].split("%", 1)[0]).is_loopback for info in infos
     )
+
+
+def token_matches(expected: str, given: object) -> bool:
+    """Constant-time comparison of a presented token with the server's."""
+    if not isinstance(given, str):
+        return False
+    return hmac.compare_digest(expected.encode("utf-8"), given.encode("utf-8"))
 
 
 class _Client:
@@ -118,7 +124,7 @@ class PoseServer:
     Starts at construction in a daemon thread with its own asyncio loop. host: address to bind
     (loopback by default; anything else requires ``token``); port: TCP port (0 picks a free one,
     see ``.port``); token: the string clients must present, or None (loopback only); scene: the
-    viewer's scene (``jvtrack.server.scene.DEFAULT_SCENE`` when None); ssl: an
+    viewer's scene (``jvtrack.server.scene.viewer_scene()`` when None); ssl: an
     ``ssl.SSLContext`` with the server's certificate to serve https:// and wss:// instead (a
     headset's browser offers WebXR only to a secure page: https, or localhost). Raises
     ValueError for a busy port, a non-loopback host without a token, or a bad scene.
@@ -135,12 +141,8 @@ class PoseServer:
         self.host = host
         self._token = token
         self._ssl = ssl
-        self._hello = json.dumps(
-            {
-                "type": "hello",
-                "server": "jvtrack",
-                "scene": check_scene(DEFAULT_SCENE if scene is None else scene),
-            }
+        self._hello = schema.encode_hello(
+            check_scene(viewer_scene() if scene is None else scene)
         )
         self._static = static_files.load_static()
         self._clients: set[_Client] = set()
@@ -196,22 +198,13 @@ class PoseServer:
     def publish(self, message: dict) -> None:
         """Send a pose to every client, without waiting for any of them. Thread-safe.
 
-        message: a pose dict with at least ``POSE_FIELDS`` (``jvtrack.stereo.messages
-        .pose_message``), JSON-serializable with finite numbers (None for missing values); sent
-        with ``"type": "pose"`` added. Raises ValueError for a message that is not, and
+        message: a pose dict (``jvtrack.server.schema.pose_message``), encoded here by
+        ``schema.encode_pose``. Raises its ValueError for a message that is not one, and
         RuntimeError after ``close()``.
         """
         if self._closed:
             raise RuntimeError("publish on a closed PoseServer")
-        if not isinstance(message, dict):
-            raise ValueError(f"a pose message must be a dict, got {type(message).__name__}")
-        missing = [k for k in POSE_FIELDS if k not in message]
-        if missing:
-            raise ValueError(f"pose message without {', '.join(missing)}")
-        try:
-            text = json.dumps({**message, "type": "pose"}, allow_nan=False)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"pose message is not JSON-serializable: {e}") from None
+        text = schema.encode_pose(message)
         self._loop.call_soon_threadsafe(self._fan_out, text)
 
     def close(self) -> None:
@@ -241,7 +234,7 @@ class PoseServer:
             port,
             process_request=self._process_request,
             compression=None,  # permessage-deflate would compress every pose once per client
-            max_size=protocol.FRAME_LIMIT_BYTES,
+            max_size=schema.FRAME_LIMIT_BYTES,
             ping_interval=PING_INTERVAL_S,
             ping_timeout=PING_TIMEOUT_S,
             close_timeout=CLOSE_TIMEOUT_S,
@@ -292,21 +285,21 @@ class PoseServer:
         """Check the client's token (from the URL or a first hello message)."""
         if self._token is None:
             return True
-        given = protocol.query_token(ws.request.path)
+        given = schema.query_token(ws.request.path)
         if given is None:
             try:
                 first = await asyncio.wait_for(ws.recv(), AUTH_TIMEOUT_S)
-                msg = protocol.parse_client_message(first)
+                msg = schema.parse_client_message(first)
                 given = msg.get("token") if msg["type"] == "hello" else None
             except asyncio.TimeoutError:
                 given = None
-            except protocol.ClientMessageError as e:
-                await ws.send(protocol.error_reply(e.code, str(e)))
+            except schema.ClientMessageError as e:
+                await ws.send(schema.encode_error(e.code, str(e)))
                 given = None
-        if protocol.token_matches(self._token, given):
+        if token_matches(self._token, given):
             return True
         await ws.send(
-            protocol.error_reply(
+            schema.encode_error(
                 "unauthorized", "this server requires a token: open the viewer as /?token=..."
             )
         )
@@ -336,9 +329,9 @@ class PoseServer:
 
     def _answer(self, raw) -> str:
         try:
-            msg = protocol.parse_client_message(raw)
-        except protocol.ClientMessageError as e:
-            return protocol.error_reply(e.code, str(e))
+            msg = schema.parse_client_message(raw)
+        except schema.ClientMessageError as e:
+            return schema.encode_error(e.code, str(e))
         if msg["type"] == "ping":
-            return json.dumps({"type": "pong", "id": msg.get("id"), "server_time": time.time()})
+            return schema.encode_pong(msg.get("id"), time.time())
         return self._hello

@@ -9,8 +9,8 @@ import sys
 import threading
 import time
 
+from jvtrack.server import schema
 from jvtrack.server.pose_server import PoseServer
-from jvtrack.stereo import messages as pose_messages
 
 
 def replay_schedule(poses: list[dict], *, path="trajectory") -> tuple[list[float], float]:
@@ -18,7 +18,7 @@ def replay_schedule(poses: list[dict], *, path="trajectory") -> tuple[list[float
 
     poses: stream messages in file order, each with its ``t`` (seconds). Raises ValueError
     naming the first pose whose t is not finite or goes back in time. The pause is the median
-    frame interval (1 / DEFAULT_RATE_HZ of jvtrack.stereo.messages when it cannot be told).
+    frame interval (1 / ``schema.DEFAULT_RATE_HZ`` when it cannot be told).
     """
     if not poses:
         raise ValueError(f"{path}: no poses to replay")
@@ -27,7 +27,7 @@ def replay_schedule(poses: list[dict], *, path="trajectory") -> tuple[list[float
         if not (math.isfinite(a) and math.isfinite(b)) or b < a:
             raise ValueError(f"{path}: t goes from {a} to {b} at frame {poses[i + 1]['frame']}")
     steps = [b - a for a, b in zip(times, times[1:]) if b > a]
-    pause = statistics.median(steps) if steps else 1.0 / pose_messages.DEFAULT_RATE_HZ
+    pause = statistics.median(steps) if steps else 1.0 / schema.DEFAULT_RATE_HZ
     return [t - times[0] for t in times], pause
 
 
@@ -37,15 +37,15 @@ def serve_replay(
 ):
     """Serve the viewer and stream a traj.csv's poses at their recorded rate; blocks.
 
-    csv_path: a traj.csv (``jvtrack.stereo.messages.read_trajectory``; its ``t`` column gives
-    the rate, ``frame / DEFAULT_RATE_HZ`` without one). host, port, token, scene, ssl: as
-    ``PoseServer``. loop: start over after the last pose (forever) or return after one pass.
-    stop: a threading.Event that ends the replay when set. on_ready: called with the running
-    PoseServer before the first pose (otherwise one line with the viewer's address goes to
-    stderr). Raises FileNotFoundError / ValueError for a missing or malformed file and the
-    server's ValueError (busy port, token).
+    csv_path: a traj.csv (``schema.read_trajectory``; its ``t`` column gives the rate,
+    ``frame / DEFAULT_RATE_HZ`` without one). host, port, token, scene, ssl: as ``PoseServer``.
+    loop: start over after the last pose (forever) or return after one pass. stop: a
+    threading.Event that ends the replay when set. on_ready: called with the running PoseServer
+    before the first pose (otherwise one line with the viewer's address goes to stderr). Raises
+    FileNotFoundError / ValueError for a missing or malformed file and the server's
+    ValueError (busy port, token).
     """
-    poses = pose_messages.read_trajectory(csv_path)
+    poses = schema.read_trajectory(csv_path)
     offsets, pause = replay_schedule(poses, path=csv_path)
     stop = threading.Event() if stop is None else stop
     with PoseServer(host, port, token, scene=scene, ssl=ssl) as server:

@@ -5,24 +5,37 @@ the arm from it and maps the table frame to the display (the ``up`` vector, the 
 towards the cameras, becomes the display's vertical). Lengths in mm, in the table frame of
 7.3.1 as ``jvtrack.stereo.table`` defines it: origin at the center of the top-left marker, X
 towards the top-right marker, Z up out of the table, Y = Z x X (the bottom markers at y < 0).
-The default is the simulator's table and arm (``jvtrack.stereo.table.DEFAULT_LAYOUT`` and
-``jvtrack.stereo.simulate.arm_height``; tests/server/test_scene.py checks they agree).
+``viewer_scene`` builds it from a fiducial layout (``jvtrack.stereo.table.FiducialLayout``) and
+an arm (``jvtrack.stereo.simulate.Arm``); by default the simulator's table and arm.
 """
 
 from __future__ import annotations
 
 import math
 
-DEFAULT_SCENE = {
-    "unit": "mm",
-    # marker centers: top-left (the origin), top-right, bottom-right, bottom-left
-    "fiducials": [[0.0, 0.0, 0.0], [500.0, 0.0, 0.0], [500.0, -300.0, 0.0], [0.0, -300.0, 0.0]],
-    "marker_size": 60.0,  # side of a square marker
-    "up": [0.0, 0.0, 1.0],  # table normal pointing to the cameras
-    # the virtual arm: a half-cylinder (round side up) whose axis lies on the table from start
-    # to end, and a hand beyond the end
-    "arm": {"start": [40.0, -150.0, 0.0], "end": [400.0, -150.0, 0.0], "radius": 40.0},
-}
+from jvtrack.stereo import simulate, table
+
+
+def viewer_scene(*, layout: table.FiducialLayout = table.DEFAULT_LAYOUT,
+                 arm: simulate.Arm = simulate.DEFAULT_ARM) -> dict:
+    """The scene of a fiducial layout and an arm, as ``check_scene`` returns it (floats).
+
+    fiducials: the layout's marker centers on the table (z = 0), in the layout's order
+    (top-left, top-right, bottom-right, bottom-left); marker_size: its marker side; up: the
+    table's normal ``table.UP``; arm: the axis of the half-cylinder on the table from x_start to
+    x_end at axis_y, and its radius (the viewer draws a hand beyond the end).
+    """
+    return {
+        "unit": "mm",
+        "fiducials": [[float(x), float(y), 0.0] for x, y in layout.centers],
+        "marker_size": float(layout.size),
+        "up": [float(v) for v in table.UP],
+        "arm": {
+            "start": [float(arm.x_start), float(arm.axis_y), 0.0],
+            "end": [float(arm.x_end), float(arm.axis_y), 0.0],
+            "radius": float(arm.radius),
+        },
+    }
 
 
 def _vector(value, where):

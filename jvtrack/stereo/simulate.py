@@ -3,7 +3,8 @@
 Scene (table frame of ``table``: origin at the top-left fiducial, Z up):
 - the default rig (``rig.default_rig_geometry``), registered by its left camera's pose;
 - a matte, dim table with four ArUco fiducials (``table.DEFAULT_LAYOUT``, 500 x 300 mm);
-- a virtual arm: a half-cylinder of radius 40 mm lying along X at y = -150 on the table;
+- a virtual arm (``Arm``): a half-cylinder of radius 40 mm lying along X at y = -150 on the
+  table, from x = 40 to 400 mm (the viewer draws the same arm: ``jvtrack.server.scene``);
 - the scalpel holder (``Holder``): three LEDs (red, green, blue) on a circle of radius 35 mm in
   its plane, the tip at D = 90 mm along the plane normal T / |T| of (7.5).
 
@@ -28,8 +29,7 @@ import cv2
 import numpy as np
 
 from jvtrack import sequences
-from jvtrack.stereo import rig as rig_mod
-from jvtrack.stereo import table as table_mod
+from jvtrack.stereo import rig, table
 
 
 class Holder(NamedTuple):
@@ -81,10 +81,10 @@ class Truth(NamedTuple):
 class Scene:
     """Rig placement, table and holder."""
 
-    rig: rig_mod.StereoRig
+    rig: rig.StereoRig
     poses: tuple  # ((R, t) left, (R, t) right): table -> camera, mm
     holder: Holder
-    layout: table_mod.FiducialLayout = table_mod.DEFAULT_LAYOUT
+    layout: table.FiducialLayout = table.DEFAULT_LAYOUT
     render: RenderConfig = RenderConfig()
 
     @property
@@ -95,11 +95,11 @@ class Scene:
 def default_scene() -> Scene:
     """The shipped rig over the table, its left camera where ``default_rig_geometry`` puts it
     (the right camera follows from the calibration)."""
-    left, _, _ = rig_mod.default_rig_geometry()
-    rig = rig_mod.default_rig()
-    r_r = rig.R @ left[0]
-    right = (r_r, rig.R @ left[1] + rig.T)
-    return Scene(rig=rig, poses=(left, right), holder=default_holder())
+    left, _, _ = rig.default_rig_geometry()
+    stereo_rig = rig.default_rig()
+    r_r = stereo_rig.R @ left[0]
+    right = (r_r, stereo_rig.R @ left[1] + stereo_rig.T)
+    return Scene(rig=stereo_rig, poses=(left, right), holder=default_holder())
 
 
 def holder_rotation(tilt, azimuth, spin):
@@ -133,10 +133,25 @@ def pose_leds(holder: Holder, rotation, tip):
     return tip[..., None, :] + np.einsum("...ij,kj->...ki", rotation, local)
 
 
-def arm_height(x, y, *, radius=40.0, axis_y=-150.0):
-    """Height (mm) of the virtual arm's surface (a half-cylinder along X) above (x, y)."""
-    d = np.clip(np.abs(np.asarray(y) - axis_y), 0.0, radius)
-    return np.sqrt(radius**2 - d**2) * (np.abs(np.asarray(y) - axis_y) < radius)
+class Arm(NamedTuple):
+    """The virtual arm: a half-cylinder (round side up) whose axis lies on the table along X."""
+
+    axis_y: float  # y of the axis, mm
+    radius: float  # mm
+    x_start: float  # the axis runs from x_start to x_end, mm
+    x_end: float
+
+
+DEFAULT_ARM = Arm(axis_y=-150.0, radius=40.0, x_start=40.0, x_end=400.0)
+
+
+def arm_height(x, y, *, arm: Arm = DEFAULT_ARM):
+    """Height (mm) of the arm's surface above table points (x, y) (arrays of one shape), 0 off
+    the arm: sqrt(r^2 - (y - axis_y)^2) for |y - axis_y| < r and x_start <= x <= x_end."""
+    x, y = np.asarray(x), np.asarray(y)
+    d = np.clip(np.abs(y - arm.axis_y), 0.0, arm.radius)
+    on = (np.abs(y - arm.axis_y) < arm.radius) & (x >= arm.x_start) & (x <= arm.x_end)
+    return np.sqrt(arm.radius**2 - d**2) * on
 
 
 def tracing_path(*, n=300, fps=30.0):
@@ -190,14 +205,14 @@ def truth(scene: Scene, rotation, tip, *, hidden=None) -> Truth:
     return Truth(leds=leds, tip=np.asarray(tip, float), rotation=rotation, uv=uv, hidden=hidden)
 
 
-def _texture(layout: table_mod.FiducialLayout, mm_per_texel=0.5):
+def _texture(layout: table.FiducialLayout, mm_per_texel=0.5):
     """Table albedo texture (rows from y = +150 down to -450 mm, columns x = -150..650) with
     the fiducials: a white 80 mm margin around each black-and-white marker."""
     x0, y0, w, h = -150.0, 150.0, 800.0, 600.0
     rng = np.random.default_rng(7)
     tex = 0.35 + 0.02 * cv2.GaussianBlur(rng.standard_normal((int(h / mm_per_texel),
                                                               int(w / mm_per_texel))), (0, 0), 6)
-    aruco = cv2.aruco.getPredefinedDictionary(table_mod.ARUCO_DICT)
+    aruco = cv2.aruco.getPredefinedDictionary(table.ARUCO_DICT)
     side = int(round(layout.size / mm_per_texel))
     margin = int(round(10.0 / mm_per_texel))
     for mid, (cx, cy) in zip(layout.ids, layout.centers):

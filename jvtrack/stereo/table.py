@@ -28,9 +28,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jvtrack.calibration import camera, lm, registration, rotation
-from jvtrack.stereo import rig as rig_mod
+from jvtrack.stereo import rig
 
 ARUCO_DICT = cv2.aruco.DICT_4X4_50
+UP = (0.0, 0.0, 1.0)  # the table's normal towards the cameras, in the table frame (+Z)
 
 
 class FiducialLayout(NamedTuple):
@@ -166,7 +167,7 @@ def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT) -> Table
         T_table_left=np.linalg.inv(_matrix(x[:3], x[3:])),
         stereo_rotation_deg=float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))),
         stereo_translation=float(np.linalg.norm(rel[:3, 3] - stereo_rig.T)),
-        calibration=rig_mod.fingerprint(stereo_rig),
+        calibration=rig.fingerprint(stereo_rig),
     )
 
 
@@ -209,10 +210,10 @@ def load_transform(path, stereo_rig) -> np.ndarray:
         ) from None
     if m.shape != (4, 4):
         raise ValueError(f"{path}: T_table_left must be 4x4, got {m.shape}")
-    if fp != rig_mod.fingerprint(stereo_rig):
+    if fp != rig.fingerprint(stereo_rig):
         raise ValueError(
             f"{path}: registered with another calibration (fingerprint {fp}, this calibration "
-            f"{rig_mod.fingerprint(stereo_rig)}); run 'jvtrack stereo register' again"
+            f"{rig.fingerprint(stereo_rig)}); run 'jvtrack stereo register' again"
         )
     return m
 

@@ -1,20 +1,21 @@
-"""Tracking a stream of stereo pairs one at a time: poses, smoothing, rows and messages.
+"""Tracking a stream of stereo pairs one at a time: poses and online smoothing.
 
 ``StreamTracker`` wraps the jitted ``pipeline.step`` (one compiled function per frame size)
 and the online smoothing (``smoothing.mean_update`` / ``kalman_update``); each pair gives a
-traj.csv row (``messages.COLUMNS`` plus ``t`` and, when smoothing, ``smooth_*``) and a stream
-message (``messages.pose_message``; its tip is the smoothed one when smoothing is on).
+``TrackedPair`` of numpy values. Its traj.csv row and stream message are the pose stream's
+(``jvtrack.server.schema.pair_row`` / ``pair_message``), which sits above this package.
 """
 
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.stereo import messages, pipeline, reasons, smoothing
+from jvtrack.stereo import pipeline, smoothing
 
 SMOOTHERS = ("none", "mean", "kalman")
 
@@ -22,21 +23,25 @@ _mean_step = jax.jit(smoothing.mean_update)
 _kalman_step = jax.jit(smoothing.kalman_update)
 
 
-def pose_row(frame, t, ok, reason, tip, direction, leds, *, smoothed=None) -> dict:
-    """A traj.csv row (``messages.write_trajectory``) from one pose: leds (3, 3) red, green,
-    blue; smoothed (3,) or None (no smooth_* columns)."""
-    row = {"frame": int(frame), "ok": bool(ok), "reason": reasons.name(reason), "t": float(t)}
-    for name, vec in (("tip", tip), ("dir", direction)):
-        row.update({f"{name}_{a}": float(v) for a, v in zip("xyz", vec)})
-    for k, color in enumerate(messages.COLORS):
-        row.update({f"{color}_{a}": float(v) for a, v in zip("xyz", leds[k])})
-    if smoothed is not None:
-        row.update({c: float(v) for c, v in zip(messages.SMOOTH_COLUMNS, smoothed)})
-    return row
+class TrackedPair(NamedTuple):
+    """One pair of a stream, tracked (numpy; coordinates in the geometry's output frame)."""
+
+    frame: int  # pair index, from 0
+    t: float  # seconds since the first pair
+    ok: bool  # the pose is valid
+    reason: int  # jvtrack.stereo.reasons code (0 when ok)
+    tip: np.ndarray  # (3,) float32 per-pair tip (NaN when not ok)
+    direction: np.ndarray  # (3,) float32 unit normal T / |T| of (7.5)
+    leds: np.ndarray  # (3, 3) float32 red, green, blue LED positions
+    smoothed: np.ndarray | None  # (3,) float32 smoothed tip, or None without smoothing
 
 
 class StreamTracker:
-    """Online tracker: ``row, message = tracker(left, right, t)`` per pair."""
+    """Online tracker: ``pair = tracker(left, right, t)`` (a ``TrackedPair``) per pair.
+
+    geom: ``pipeline.make_geometry``; smooth: one of ``SMOOTHERS``; config, params: the
+    pipeline's (defaults when None); fps: the pair rate the Kalman filter assumes, Hz.
+    """
 
     def __init__(self, geom, *, smooth="none", config=None, params=None, fps=30.0):
         if smooth not in SMOOTHERS:
@@ -55,33 +60,33 @@ class StreamTracker:
             config=self.config, params=self.params,
         )
         pose = jax.tree_util.tree_map(np.asarray, pose)
-        tip, smoothed = pose.tip, None
+        smoothed = None
         if self.smooth != "none":
             if self.smooth == "mean":
                 self.sstate, sm = _mean_step(self.sstate, jnp.asarray(pose.tip), pose.ok)
             else:
                 self.sstate, sm = _kalman_step(self.sstate, jnp.asarray(pose.tip), pose.ok,
                                                self.kparams)
-            tip = smoothed = np.asarray(sm)
-        row = pose_row(self.frame, t, pose.ok, pose.reason, pose.tip, pose.direction,
-                       pose.leds, smoothed=smoothed)
-        leds = {c: pose.leds[k] for k, c in enumerate(messages.COLORS)}
-        msg = messages.pose_message(self.frame, t, pose.ok, row["reason"], tip,
-                                    pose.direction, leds)
+            smoothed = np.asarray(sm)
+        pair = TrackedPair(self.frame, float(t), bool(pose.ok), int(pose.reason), pose.tip,
+                           pose.direction, pose.leds, smoothed)
         self.frame += 1
-        return row, msg
+        return pair
 
 
-def run(pairs, geom, *, smooth="none", publish=None, progress=None, fps=None):
-    """Track an iterable of (left, right) pairs; returns the traj.csv rows. ``publish(msg)``
-    is called per pair as soon as its pose is computed; t is the wall-clock time since the
-    first pair, or ``frame / fps`` when ``fps`` is given (recorded input)."""
+def run(pairs, geom, *, smooth="none", on_pair=None, progress=None, fps=None):
+    """Track an iterable of (left, right) pairs; returns their ``TrackedPair`` list.
+
+    ``on_pair(pair)`` is called per pair as soon as its pose is computed (e.g. to publish it);
+    t is the wall-clock time since the first pair, or ``frame / fps`` when ``fps`` is given
+    (recorded input). progress: wraps the iterable (a progress bar), or None.
+    """
     tracker = StreamTracker(geom, smooth=smooth, fps=fps or 30.0)
-    rows, start = [], time.perf_counter()
+    out, start = [], time.perf_counter()
     for i, (left, right) in enumerate(pairs if progress is None else progress(pairs)):
         t = i / fps if fps else time.perf_counter() - start
-        row, msg = tracker(left, right, t)
-        rows.append(row)
-        if publish is not None:
-            publish(msg)
-    return rows
+        pair = tracker(left, right, t)
+        out.append(pair)
+        if on_pair is not None:
+            on_pair(pair)
+    return out

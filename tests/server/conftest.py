@@ -7,7 +7,7 @@ import socket
 import pytest
 
 from jvtrack.server import PoseServer
-from jvtrack.stereo.messages import pose_message
+from jvtrack.server.schema import pose_message
 
 
 def _pose(frame, *, pad=None):

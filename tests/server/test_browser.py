@@ -17,8 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jvtrack.server import serve_replay
-from jvtrack.stereo import messages
+from jvtrack.server import schema, serve_replay
 
 CHROMIUM = Path("/usr/bin/chromium")
 if not CHROMIUM.exists():
@@ -51,7 +50,7 @@ def write_circle(path, n=90, rate=30.0):
             for axis, x in zip("xyz", v):
                 row[f"{name}_{axis}"] = float(x)
         rows.append(row)
-    messages.write_trajectory(path, rows)
+    schema.write_trajectory(path, rows)
     return path
 
 
@@ -121,7 +120,7 @@ def test_poses_arrive_and_move_the_scalpel(browser, trajectory):
     pinned = json.loads((Path(__file__).parents[2] / "package.json").read_text())
     assert revision == pinned["dependencies"]["three"].split(".")[1]
     # the stream sends the smoothed tip (smooth_* columns) as tip: one of the file's
-    sent = [m["tip"] for m in messages.read_trajectory(trajectory)]
+    sent = [m["tip"] for m in schema.read_trajectory(trajectory)]
     for state in (first, later):
         assert any(np.allclose(state["lastTip"], tip) for tip in sent)
         # the drawn tip sits where the pose put it

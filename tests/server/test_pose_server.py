@@ -2,7 +2,6 @@
 token, a busy port and the static files."""
 
 import asyncio
-import copy
 import json
 import shutil
 import socket
@@ -18,9 +17,9 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from jvtrack.server import PoseServer
-from jvtrack.server.pose_server import is_loopback
-from jvtrack.server.protocol import MAX_MESSAGE_BYTES
-from jvtrack.server.scene import DEFAULT_SCENE
+from jvtrack.server.pose_server import is_loopback, token_matches
+from jvtrack.server.scene import viewer_scene
+from jvtrack.server.schema import MAX_MESSAGE_BYTES
 
 
 def ws_url(server, query=""):
@@ -226,6 +225,13 @@ def test_loopback_addresses():
         assert not is_loopback(host), host
 
 
+def test_token_comparison():
+    assert token_matches("abc", "abc")
+    assert not token_matches("abc", "abd")
+    assert not token_matches("abc", None)
+    assert not token_matches("abc", 123)
+
+
 def test_non_loopback_host_requires_a_token():
     # refused before anything is bound, so no real interface is ever opened here
     for host in ("0.0.0.0", "192.168.1.20"):
@@ -367,7 +373,7 @@ def test_pages_of_other_origins_are_refused(server):
 
 
 def test_the_scene_goes_to_clients_in_hello():
-    scene = copy.deepcopy(DEFAULT_SCENE)
+    scene = viewer_scene()
     scene["up"] = [0.0, 0.0, -1.0]
     scene["arm"]["radius"] = 25.0
     s = PoseServer(port=0, scene=scene)
@@ -380,4 +386,4 @@ def test_the_scene_goes_to_clients_in_hello():
     finally:
         s.close()
     with pytest.raises(ValueError, match="scene: up"):
-        PoseServer(port=0, scene={**DEFAULT_SCENE, "up": [0, 0, 0]})
+        PoseServer(port=0, scene={**viewer_scene(), "up": [0, 0, 0]})

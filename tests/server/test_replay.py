@@ -8,9 +8,8 @@ import time
 import pytest
 from websockets.asyncio.client import connect
 
-from jvtrack.server import serve_replay
+from jvtrack.server import schema, serve_replay
 from jvtrack.server.replay import replay_schedule
-from jvtrack.stereo import messages
 
 
 def write_traj(path, n, *, rate=None, hidden=()):
@@ -28,7 +27,7 @@ def write_traj(path, n, *, rate=None, hidden=()):
         if rate is not None:
             row["t"] = i / rate
         rows.append(row)
-    messages.write_trajectory(path, rows)
+    schema.write_trajectory(path, rows)
     return path
 
 
@@ -72,7 +71,7 @@ def test_replay_streams_the_file_at_its_rate(tmp_path):
     assert frames == sorted(set(frames))  # in file order
     # at least 19 intervals of 20 ms: the replay is paced, not sent at once
     assert got[-1][0] - got[0][0] >= 0.3
-    expected = {m["frame"]: m for m in messages.read_trajectory(path)}
+    expected = {m["frame"]: m for m in schema.read_trajectory(path)}
     for _, msg in got:
         assert msg == {"type": "pose", **expected[msg["frame"]]}
     if 5 in frames:
@@ -89,9 +88,9 @@ def test_replay_loops(tmp_path):
 
 def test_replay_without_t_uses_the_default_rate(tmp_path):
     path = write_traj(tmp_path / "traj.csv", 4)
-    offsets, pause = replay_schedule(messages.read_trajectory(path))
-    assert offsets == pytest.approx([i / messages.DEFAULT_RATE_HZ for i in range(4)])
-    assert pause == pytest.approx(1 / messages.DEFAULT_RATE_HZ)
+    offsets, pause = replay_schedule(schema.read_trajectory(path))
+    assert offsets == pytest.approx([i / schema.DEFAULT_RATE_HZ for i in range(4)])
+    assert pause == pytest.approx(1 / schema.DEFAULT_RATE_HZ)
 
 
 def test_replay_refuses_bad_files(tmp_path):
@@ -100,7 +99,7 @@ def test_replay_refuses_bad_files(tmp_path):
     empty = write_traj(tmp_path / "empty.csv", 0)
     with pytest.raises(ValueError, match="no poses"):
         serve_replay(empty, port=0)
-    poses = messages.read_trajectory(write_traj(tmp_path / "t.csv", 3, rate=10.0))
+    poses = schema.read_trajectory(write_traj(tmp_path / "t.csv", 3, rate=10.0))
     poses[2]["t"] = 0.05
     with pytest.raises(ValueError, match="t goes from 0.1 to 0.05 at frame 2"):
         replay_schedule(poses, path="t.csv")

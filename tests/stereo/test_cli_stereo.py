@@ -1,4 +1,6 @@
-"""``jvtrack stereo register | track | serve``: the file contracts and one-line errors."""
+"""``jvtrack stereo demo | register | track | serve`` (jvtrack.cli.stereo_commands and
+stereo_demo): the file contracts and one-line errors. Here, not in tests/cli, for the stereo
+session fixtures (tests/stereo/conftest.py)."""
 import csv
 import json
 import socket
@@ -8,7 +10,8 @@ import numpy as np
 import pytest
 
 from jvtrack.cli import main
-from jvtrack.stereo import messages, rig, simulate
+from jvtrack.server import schema
+from jvtrack.stereo import rig, simulate
 
 
 def _write(folder, frames):
@@ -56,7 +59,7 @@ def test_register_then_track(files, capsys):
     with open(out) as f:
         rows = list(csv.DictReader(f))
     header = list(rows[0])
-    assert tuple(header[:18]) == messages.COLUMNS
+    assert tuple(header[:18]) == schema.COLUMNS
     assert header[18:] == ["t", "smooth_x", "smooth_y", "smooth_z"]
     assert len(rows) == 6 and all(r["ok"] == "1" for r in rows)
     tip = np.array([[float(r[f"tip_{a}"]) for a in "xyz"] for r in rows])
@@ -64,8 +67,8 @@ def test_register_then_track(files, capsys):
     red = np.array([[float(r[f"red_{a}"]) for a in "xyz"] for r in rows])
     assert np.linalg.norm(red - truth.leds[:, 0], axis=-1).max() < 0.5
     assert float(rows[3]["t"]) == pytest.approx(0.1)
-    msgs = messages.read_trajectory(out)
-    assert msgs[0]["tip"] == pytest.approx([float(rows[0][c]) for c in messages.SMOOTH_COLUMNS])
+    msgs = schema.read_trajectory(out)
+    assert msgs[0]["tip"] == pytest.approx([float(rows[0][c]) for c in schema.SMOOTH_COLUMNS])
 
 
 def test_track_bad_inputs(files, capsys, tmp_path):
@@ -122,24 +125,6 @@ def test_busy_port(files, capsys, tmp_path):
         msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
                               "--port", str(port)])
         assert "not found" in msg
-
-
-def test_stream_messages_follow_the_rows(tracked, geom):
-    from jvtrack.stereo import track
-
-    _, _, lefts, rights = tracked
-    sent = []
-    rows = track.run(zip(lefts[8:14], rights[8:14]), geom, smooth="mean", publish=sent.append,
-                     fps=30.0)
-    assert [m["frame"] for m in sent] == list(range(6))
-    for row, msg in zip(rows, sent):
-        assert msg["ok"] == row["ok"]
-        if row["ok"]:
-            assert msg["tip"] == pytest.approx([row[c] for c in messages.SMOOTH_COLUMNS])
-            assert msg["leds"]["blue"] == pytest.approx([row[f"blue_{a}"] for a in "xyz"])
-        else:  # pairs 10-12 of the fixture hide the red LED in the left camera
-            assert msg["tip"] is None and msg["reason"] == "missing"
-    assert [r["ok"] for r in rows] == [True, True, False, False, False, True]
 
 
 def test_demo_contract(tmp_path, capsys):

@@ -1,9 +1,11 @@
 """``jvtrack stereo demo``: the whole chapter-7 system on the simulator, with its numbers.
 
-Steps: render a long-exposure pair and register the rig to the table (``table``); render a
-pivot recording and calibrate the tip (``pivot``); render the tracing path over the arm with
-three hidden-LED events (``simulate``); track it with ``pipeline.track_pairs`` (frames in
-memory; pairs per second from the median of timed repeats after compilation); compare with
+An application on both the stereo pipeline (``jvtrack.stereo``) and the pose stream's record
+(``jvtrack.server.schema`` writes trajectory.csv), hence beside the CLI rather than in the
+pipeline. Steps: render a long-exposure pair and register the rig to the table (``table``);
+render a pivot recording and calibrate the tip (``pivot``); render the tracing path over the arm
+with three hidden-LED events (``simulate``); track it with ``pipeline.track_sequence`` (frames
+in memory; pairs per second from the median of timed repeats after compilation); compare with
 the truth; smooth (text's mean, Kalman) and measure each one's delay; write metrics.json,
 trajectory.csv, table.json, pivot.json, two plots and a side-by-side video. mm throughout.
 """
@@ -16,16 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from jvtrack.stereo import figures, messages, pipeline, pivot, reasons, simulate, smoothing, track
-from jvtrack.stereo import table as table_mod
+from jvtrack.server import schema
+from jvtrack.stereo import figures, pipeline, pivot, reasons, simulate, smoothing, table, track
 
 WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth is wrong
 
 
 def _rows(pose, t, smoothed):
+    """traj.csv rows of a tracked sequence (``pipeline.track_sequence``'s poses)."""
     for i in range(len(t)):
-        yield track.pose_row(i, t[i], pose.ok[i], pose.reason[i], pose.tip[i],
-                             pose.direction[i], pose.leds[i], smoothed=smoothed[i])
+        yield schema.pair_row(track.TrackedPair(i, t[i], pose.ok[i], pose.reason[i],
+                                                pose.tip[i], pose.direction[i], pose.leds[i],
+                                                smoothed[i]))
 
 
 def _rms(x):
@@ -59,12 +63,12 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     fps = 30.0
 
     reg_l, reg_r = renderer.registration_pair()
-    reg = table_mod.register(scene.rig, reg_l, reg_r, layout=scene.layout)
-    table_mod.save(out / "table.json", reg, layout=scene.layout)
+    reg = table.register(scene.rig, reg_l, reg_r, layout=scene.layout)
+    table.save(out / "table.json", reg, layout=scene.layout)
     true_m = np.eye(4)
     r_l, t_l = scene.poses[0]
     true_m[:3, :3], true_m[:3, 3] = r_l.T, -r_l.T @ t_l
-    reg_err = np.linalg.norm(table_mod.apply(reg.T_table_left, [0.0, 0.0, 0.0])
+    reg_err = np.linalg.norm(table.apply(reg.T_table_left, [0.0, 0.0, 0.0])
                              - true_m[:3, 3])
     log(f"registration: {reg.left.rms:.3f} / {reg.right.rms:.3f} px rms, left camera center "
         f"{reg_err:.2f} mm from the truth")
@@ -130,7 +134,7 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
             "frame_ms": 1000.0 / fps,
         },
     }
-    messages.write_trajectory(out / "trajectory.csv", _rows(pose, t, mean_tip))
+    schema.write_trajectory(out / "trajectory.csv", _rows(pose, t, mean_tip))
     figures.plot_tip_path(out / "tip_path.png", pose.tip, truth.tip, ok, smoothed=mean_tip,
                          label=f"mean of {smoothing.TEXT_N + 1}")
     figures.plot_errors(out / "errors.png", tip_err, led_err, ok, hidden_any)
