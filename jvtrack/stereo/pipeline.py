@@ -18,10 +18,10 @@ by two windows counts once (same root pixel).
 
 Stereo: same-color blobs of the two images are matched when their symmetric epipolar distance
 (``calibration.epipolar``, undistorted pixels) is below ``epipolar_tol`` px, and triangulated
-(``calibration.triangulation.linear``, DLT on undistorted normalized coordinates: it agrees
-with cv2.triangulatePoints to 0.02 mm in the tests, and an LM refinement per point would be a
-loop per pair). Post-processing as the text says: points too far from
-the table (height outside [height_min, height_max] in the table frame; without a table,
+(``calibration.triangulation.linear``, DLT on undistorted normalized coordinates, as
+cv2.triangulatePoints, which tests/stereo/test_pipeline.py compares it with; an LM refinement
+per point would be a loop per pair). Post-processing as the text says: points too far from the
+table (height outside [height_min, height_max] in the table frame; without a table,
 depth outside [near, far] in the left camera) are removed, then points farther than
 ``max_spread`` from the candidates' average (a coordinate-wise median, robust to the outliers
 it is meant to remove) are removed; fewer than one point of some color is a failed frame
@@ -45,10 +45,8 @@ import numpy as np
 from jax import lax
 
 from jvtrack.calibration import epipolar, triangulation
-from jvtrack.kernels import blobs as blobs_k
-from jvtrack.kernels import components, filters
-from jvtrack.stereo import reasons
-from jvtrack.stereo import tip as tip_mod
+from jvtrack.kernels import blobs, components, filters
+from jvtrack.stereo import reasons, tip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,12 +183,12 @@ def _window_blobs(crops, origins, valid_windows, width, cfg, params):
         ith = jnp.where(v >= params.threshold, v, 0.0)  # (7.1)
         g = filters.gaussian_blur(ith, sigma=params.sigma, radius=cfg.blur_radius)
         labels = components.connected_components(g >= 0.5 * params.threshold)
-        b = blobs_k.blob_stats(labels, ith, crop, max_blobs=cfg.blobs_per_window,
+        b = blobs.blob_stats(labels, ith, crop, max_blobs=cfg.blobs_per_window,
                                min_area=params.min_area, max_area=params.max_area)
         ry, rx = jnp.divmod(b.root, s)
         key = (origin[0] + ry) * width + origin[1] + rx
         xy = b.center + origin[::-1].astype(jnp.float32)
-        return xy, blobs_k.main_color(b.color), b.valid & ~b.touches, key
+        return xy, blobs.main_color(b.color), b.valid & ~b.touches, key
 
     xy, color, valid, key = jax.vmap(one)(crops, origins)
     return xy, color, valid & valid_windows[:, None], key
@@ -214,7 +212,8 @@ def _acquire_origins(frames, i, cfg, params):
     c = cfg.cell
     hc, wc = h // c, w // c
     # max(R, G, B) and the cell maximum in one reduction of the uint8 frame (cells of c rows
-    # by 3c contiguous bytes): 7x faster than the channel maximum first, then the cells
+    # by 3c contiguous bytes): one pass over the frame instead of the channel maximum first,
+    # then the cells
     cells = jnp.max(image[: hc * c, : wc * c].reshape(hc, c, wc, 3 * c), axis=(1, 3))
     cells = cells.astype(jnp.float32)
     labels = components.connected_components(cells >= params.threshold).reshape(-1)
@@ -275,7 +274,7 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
     pick = jnp.argmax(of_color, axis=1)
     leds = pts[pick]
     sides = jnp.linalg.norm(leds - jnp.roll(leds, -1, axis=0), axis=-1)
-    normal_len = jnp.linalg.norm(tip_mod.normal(leds))
+    normal_len = jnp.linalg.norm(tip.normal(leds))
     degenerate = normal_len <= 1e-3 * jnp.sum(sides) ** 2
     known = state.sides_seen > 0
     geometry_bad = known & (jnp.max(jnp.abs(sides - state.sides)) > params.side_tol)
@@ -285,15 +284,15 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
         reasons.OK,
     ).astype(jnp.int32)
     ok = reason == reasons.OK
-    rot, center = tip_mod.holder_frame(leds)
-    tip = center + rot @ geom.tip_holder
+    rot, center = tip.holder_frame(leds)
+    tip_position = center + rot @ geom.tip_holder
     nan = jnp.float32(jnp.nan)
     uv_out = jnp.stack([cl.xy[il[pick]], cr.xy[ir[pick]]])
     return StereoPose(
         ok=ok,
         reason=reason,
         leds=jnp.where(ok, leds, nan),
-        tip=jnp.where(ok, tip, nan),
+        tip=jnp.where(ok, tip_position, nan),
         direction=jnp.where(ok, rot[:, 2], nan),
         rotation=jnp.where(ok, rot, nan),
         uv=jnp.where(ok, uv_out, nan),

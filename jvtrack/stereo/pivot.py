@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.stereo import tip as tip_mod
+from jvtrack.stereo import tip
 
 
 class PivotCalibration(NamedTuple):
@@ -31,7 +31,7 @@ class PivotCalibration(NamedTuple):
 @jax.jit
 def calibrate(leds, ok):
     """Pivot calibration from LEDs (T, 3, 3) [red, green, blue] with ok (T,) bool."""
-    rot, c = tip_mod.holder_frame(jnp.where(ok[:, None, None], leds, 0.0))
+    rot, c = tip.holder_frame(jnp.where(ok[:, None, None], leds, 0.0))
     w = ok.astype(leds.dtype)[:, None, None]
     a = jnp.concatenate([rot, -jnp.broadcast_to(jnp.eye(3, dtype=leds.dtype), rot.shape)], -1)
     a = jnp.where(w > 0, a, 0.0).reshape(-1, 6)

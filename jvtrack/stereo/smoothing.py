@@ -61,8 +61,10 @@ class KalmanParams(NamedTuple):
 
 
 def kalman_params(*, dt=1 / 30, q=2.0e4, r=0.2) -> KalmanParams:
-    """Defaults for a hand-held scalpel in mm at 30 pairs/s (q chosen so that the demo's
-    tracing motion is followed with under a pair of lag)."""
+    """Kalman parameters: dt the time between pairs (s), q the acceleration noise spectral
+    density (unit^2 / s^3), r the measurement noise std (unit). The defaults are for a hand-held
+    scalpel in mm at 30 pairs/s; the demo reports the delay they give (metrics.json,
+    ``smoothing.kalman_delay_frames``)."""
     return KalmanParams(jnp.float32(dt), jnp.float32(q), jnp.float32(r))
 
 
