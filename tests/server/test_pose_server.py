@@ -2,7 +2,6 @@
 token, a busy port and the static files."""
 
 import asyncio
-import copy
 import json
 import shutil
 import socket
@@ -18,9 +17,9 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from jvtrack.server import PoseServer
-from jvtrack.server.pose_server import is_loopback
-from jvtrack.server.protocol import MAX_MESSAGE_BYTES
-from jvtrack.server.scene import DEFAULT_SCENE
+from jvtrack.server.pose_server import is_loopback, token_matches
+from jvtrack.server.scene import viewer_scene
+from jvtrack.server.schema import MAX_MESSAGE_BYTES
 
 
 def ws_url(server, query=""):
@@ -226,6 +225,13 @@ def test_loopback_addresses():
         assert not is_loopback(host), host
 
 
+def test_token_comparison():
+    assert token_matches("abc", "abc")
+    assert not token_matches("abc", "abd")
+    assert not token_matches("abc", None)
+    assert not token_matches("abc", 123)
+
+
 def test_non_loopback_host_requires_a_token():
     # refused before anything is bound, so no real interface is ever opened here
     for host in ("0.0.0.0", "192.168.1.20"):
@@ -309,12 +315,13 @@ def test_static_files(server):
         assert r.headers["Content-Type"].startswith("text/html")
         page = r.read().decode()
     assert "viewer.js" in page and "importmap" in page
-    for path in ("/viewer.js", "/three/three.module.js", "/three/three.core.js",
-                 "/three/addons/controls/OrbitControls.js", "/three/addons/webxr/ARButton.js"):
+    for path in ("/viewer.js", "/vendor/three/three.module.js", "/vendor/three/three.core.js",
+                 "/vendor/three/addons/controls/OrbitControls.js",
+                 "/vendor/three/addons/webxr/ARButton.js"):
         with urllib.request.urlopen(base + path) as r:
             assert r.headers["Content-Type"].startswith("text/javascript"), path
             assert len(r.read()) > 1000, path
-    with urllib.request.urlopen(base + "/three/LICENSE") as r:
+    with urllib.request.urlopen(base + "/vendor/three/LICENSE") as r:
         assert "MIT License" in r.read().decode()
     for path in ("/nothing", "/../pyproject.toml", "/%2e%2e/setup.py", "/static/index.html"):
         with pytest.raises(urllib.error.HTTPError) as e:
@@ -366,7 +373,7 @@ def test_pages_of_other_origins_are_refused(server):
 
 
 def test_the_scene_goes_to_clients_in_hello():
-    scene = copy.deepcopy(DEFAULT_SCENE)
+    scene = viewer_scene()
     scene["up"] = [0.0, 0.0, -1.0]
     scene["arm"]["radius"] = 25.0
     s = PoseServer(port=0, scene=scene)
@@ -379,4 +386,4 @@ def test_the_scene_goes_to_clients_in_hello():
     finally:
         s.close()
     with pytest.raises(ValueError, match="scene: up"):
-        PoseServer(port=0, scene={**DEFAULT_SCENE, "up": [0, 0, 0]})
+        PoseServer(port=0, scene={**viewer_scene(), "up": [0, 0, 0]})
