@@ -9,7 +9,7 @@ sequence, over all sequences and per attribute group.
 Default: the 19 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
 jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF (in opencv-contrib; see
 benchmarks/README.md), all three protocols. ``--vote`` adds the vote tracker with a variant's
-overrides (as in benchmarks/vote_scale.py, e.g. ``--vote anchored:anchor=0.5,redetect=3``),
+overrides (as in benchmarks/vote_scale.py, e.g. ``--vote fw6:filter_weight=6``),
 named ``vote:NAME``, and ``--color`` the color tracker with a variant's (``--color
 slow:size_rate=0.5``), named ``color:NAME`` (benchmarks/tracker_variants.py). Prints one line
 per sequence as it is done, then the mean AUC (each sequence weighs the same) per method and

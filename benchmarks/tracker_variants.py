@@ -2,7 +2,7 @@
 
 KEY is a field of the tracker's static config (e.g. :class:`~jvtrack.trackers.vote.VoteConfig`)
 or a name of its numeric params (e.g. ``VoteParams``); VALUE a number, or numbers joined by
-``/`` for a tuple (``map_scales=0.9/1/1.1``). ``NAME`` alone names one of a benchmark's preset
+``/`` for a tuple (``filter_scales=0.9/1/1.1``). ``NAME`` alone names one of a benchmark's preset
 variants. Used by benchmarks/vote_scale.py (``--variant``) and benchmarks/robustness.py
 (``--vote``, ``--color``).
 """

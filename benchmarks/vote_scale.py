@@ -6,8 +6,7 @@
 Default: the 19 shared sequences (``../shared/data/tracking``, "the six", and
 ``../shared/data/train``), every variant of :data:`VARIANTS` (``default``: the current
 defaults; ``chapter5``: chapter 5's observations alone, without the correlation filter, the
-defaults before it; the others: chapter 5's opt-in scale observations of
-:mod:`jvtrack.trackers.vote` with a looser scale prior), each tracked by
+defaults before it; ``loose``: chapter 5 alone with a looser scale prior), each tracked by
 :func:`jvtrack.track_many` from the first ground-truth box (OPE). Prints per sequence and
 variant the OPE AUC and the size error, the mean
 ``|log(box area / true area)|`` over the frames with valid ground truth, and its signed mean
@@ -39,7 +38,6 @@ from jvtrack.trackers import vote
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 SCALE = ("vot14_car", "David", "Soccer", "vot14_ball")
 MARGIN = 0.02  # an AUC change larger than this counts as a gain / loss
-MAPS = (0.9, 0.95, 1.0, 1.05, 1.1)  # isotropic scales of the scale-aware confidence maps
 # chapter 5's observations only, without the correlation filter, and the scale prior of before
 CHAPTER5 = dict(appearance=False, scale_floor=0.02)
 LOOSE = dict(CHAPTER5, temperature=0.03, scale_floor=0.04)  # a prior the likelihood can overcome
@@ -47,10 +45,6 @@ VARIANTS = {  # docs/decisions.md, "Vote tracker: following scale", "a correlati
     "default": {},
     "chapter5": dict(CHAPTER5),
     "loose": dict(LOOSE),
-    "votes": dict(scale_votes=True, scale_vote_weight=0.5, **LOOSE),
-    "maps": dict(map_scales=MAPS, **LOOSE),
-    "maps+votes": dict(map_scales=MAPS, scale_votes=True, scale_vote_weight=0.5, **LOOSE),
-    "maps+votes1": dict(map_scales=MAPS, scale_votes=True, scale_vote_weight=1.0, **LOOSE),
 }
 
 

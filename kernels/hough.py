@@ -10,12 +10,6 @@ seen when the codebook was learned, so the pixel votes for the center ``p - offs
 The Gaussian-weighted score of a candidate ``u_i`` sums the votes of its neighbours ``u_k``
 with weights ``w(u_k) = exp(-|u_k - u_i|^2 / (2 sigma^2))`` (5.5, 5.6); the center estimate is
 its arg max (5.4). Votes that fall outside the window are dropped.
-
-Scale-space voting (as in implicit shape models; not in the text): with the codebook
-displacements in box units, a pixel votes for ``p - (s_x dx_k, s_y dy_k)`` at the per-axis box
-scale ``(s_x, s_y)``; :func:`scale_scores` gives the Gaussian-weighted score of one center for
-every scale pair, so the scale whose votes gather best at the center can be read off the
-target's geometry (the votes), not from where the confidence fades.
 """
 from __future__ import annotations
 
@@ -76,44 +70,6 @@ def gaussian_scores(votes, *, sigma, radius: int):
     return separable_filter(votes, gaussian_kernel1d(sigma, radius=radius), border="constant")
 
 
-def scale_scores(weights, center, *, offsets, scales, sigma):
-    """Gaussian-weighted votes for one center at every per-axis scale pair (scale-space 5.3-5.6).
-
-    ``score[i, j] = sum_p sum_k weights[p, k] exp(-|p - center - (sx_i dx_k, sy_j dy_k)|^2 /
-    (2 sigma^2))``: entry ``k`` of a pixel votes for the center at its displacement scaled by
-    ``(scales[i], scales[j])``, at sub-pixel precision (no rounding of the scaled offsets), and
-    the votes are weighted by a Gaussian of their distance to ``center`` (5.5, 5.6; the full
-    Gaussian, unnormalized). Computed as two contractions (x, then y), the Gaussian being
-    separable.
-
-    Args:
-      weights: (H, W, K) float vote weight of each pixel for each codebook entry.
-      center: (2,) float (x, y) px; may be traced.
-      offsets: (K, 2) float ``(dx, dy)`` displacements pixel - center at scale 1, px (static or
-        traced).
-      scales: static sequence of S per-axis scale factors.
-      sigma: () float > 0, px; may be traced.
-    Returns:
-      (S, S) float32 indexed ``[i (s_x), j (s_y)]``.
-    """
-    weights = jnp.asarray(weights, jnp.float32)
-    offsets = jnp.asarray(offsets, jnp.float32)
-    if weights.ndim != 3 or offsets.shape != (weights.shape[2], 2):
-        raise ValueError(f"scale_scores: weights (H, W, K) and offsets (K, 2) needed, got "
-                         f"{weights.shape} and {offsets.shape}")
-    h, w, _ = weights.shape
-    s = jnp.asarray(scales, jnp.float32)
-    center = jnp.asarray(center, jnp.float32)
-    inv = 1.0 / (2.0 * jnp.asarray(sigma, jnp.float32) ** 2)
-    # (S, W, K) and (S, H, K): Gaussian of each column / row about each scaled vote target
-    gx = jnp.exp(-inv * (jnp.arange(w, dtype=jnp.float32)[None, :, None] - center[0]
-                         - s[:, None, None] * offsets[None, None, :, 0]) ** 2)
-    gy = jnp.exp(-inv * (jnp.arange(h, dtype=jnp.float32)[None, :, None] - center[1]
-                         - s[:, None, None] * offsets[None, None, :, 1]) ** 2)
-    rows = jnp.einsum("yxk,ixk->iyk", weights, gx)  # (S, H, K)
-    return jnp.einsum("iyk,jyk->ij", rows, gy)
-
-
 def peak(scores) -> VotePeak:
     """The arg max of a (H, W) score map (first in raster order on ties) (5.4)."""
     scores = jnp.asarray(scores, jnp.float32)
@@ -122,4 +78,4 @@ def peak(scores) -> VotePeak:
     return VotePeak(center=jnp.stack([x, y]).astype(jnp.float32), score=scores.reshape(-1)[flat])
 
 
-__all__ = ["VotePeak", "gaussian_scores", "peak", "scale_scores", "vote_map"]
+__all__ = ["VotePeak", "gaussian_scores", "peak", "vote_map"]

@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
-import numpy as np
 
 from jvtrack.kernels.integral import box_sums, integral_image
 
@@ -157,7 +156,6 @@ def map_search(
     surround: float = 2.0**0.5,
     center_log_likelihood=None,
     scale_log_likelihood=None,
-    map_scales=None,
 ) -> SearchResult:
     """Maximum a posteriori center and per-axis scale (5.9).
 
@@ -170,14 +168,8 @@ def map_search(
     None), and likewise ``+ L_s(scale)`` for an optional ``scale_log_likelihood``. Ties go to
     the first candidate (centers major, then s_x, then s_y).
 
-    With ``map_scales`` the confidence is a stack of maps, map ``g`` computed with the model's
-    geometry at the isotropic scale ``map_scales[g]`` (the vote tracker: codebook displacements
-    and spread times that scale); a candidate is scored on the map whose scale is nearest (in
-    log) to ``sqrt(s_x s_y)``, so each candidate size is judged by where the model expects the
-    target's parts at that size, not at the previous size.
-
     Args:
-      confidence: (H, W) float confidence map (5.8), window px; (G, H, W) with ``map_scales``.
+      confidence: (H, W) float confidence map (5.8), window px.
       valid: (4,) int ``[x0, y0, x1, y1]`` rectangle of the pixels that count (in the image).
       prev_center: (2,) float previous (x, y) center, px of the same window.
       prev_size: (2,) float previous (w, h), px.
@@ -190,17 +182,14 @@ def map_search(
       center_log_likelihood: optional (M,) float log-likelihood of each candidate center (e.g. of
         the center votes, 5.3-5.6); may be traced.
       scale_log_likelihood: optional (S, S) float log-likelihood of each per-axis scale pair
-        ``[i (s_x), j (s_y)]`` from a second observation of the scale (e.g. scale-space votes,
-        :func:`jvtrack.kernels.hough.scale_scores`); may be traced.
-      map_scales: static sequence of G scales of the maps in ``confidence`` (None: one map).
+        ``[i (s_x), j (s_y)]`` from a second observation of the scale (e.g. the vote tracker's
+        correlation filter); may be traced.
     Returns:
       :class:`SearchResult`.
     """
     confidence = jnp.asarray(confidence, jnp.float32)
-    maps = 1 if map_scales is None else len(map_scales)
-    if confidence.shape[:-2] != (() if map_scales is None else (maps,)) or confidence.ndim < 2:
-        want = "(H, W)" if map_scales is None else f"({maps}, H, W)"
-        raise ValueError(f"map_search: confidence must be {want}, got {confidence.shape}")
+    if confidence.ndim != 2:
+        raise ValueError(f"map_search: confidence must be (H, W), got {confidence.shape}")
     if jnp.shape(valid) != (4,):
         raise ValueError(
             f"map_search: valid must be a (4,) rectangle, got shape {jnp.shape(valid)}"
@@ -225,19 +214,7 @@ def map_search(
     pairs = jnp.stack([sx.reshape(-1), sy.reshape(-1)], axis=1)  # (S^2, 2)
     sizes = pairs * prev_size
     scored = sizes * jnp.asarray(core, jnp.float32)
-    if map_scales is None:
-        likelihood = surround_contrast(confidence, valid, centers, scored, surround=surround)
-    else:  # each scale pair on the map nearest its isotropic scale (static index sets)
-        iso = 0.5 * np.log(np.asarray(np.meshgrid(scales, scales, indexing="ij"))).sum(0)
-        nearest = np.argmin(np.abs(iso.reshape(-1, 1) - np.log(map_scales)[None]), axis=1)
-        parts, order = [], []
-        for g in range(maps):
-            idx = np.flatnonzero(nearest == g)
-            if idx.size:
-                parts.append(surround_contrast(confidence[g], valid, centers, scored[idx],
-                                               surround=surround))
-                order.append(idx)
-        likelihood = jnp.concatenate(parts, axis=1)[:, np.argsort(np.concatenate(order))]
+    likelihood = surround_contrast(confidence, valid, centers, scored, surround=surround)
     # (M, S^2)
     zc = (centers - prev_center - motion.mean[:2]) / motion.std[:2]  # (M, 2)
     zs = (pairs - 1.0 - motion.mean[2:]) / motion.std[2:]  # (S^2, 2)

@@ -289,24 +289,19 @@ def test_center_log_likelihood_is_added_per_center(problem):
         )
 
 
-def test_scale_log_likelihood_and_map_stack_match_brute_force(problem):
-    """With ``map_scales`` each scale pair is scored on the map nearest its isotropic scale; a
-    scale log-likelihood adds per pair (brute force over every candidate)."""
+def test_scale_log_likelihood_is_added_per_scale_pair(problem):
+    """A second observation of the scale adds its log-likelihood to every center at that scale
+    pair ``[i (s_x), j (s_y)]`` (brute force over every candidate)."""
     conf, valid, c0, s0, centers = problem
     rng = np.random.default_rng(2)
-    map_scales = (0.9, 1.0, 1.1)
-    stack = np.stack([conf, conf + 0.3 * rng.standard_normal(conf.shape),
-                      np.roll(conf, 2, axis=1)]).astype(np.float32)
     extra = rng.uniform(-2.0, 0.0, (len(SCALES), len(SCALES))).astype(np.float32)
     motion = ss.Motion(jnp.zeros(4), jnp.array([3.0, 3.0, 0.1, 0.1]))
-    got = jax.jit(functools.partial(ss.map_search, scales=SCALES, map_scales=map_scales))(
-        stack, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0, centers=centers,
-        motion=motion, temperature=0.5, scale_log_likelihood=extra)
+    got = SEARCH(conf, valid=ss.valid_rectangle(valid), prev_center=c0, prev_size=s0,
+                 centers=centers, motion=motion, temperature=0.5, scale_log_likelihood=extra)
     best = (-np.inf, None)
     for cx, cy in centers:
         for (i, sx), (j, sy) in itertools.product(enumerate(SCALES), enumerate(SCALES)):
-            g = int(np.argmin(np.abs(0.5 * np.log(sx * sy) - np.log(map_scales))))
-            lik = _contrast(stack[g], valid, cx, cy, s0[0] * sx, s0[1] * sy, SURROUND)
+            lik = _contrast(conf, valid, cx, cy, s0[0] * sx, s0[1] * sy, SURROUND)
             z = np.array([cx - c0[0], cy - c0[1], sx - 1, sy - 1]) / np.asarray(motion.std)
             post = lik / 0.5 - 0.5 * np.sum(z**2) + extra[i, j]
             if post > best[0]:
@@ -319,4 +314,4 @@ def test_scale_log_likelihood_and_map_stack_match_brute_force(problem):
     with pytest.raises(ValueError, match="scale_log_likelihood must be"):
         ss.map_search(conf, scale_log_likelihood=np.zeros(3), **kw)
     with pytest.raises(ValueError, match="confidence must be"):
-        ss.map_search(conf, map_scales=map_scales, **kw)
+        ss.map_search(np.stack([conf, conf]), **kw)

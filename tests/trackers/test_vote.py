@@ -12,7 +12,9 @@ import pytest
 
 from jvtrack import evaluation, sequences, synthetic
 from jvtrack.kernels import boxes as box_geometry
+from jvtrack.kernels import hough
 from jvtrack.trackers import driver, get_tracker, trackability, vote
+from jvtrack.trackers.vote import voting, window
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 TRACKER = get_tracker("vote")
@@ -79,7 +81,7 @@ def test_init_history_matches_step_coordinates(small):
     state = JIT_INIT(seq.frames[0], box, hw, TRACKER.default_params())
     center, size = state.history[-1, :2], state.history[-1, 2:]
     unmoved = box_geometry.points_to_image(
-        vote._window_center(CFG)[None], vote._window_box(box, CFG), out_hw=(CFG.window, CFG.window)
+        window.center(CFG)[None], window.image_box(box, CFG), out_hw=(CFG.window, CFG.window)
     )[0]
     np.testing.assert_allclose(np.asarray(center), np.asarray(unmoved), atol=1e-4)
     np.testing.assert_allclose(
@@ -120,10 +122,10 @@ def test_vote_log_likelihood_hand_computed():
     window), floored at 1e-3 of the peak."""
     scores = np.zeros((6, 8), np.float32)
     scores[3, 5], scores[2, 4], scores[0, 7] = 2.0, 1.0, 0.5
-    peak = vote.hough.peak(scores)
+    peak = hough.peak(scores)
     centers = jnp.asarray([[5.0, 3.0], [4.2, 1.8], [1.0, 1.0], [9.0, -2.0]], jnp.float32)
     params = TRACKER.default_params(vote_weight=0.5)
-    got = vote._vote_log_likelihood(jnp.asarray(scores), peak, centers, params)
+    got = voting.log_likelihood(jnp.asarray(scores), peak, centers, params)
     want = 0.5 * np.log([1.0, 0.5, 1e-3, 0.25])  # the last one clipped to pixel (7, 0)
     np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5)
 

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 
 from jvtrack.kernels import boxes as box_geometry
-from jvtrack.kernels import cells, correlation_filter
+from jvtrack.kernels import correlation_filter
 from jvtrack.kernels.color_space import rgb_bin_index
 from jvtrack.trackers import vote
+from jvtrack.trackers.vote import appearance, cells, model, window
 
 CFG = dataclasses.replace(vote.DEFAULT, appearance=False)  # chapter 5's observations only
 G = cells.fine_levels(base=CFG.base, depth=CFG.depth)  # fine HSV levels per axis
@@ -28,7 +29,6 @@ RED, GREEN, BLUE, YELLOW, GRAY, PURPLE = ([220, 30, 30], [0, 160, 0], [30, 30, 2
 INIT = jax.jit(vote.init, static_argnames="config")
 STEP = jax.jit(vote.step, static_argnames="config")  # params traced: one compilation
 WINDOW_PX = CFG.window_ratio * 20.0 / CFG.window  # image px per window px
-ANCHORED = dataclasses.replace(CFG, anchor=0.5)
 
 
 def _bin(rgb):
@@ -52,7 +52,7 @@ def first():
     return INIT(_frame(), BOX, HW, config=CFG, params=vote.default_params())
 
 
-def test_performance_and_trust_by_hand(first):
+def test_performance_and_trust_by_hand():
     """Eq. 5.10 and 5.7 on hand-made counts: old target red 100, blue 50 (both unique: no
     background votes), background green 1000. New target red 60, blue 0:
     Lambda = (min(100, 60) + min(50, 0)) / 150 = 0.4; trust ratios (n_old + 1) / (n_new + 1):
@@ -66,14 +66,13 @@ def test_performance_and_trust_by_hand(first):
                               depth=CFG.depth, theta_u=params.theta_u,
                               min_count=params.min_count)
     cell_red, cell_blue = int(table.cell_of_bin[R]), int(table.cell_of_bin[B])
-    lam_of = jax.jit(vote._lambda, static_argnames="config")
-    untrusted_of = jax.jit(vote._untrusted, static_argnames="config")
-    state = first._replace(target=jnp.asarray(old_t))  # the anchor is off in CFG
+    lam_of = jax.jit(model.performance, static_argnames="config")
+    untrusted_of = jax.jit(model.untrusted, static_argnames="config")
     for new_red, lam, dropped in ((60.0, 0.4, [cell_blue]),
                                   (400.0, 100 / 150, sorted([cell_red, cell_blue]))):
         new_t = np.zeros(f, np.float32)
         new_t[R] = new_red
-        got = lam_of(table, state, jnp.asarray(new_t), CFG, params)
+        got = lam_of(table, jnp.asarray(old_t), jnp.asarray(new_t), CFG, params)
         untrusted = untrusted_of(table, jnp.asarray(new_t), CFG, params)
         assert float(got) == pytest.approx(lam, abs=1e-6)
         assert np.flatnonzero(np.asarray(untrusted)).tolist() == dropped
@@ -90,7 +89,7 @@ def test_intersection_by_hand():
     ref[R], ref[B], new[near_red], new[B] = 10.0, 5.0, 4.0, 20.0
     mask = np.zeros(f, bool)
     mask[[R, B, near_red]] = True
-    got = jax.jit(vote._intersection, static_argnames="config")
+    got = jax.jit(model.intersection, static_argnames="config")
     assert float(got(ref, new, mask, CFG)) == pytest.approx(0.6, abs=1e-6)
     mask[near_red] = False
     assert float(got(ref, new, mask, CFG)) == pytest.approx(5 / 15, abs=1e-6)
@@ -136,40 +135,6 @@ def test_occluded_frame_keeps_the_model(first):
     np.testing.assert_array_equal(np.asarray(out.box[2:]), np.asarray(BOX[2:]))
 
 
-def test_anchor_stops_a_model_that_drifted(first):
-    """A running model that has drifted onto other colors (here: learned from a yellow square)
-    keeps the first frame's red model as its anchor. On a yellow frame the running Lambda is
-    high, the anchor's Lambda_0 is 0: with ``anchor`` > 0 Lambda = min(Lambda, Lambda_0 **
-    anchor) = 0, so the frame is lost and the model is not updated; with ``anchor`` = 0 (the
-    rule off) Lambda is the running one and the model learns the frame (5.11). The anchor itself
-    never changes."""
-    frame = np.asarray(_frame()).copy()
-    frame[50:70, 50:70] = YELLOW
-    frame = jnp.asarray(frame)
-    drifted = INIT(frame, BOX, HW, config=CFG, params=vote.default_params())
-    # and a hand-set blue background count the frame does not hold (new count 0)
-    drifted = drifted._replace(anchor=first.anchor, background=drifted.background.at[B].set(40.0))
-    assert float(first.anchor[R]) > 0 and float(first.anchor[Y]) == 0
-    off, out_off = STEP(drifted, frame, HW, config=CFG, params=vote.default_params())
-    assert float(out_off.score) > 0.9 and not bool(out_off.lost)
-    on, out_on = STEP(drifted, frame, HW, config=ANCHORED, params=vote.default_params())
-    assert float(out_on.score) == 0.0 and bool(out_on.lost)
-    for name in ("target", "background", "codebook", "vote_ref", "anchor"):
-        np.testing.assert_array_equal(np.asarray(getattr(on, name)),
-                                      np.asarray(getattr(drifted, name)), err_msg=name)
-    np.testing.assert_array_equal(np.asarray(off.anchor), np.asarray(first.anchor))
-    rate = float(out_off.score) ** 2  # learn_power 2
-    assert float(off.background[B]) == pytest.approx((1 - rate) * 40.0, rel=1e-4)
-
-
-def test_anchor_keeps_lambda_on_the_target(first):
-    """On the first frame's own target, Lambda_0 is 1, so the anchor leaves Lambda as it is."""
-    on_target = _frame(dx=2)
-    _, plain = STEP(first, on_target, HW, config=CFG, params=vote.default_params())
-    _, anchored = STEP(first, on_target, HW, config=ANCHORED, params=vote.default_params())
-    assert float(anchored.score) == pytest.approx(float(plain.score), abs=1e-6)
-
-
 def test_vote_gate_theta_v(first):
     """The target moves 6 image px = 10.3 window px. With the vote trusted (vote >= theta_v)
     the search is centered on the vote peak and the box follows; with theta_v above the vote
@@ -184,55 +149,6 @@ def test_vote_gate_theta_v(first):
     assert float(gated.vote) == pytest.approx(float(trusted.vote), rel=1e-5)
     move = np.abs(np.asarray(gated.box[:2]) - np.asarray(first.box[:2]))
     assert np.all(move <= CFG.search_radius * WINDOW_PX + 1e-3)
-
-
-def test_redetection_brings_the_box_back(first):
-    """4.2.5: the target is hidden (lost), then reappears 45 px to the left, outside the search
-    window (2.8 x 20 = 56 px around x = 60) but inside the re-detection window (3 x 56 px).
-    Without re-detection the box stays where it was; with it the box moves onto the target
-    (size kept) and the frame is tracked, not lost. While the vote finds nothing trusted the
-    state is left as it is."""
-    params = vote.default_params()
-    hidden = _frame(occluded_columns=20)
-    moved = _frame(dx=-45)
-    for redetect in (1, 3):
-        cfg = dataclasses.replace(CFG, redetect=redetect)
-        lost_state, out = STEP(first, hidden, HW, config=cfg, params=params)
-        assert bool(out.lost) and bool(lost_state.lost)
-        _, out = STEP(lost_state, moved, HW, config=cfg, params=params)
-        if redetect == 1:
-            assert float(out.box[0]) > 40.0  # never saw it
-        else:
-            assert abs(float(out.box[0]) - 5.0) < 2.0 and abs(float(out.box[1]) - 50.0) < 2.0
-            np.testing.assert_allclose(np.asarray(out.box[2:]), [20.0, 20.0], atol=1.0)
-            assert not bool(out.lost)
-    again, _ = STEP(lost_state, hidden, HW, config=cfg, params=params)
-    kept = vote._redetect(lost_state, vote._table(lost_state, cfg, params), hidden, HW, cfg,
-                          params)
-    for a, b in zip(jax.tree.leaves(kept), jax.tree.leaves(lost_state)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    assert bool(again.lost)
-
-
-def test_redetection_ignores_a_smaller_lookalike(first):
-    """A red 10 x 10 px square 45 px to the left while the target is hidden: its votes clear
-    theta_v = 0.2 (measured 0.23 of the reference peak), but a box there holds a quarter of the
-    model's red (Lambda measured 0.22 < occlusion 0.3), so re-detection does not move the box
-    onto it."""
-    params = vote.default_params()
-    cfg = dataclasses.replace(CFG, redetect=3)
-    lost_state, _ = STEP(first, _frame(occluded_columns=20), HW, config=cfg, params=params)
-    f = np.asarray(_frame(occluded_columns=20)).copy()
-    f[55:65, 10:20] = RED
-    table = vote._table(lost_state, cfg, params)
-    kept = vote._redetect(lost_state, table, jnp.asarray(f), HW, cfg, params)
-    np.testing.assert_array_equal(np.asarray(kept.box), np.asarray(lost_state.box))
-    # the gate that stops it is the box's Lambda, not the vote: a wide vote does peak there
-    wide = dataclasses.replace(cfg, window=cfg.window * 3, window_ratio=cfg.window_ratio * 3)
-    bins, inside, _ = vote._observe(jnp.asarray(f), lost_state.box, HW, wide)
-    scores = vote._vote_scores(vote._vote_weights(vote._maps(lost_state, bins, inside, wide,
-                                                             params, table)), wide, params)
-    assert float(jnp.max(scores)) >= float(params.theta_v * lost_state.vote_ref)
 
 
 FILTERED = vote.DEFAULT
@@ -254,12 +170,13 @@ def test_filter_learns_at_its_rate_and_not_while_lost(first_filtered):
         params = vote.default_params(filter_rate=rate)
         new, out = STEP(state, frame, HW, config=FILTERED, params=params)
         assert not bool(out.lost)
-        wbox = vote._window_box(state.box, FILTERED)
+        wbox = window.image_box(state.box, FILTERED)
         center = box_geometry.points_to_window(box_geometry.center(out.box)[None], wbox,
                                                out_hw=(CFG.window, CFG.window))[0]
-        _, inside, feats = vote._observe(frame, state.box, HW, FILTERED)
+        rgb, inside = window.crop(frame, state.box, HW, FILTERED)
+        feats = appearance.features(rgb, FILTERED)
         size = out.box[2:] / state.box[2:] * FILTERED.box_px
-        learned = vote._train_filter(feats, inside, center, size, FILTERED, params)
+        learned = appearance.train(feats, inside, center, size, FILTERED, params)
         want = correlation_filter.blend(state.appearance, learned, rate)
         for got, ref in zip(new.appearance, want):
             scale = float(jnp.max(jnp.abs(ref)))

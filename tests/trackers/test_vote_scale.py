@@ -1,9 +1,5 @@
-"""The vote tracker follows a target that grows by 2x and shrinks back: by default with the
-correlation filter's scale observation, and with chapter 5's opt-in scale observations (5.9)
-without the filter (docs/decisions.md, "Vote tracker: following scale", "a correlation
-filter")."""
-
-import dataclasses
+"""The vote tracker follows a target that grows by 2x and shrinks back, with the correlation
+filter's scale observation in 5.9 (decision record: "Vote tracker: a correlation filter")."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -12,11 +8,10 @@ import pytest
 from jvtrack import evaluation
 from jvtrack.trackers import driver, vote
 
-# tracked / frozen mean |log(area / true area)| and AUC: (opt-in observations, the default)
-SIZE_ERROR_RATIO = {"observations": 0.15, "default": 0.35}  # measured 0.070, 0.290
-AUC = {"observations": 0.85, "default": 0.77}  # measured 0.921, 0.810
-# box / true side at the largest size (a frozen box: 0.5); measured 0.974, 0.777
-MID_SIDE = {"observations": 0.8, "default": 0.72}
+# tracked / frozen mean |log(area / true area)| and AUC at the defaults
+SIZE_ERROR_RATIO = 0.35  # measured 0.290
+AUC = 0.77  # measured 0.810
+MID_SIDE = 0.72  # box / true side at the largest size (a frozen box: 0.5); measured 0.777
 
 
 def growing_target(num_frames: int = 61, *, height: int = 120, width: int = 160, seed: int = 0):
@@ -58,42 +53,23 @@ def _size_error(pred, gt):
     return float(np.mean(np.abs(np.log(pred[:, 2] * pred[:, 3] / (gt[:, 2] * gt[:, 3])))))
 
 
-# the opt-in scale observations (benchmarks/vote_scale.py "maps+votes"; not the default, see
-# docs/decisions.md): scale-aware confidence maps, scale-space votes, a looser scale prior
-SETUPS = {
-    # without the filter, chapter 5's two scale observations (benchmarks/vote_scale.py
-    # "maps+votes") with a looser scale prior
-    "observations": (dataclasses.replace(vote.DEFAULT, appearance=False,
-                                         map_scales=(0.9, 0.95, 1.0, 1.05, 1.1), scale_votes=True),
-                     vote.default_params(scale_vote_weight=0.5, temperature=0.03)),
-    "default": (vote.DEFAULT, vote.default_params()),
-}
-
-
-@pytest.fixture(scope="module", params=list(SETUPS))
-def run(request):
-    config, params = SETUPS[request.param]
+@pytest.fixture(scope="module")
+def run():
     frames, gt = growing_target()
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     out = driver.track_sequence(vote.TRACKER, frames, gt[0].astype(np.float32),
-                                jnp.int32(len(frames)), hw, config=config, params=params)
-    return request.param, gt, np.concatenate([gt[:1], np.asarray(out.box, np.float64)])
+                                jnp.int32(len(frames)), hw, config=vote.DEFAULT,
+                                params=vote.default_params())
+    return gt, np.concatenate([gt[:1], np.asarray(out.box, np.float64)])
 
 
 def test_scale_search_follows_growth_and_shrinkage(run):
-    name, gt, pred = run
+    gt, pred = run
     frozen = np.tile(gt[:1], (len(gt), 1))
     ratio = _size_error(pred, gt) / _size_error(frozen, gt)
     auc = float(evaluation.sequence_metrics(pred, gt).auc)
-    assert ratio < SIZE_ERROR_RATIO[name], ratio
+    assert ratio < SIZE_ERROR_RATIO, ratio
     mid, end = len(gt) // 2, len(gt) - 1
-    assert MID_SIDE[name] < pred[mid, 2] / gt[mid, 2] < 1.25, (pred[mid], gt[mid])  # grown to 2x
+    assert MID_SIDE < pred[mid, 2] / gt[mid, 2] < 1.25, (pred[mid], gt[mid])  # grown to 2x
     assert 0.8 < pred[end, 2] / gt[end, 2] < 1.25, (pred[end], gt[end])  # and back
-    assert auc > AUC[name], auc
-
-
-def test_map_scales_are_checked():
-    with pytest.raises(ValueError, match="map_scales"):
-        vote.VoteConfig(map_scales=(1.0, 0.0))
-    with pytest.raises(ValueError, match="map_scales"):
-        vote.VoteConfig(map_scales=())
+    assert auc > AUC, auc

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack.kernels import cells
+from jvtrack.trackers.vote import cells
 
 
 def _recursive_reference(t, b, *, base, depth, theta_u, min_count):

@@ -1,4 +1,4 @@
-"""Non-uniform cells of a descriptor space (dissertation 5.1, 5.2), with fixed shapes.
+"""Non-uniform cells of the descriptor space (5.1, 5.2; section 5.2.1), with fixed shapes.
 
 The dissertation builds the cells by recursion: start from a ``base^3`` grid of the (3-D)
 descriptor space; compute each cell's uniqueness
@@ -16,7 +16,7 @@ result is a lookup table fine bin -> cell.
 Cells are numbered by *slots*: level ``l`` holds ``(base * 2**l)^3`` slots, starting after the
 slots of the coarser levels; within a level a slot is the flat index ``(i0 * g + i1) * g + i2``
 of the cell on that level's ``g^3`` grid. Only the cells of the partition (``leaf``) are used by
-the trackers; the other slots hold the pooled counts of their blocks.
+the tracker; the other slots hold the pooled counts of their blocks.
 
 Empty cells (no descriptors; ``d`` is 0 / 0) inherit the uniqueness of their parent cell (a
 reading the text leaves open: a split makes a cell's empty parts neither more nor less unique
