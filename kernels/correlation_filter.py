@@ -55,8 +55,8 @@ def features(rgb, *, orientations: int = 6, cell: int = 4):
     channels = jnp.maximum(directions[:, 0, None, None] * cos2 + directions[:, 1, None, None]
                            * sin2, 0.0) / jnp.maximum(jnp.mean(magnitude), 1e-6)
     stack = jnp.concatenate([(gray - jnp.mean(gray))[None], channels], axis=0)
-    # cell means as two matrix products over the last axis (on the CPU several times faster
-    # than a reshaped mean)
+    # cell means as two matrix products over the last axis: XLA:CPU runs a matmul faster than
+    # the strided reduction of a reshaped mean
     cols = jnp.asarray(np.kron(np.eye(w // cell), np.full((cell, 1), 1.0 / cell)), jnp.float32)
     rows = jnp.asarray(np.kron(np.eye(h // cell), np.full((cell, 1), 1.0 / cell)), jnp.float32)
     c = stack.shape[0]

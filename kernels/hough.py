@@ -7,7 +7,7 @@ seen when the codebook was learned, so the pixel votes for the center ``p - offs
 
     votes(u) = sum_p sum_k weights[p, k] [u = p - offsets[k]]                          (5.3)
 
-The Gaussian-weighted score of a candidate ``u_i`` sums the votes of its neighbours ``u_k``
+The Gaussian-weighted score of a candidate ``u_i`` sums the votes of its neighbors ``u_k``
 with weights ``w(u_k) = exp(-|u_k - u_i|^2 / (2 sigma^2))`` (5.5, 5.6); the center estimate is
 its arg max (5.4). Votes that fall outside the window are dropped.
 """

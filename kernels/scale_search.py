@@ -4,13 +4,14 @@ The state is ``(s_x, s_y, u_x, u_y)``. The observation model scores a candidate 
 surround contrast ``C(X)`` on the confidence map (:func:`surround_contrast`: mean confidence in
 the box less the mean in the ring around it, from integral images), as a Gibbs likelihood
 ``p(Y | X) ~ exp(C(X) / temperature)`` (the text's ``p(Y | X) ~ C(X)`` read as a
-log-likelihood). A sum of the map over the box would favour the biggest box wherever the map is
+log-likelihood). A sum of the map over the box would favor the biggest box wherever the map is
 positive; the contrast of a box fitting a region of uniform confidence is the largest. The
 motion model is a Gaussian on the change of the state from the previous frame,
 ``(du_x, du_y, ds_x, ds_y)`` with ``ds = s - 1``, whose mean and diagonal covariance come from
 the recent track (:func:`motion_model`). The estimate is the arg max of their product over a
-fixed set of candidate centers and per-axis scales, optionally times a likelihood of the center
-from a second observation (the vote tracker: its center votes).
+fixed set of candidate centers and per-axis scales, optionally times likelihoods of the center
+and of the scale from further observations (the vote tracker: its center votes, its
+correlation filter).
 
 A box of center ``(cx, cy)`` and size ``(w, h)`` covers the pixels whose centers lie in
 ``[cx - w / 2, cx + w / 2) x [cy - h / 2, cy + h / 2)`` (pixel centers at integer coordinates).
@@ -97,7 +98,7 @@ def surround_contrast(confidence, valid, centers, sizes, *, surround):
     or the map says nothing). A box of uniform density on a background of another density
     scores their difference when it fits the target, less when it is smaller (target pixels fall
     into the ring) or bigger (background pixels dilute the inside), so, unlike the box sum, the
-    score has its maximum at the target's size; no size is favoured by having more pixels, and
+    score has its maximum at the target's size; no size is favored by having more pixels, and
     scaling the map by a positive factor does not move the maximum.
 
     Args:
