@@ -1,7 +1,7 @@
 """Accuracy of a tracker on the six evaluation sequences with one compiled function.
 
     python benchmarks/concept_accuracy.py [METHOD] [LOCALIZER.npz] [--data DIR --only A,B]
-        [--localizer correlation|regression]
+        [--localizer correlation|regression] [--json FILE]
 
 Every sequence's frames are zero-padded into the largest frame shape and tracked in 32-frame
 chunks (``driver.init_state`` + ``driver.track_chunk``, the real ``image_hw`` per sequence), so
@@ -11,6 +11,7 @@ shipped localizer weights (e.g. a ``jvtrack train-localizer`` output). ``--data`
 another folder of sequences (e.g. ``../shared/data/train`` as a sanity check: the localizer was
 trained on most of those) and ``--only`` keeps the named ones. ``--localizer`` picks the concept
 tracker's localizer (``ConceptConfig.localizer``; default its default, ``correlation``).
+``--json FILE`` writes the per-sequence scores with the run's context (``run_record``).
 """
 from __future__ import annotations
 
@@ -29,6 +30,9 @@ sys.path.insert(0, str(ROOT))
 from jvtrack import evaluation, sequences  # noqa: E402
 from jvtrack.trackers import concept, driver, get_tracker  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import run_record  # noqa: E402
+
 CHUNK = 32
 
 
@@ -40,7 +44,9 @@ def main() -> int:
     parser.add_argument("--only", default=None, help="comma-separated sequence names")
     parser.add_argument("--localizer", choices=concept.LOCALIZERS, default=None,
                         help="the concept tracker's localizer")
+    parser.add_argument("--json", metavar="FILE", help="also write the scores and the run here")
     args = parser.parse_args()
+    run = run_record.start()
     method, path = args.method, args.localizer
     six = sequences.find_sequences(args.data)
     if args.only:
@@ -55,7 +61,7 @@ def main() -> int:
     if args.localizer:
         config = dataclasses.replace(config, localizer=args.localizer)
     kw = dict(config=config, params=tracker.default_params(), weights=weights)
-    aucs = []
+    aucs, scores = [], {}
     start = time.perf_counter()
     for seq, f in zip(six, frames):
         hw = jnp.asarray(f.shape[1:3], jnp.int32)
@@ -74,9 +80,14 @@ def main() -> int:
             boxes.append(np.asarray(outs.box)[:real])
         m = evaluation.sequence_metrics(np.concatenate(boxes), seq.boxes)
         aucs.append(float(m.auc))
+        scores[seq.name] = {"auc": float(m.auc), "precision20": float(m.precision20)}
         print(f"{seq.name}: AUC {float(m.auc):.3f}, precision@20 {float(m.precision20):.3f} "
               f"({time.perf_counter() - start:.0f} s so far)", flush=True)
     print(f"{method}: mean AUC {np.mean(aucs):.3f} over {len(six)} sequences")
+    if args.json:
+        run.update(method=method, localizer=config.localizer if method == "concept" else None,
+                   weights=path)
+        run_record.write(args.json, run, {"sequences": scores, "mean_auc": float(np.mean(aucs))})
     return 0
 
 

@@ -1,6 +1,6 @@
 """Where the concept tracker's time goes: milliseconds per frame per stage, and throughput.
 
-    python benchmarks/concept_speed.py [--sequences DIR] [--repeats 50]
+    python benchmarks/concept_speed.py [--sequences DIR] [--repeats 50] [--json FILE]
 
 Prints the median time (ms) of each stage of one step, each jitted on its own with the inputs
 of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
@@ -13,7 +13,8 @@ and the grouped convolution the backbone avoids (the same network with
 ``feature_group_count`` depthwise convolutions). Then the OTB AUC and tracking-only FPS of
 :func:`jvtrack.track_timed` per sequence, and the aggregate FPS of :func:`jvtrack.track_many`
 over all of them against tracking them one by one.
-For the other trackers in the same run: ``python benchmarks/trackers.py``.
+For the other trackers in the same run: ``python benchmarks/trackers.py``. ``--json FILE``
+writes the same numbers with the run's context (``run_record``).
 """
 from __future__ import annotations
 
@@ -37,6 +38,9 @@ from jvtrack.networks import (  # noqa: E402
     localizer,
 )
 from jvtrack.trackers import concept  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import run_record  # noqa: E402
 
 
 def median_ms(fn, *args, repeats: int) -> float:
@@ -122,7 +126,9 @@ def main() -> int:
     parser.add_argument("--sequences", default=str(ROOT / ".." / "shared" / "data" / "tracking"))
     parser.add_argument("--repeats", type=int, default=50, help="timed calls per stage")
     parser.add_argument("--track-repeats", type=int, default=3, help="timed runs per sequence")
+    parser.add_argument("--json", metavar="FILE", help="also write the numbers and the run here")
     args = parser.parse_args()
+    run = run_record.start()
     seqs = sequences.find_sequences(args.sequences)
     frames = [sequences.load_frames(s) for s in seqs]
     weights = concept.load_weights()
@@ -134,11 +140,12 @@ def main() -> int:
             for s, f in zip(seqs[:1], frames[:1])]
     for name in rows[0]:
         print(f"  {name:34s} {np.mean([r[name] for r in rows]):7.2f} ms")
-    total, count, aucs = 0.0, 0, []
+    total, count, aucs, tracked = 0.0, 0, [], {}
     for seq, f in zip(seqs, frames):
         timed = api.track_timed(f, seq.boxes[0], method="concept", repeats=args.track_repeats)
         auc = float(evaluation.sequence_metrics(timed.boxes, seq.boxes).auc)
         aucs.append(auc)
+        tracked[seq.name] = {"auc": auc, "fps": timed.fps, "compile_s": timed.compile_s}
         print(f"  track {seq.name}: AUC {auc:.3f}, {timed.fps:.1f} FPS tracking only "
               f"({len(f) - 1} steps, compile {timed.compile_s:.0f} s)", flush=True)
         total += (len(f) - 1) / timed.fps
@@ -152,6 +159,13 @@ def main() -> int:
     many = count / (time.perf_counter() - t)
     print(f"track_many: {many:.1f} FPS aggregate ({api.thread_count()} threads), "
           f"{many / (count / total):.2f}x one by one")
+    if args.json:
+        run.update(repeats=args.repeats, track_repeats=args.track_repeats,
+                   backbone_size=cfg.backbone_size, stage_sequence=seqs[0].name)
+        run_record.write(args.json, run, {
+            "stages_ms": {name: float(np.mean([r[name] for r in rows])) for name in rows[0]},
+            "sequences": tracked, "one_by_one_fps": count / total, "track_many_fps": many,
+            "track_many_threads": api.thread_count()})
     return 0
 
 

@@ -13,11 +13,15 @@ simulation knows.
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
 from jvtrack.stereo import pipeline, precision, simulate, table
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import run_record  # noqa: E402
 
 
 def main():
@@ -25,7 +29,9 @@ def main():
     ap.add_argument("--spacing", type=float, default=15.0, help="mm between stops (15)")
     ap.add_argument("--stops", type=int, default=14)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", metavar="FILE", help="also write the overall numbers and the run")
     args = ap.parse_args()
+    run = run_record.start()
     t0 = time.perf_counter()
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=args.seed)
@@ -55,6 +61,13 @@ def main():
           f"{precision.PAPER_OVERALL_CM['std']}); true error mean "
           f"{np.nanmean(res.true_mean) / 10:.4f} cm, std {np.nanmean(res.true_std) / 10:.4f} cm")
     print(f"({time.perf_counter() - t0:.0f} s)")
+    if args.json:
+        run_record.write(args.json, run, {
+            "stops": args.stops, "spacing_mm": args.spacing, "paper_cm": precision.PAPER_OVERALL_CM,
+            "fit_mean_cm": float(np.nanmean(res.fit_mean) / 10),
+            "fit_std_cm": float(np.nanmean(res.fit_std) / 10),
+            "true_mean_cm": float(np.nanmean(res.true_mean) / 10),
+            "true_std_cm": float(np.nanmean(res.true_std) / 10)})
 
 
 if __name__ == "__main__":

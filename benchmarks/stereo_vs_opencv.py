@@ -26,6 +26,9 @@ import numpy as np
 
 from jvtrack.stereo import pipeline, simulate, sources, table, track
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import run_record  # noqa: E402
+
 THRESH, MIN_AREA, MAX_AREA, EPI_TOL, WINDOW = 100.0, 6, 1500, 2.0, 48
 HEIGHT = (-5.0, 600.0)
 SPREAD = 120.0
@@ -154,7 +157,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=120)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--json", metavar="FILE", help="also write the numbers and the run here")
     args = ap.parse_args()
+    context = run_record.start()
     cv2.setNumThreads(1)
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=0)
@@ -218,6 +223,12 @@ def main():
         print(f"end to end from two MJPG videos: decode only {k / td:.1f} pairs/s, decode + "
               f"track {len(rows) / te:.1f} pairs/s (tracked {okf:.3f})")
     sys.stdout.flush()
+    if args.json:
+        run_record.write(args.json, context, {
+            "pairs": n, "pipelines": {name: {"pairs_per_s": pps, "tracked": float(okf),
+                                             "led_rms_mm": float(rms)}
+                                      for name, (pps, okf, rms) in results.items()},
+            "video": {"decode_pairs_per_s": k / td, "end_to_end_pairs_per_s": len(rows) / te}})
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 """Track-ability at initialization (sections 4.3, 5.2.1) beside the dissertation's Table 5.1.
 
-    python benchmarks/trackability.py [--sequences DIR...] [--methods color vote]
+    python benchmarks/trackability.py [--sequences DIR...] [--methods color vote] [--json FILE]
 
 Prints, per sequence, each method's first-frame score and verdict (TRACKABLE above 0.5, MAY BE
 TRACKED above 0.2) and the score Table 5.1 lists for it, where it does (OTB50 sequences; the
 dissertation's sequences are the full OTB ones, whose first frame and box ours share).
+``--json FILE`` writes the scores, verdicts and Table 5.1's scores with the run's context
+(``run_record``).
 """
 
 from __future__ import annotations
@@ -13,8 +15,14 @@ import argparse
 import sys
 from pathlib import Path
 
+import jax.numpy as jnp
+
 from jvtrack import api, sequences
 from jvtrack.trackers import METHODS
+from jvtrack.trackers.trackability import VERDICTS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import run_record  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
@@ -63,21 +71,38 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--json", metavar="FILE", help="also write the scores and the run here")
     args = parser.parse_args(argv)
+    run = run_record.start()
 
     seqs = sequences.find_sequences(args.sequences)
     print("| sequence | " + " | ".join(args.methods) + " | Table 5.1 |")
     print("|---|" + "---|" * len(args.methods) + "---|")
+    rows = {}
     for seq in seqs:
         first = next(sequences.iter_frames(seq))
-        cells = [api.trackability(first, seq.boxes[0], method=m) for m in args.methods]
+        rows[seq.name] = {m: first_frame_check(first, seq.boxes[0], m) for m in args.methods}
         listed = TABLE_5_1.get(seq.name)
+        rows[seq.name]["table_5_1"] = listed
+        cells = [f"{c['score']:.3f} ({c['verdict']})" for m, c in rows[seq.name].items()
+                 if m in args.methods]
         print(
             f"| {seq.name} | "
             + " | ".join(cells)
             + f" | {'-' if listed is None else f'{listed:.3f}'} |"
         )
+    if args.json:
+        run_record.write(args.json, run, {"methods": list(args.methods), "sequences": rows})
     return 0
+
+
+def first_frame_check(frame, box, method: str) -> dict:
+    """``{"score", "verdict"}`` of ``method``'s track-ability check (the tracker's own, as
+    ``api.trackability`` runs it) on a first frame (H, W, 3) uint8 RGB and box [x, y, w, h]."""
+    tracker, options = api.tracker_options(method, None, None, None)
+    hw = jnp.asarray(frame.shape[:2], jnp.int32)
+    result = tracker.trackability(frame, jnp.asarray(box, jnp.float32), hw, **options)
+    return {"score": float(result.score), "verdict": VERDICTS[int(result.verdict)]}
 
 
 if __name__ == "__main__":

@@ -1,15 +1,15 @@
 """jvtrack's trackers beside OpenCV's, on the same sequences, in one run.
 
     python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] \
-        [--opencv CSRT KCF ...]
-                                  [--repeats N] [--out DIR]
+        [--opencv CSRT KCF ...] [--repeats N] [--out DIR] [--json FILE]
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
 compilation, the median of N timed runs per sequence, for OpenCV's trackers too; compile time
 reported apart), the speed ratios to each OpenCV tracker measured in this run, the aggregate FPS
 of tracking all sequences at once (``jvtrack.track_many``, in threads on all cores, and one
 vmapped ``driver.track_batch``) against tracking them one by one, and end-to-end FPS from the
-JPEG folder against decode-only on the sequence of largest frames.
+JPEG folder against decode-only on the sequence of largest frames. ``--json FILE`` writes the
+same numbers with the run's context (``run_record``): the source of the docs' results page.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import run_record  # noqa: E402
 from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
 
 from jvtrack import api, evaluation, evaluation_report, sequences, sweeps  # noqa: E402
@@ -90,6 +91,11 @@ def end_to_end(method, seq):
     return decode, n / (time.perf_counter() - start)
 
 
+def _without_curves(row: dict) -> dict:
+    """A summary row without its success and precision curves (the scores stay)."""
+    return {k: v for k, v in row.items() if k not in ("success", "precision")}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
@@ -102,7 +108,9 @@ def main(argv=None) -> int:
         help="timed runs per tracker and sequence, the median reported (default 3)",
     )
     parser.add_argument("--out", metavar="DIR", help="also write plots and tables here")
+    parser.add_argument("--json", metavar="FILE", help="also write the numbers and the run here")
     args = parser.parse_args(argv)
+    run = run_record.start()
 
     seqs = sequences.find_sequences(args.sequences)
     frames = [sequences.load_frames(s) for s in seqs]
@@ -125,6 +133,7 @@ def main(argv=None) -> int:
     fps = {m: row["mean"]["fps"] for m, row in table.items()}
     largest = max(range(len(seqs)), key=lambda i: frames[i][0].size)  # decoding costs most here
     print()
+    throughput = {}
     for method in args.methods:
         seq_fps = [r.fps for r in results[method]]
         ratios = ", ".join(f"{fps[method] / fps[o]:.1f}x {o}" for o in args.opencv)
@@ -154,6 +163,18 @@ def main(argv=None) -> int:
             f"{track_fps:.0f} FPS, end-to-end {e2e:.0f} FPS = {e2e / decode:.0%} of decode-only, "
             f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)"
         )
+        throughput[method] = {
+            "compile_s_max": max(compile_s[method]), "track_many_fps": b,
+            "track_many_threads": api.thread_count(), "vmapped_fps": v,
+            "stream": {"sequence": seqs[largest].name, "decode_fps": decode,
+                       "track_fps": track_fps, "end_to_end_fps": e2e},
+        }
+    if args.json:
+        rows = {m: {"mean": _without_curves(row["mean"]),
+                    "sequences": {n: _without_curves(r) for n, r in row["sequences"].items()}}
+                for m, row in table.items()}
+        run["repeats"] = args.repeats
+        run_record.write(args.json, run, {"methods": rows, "throughput": throughput})
     if args.out:
         evaluation_report.write_report(args.out, results, title="jvtrack vs OpenCV")
     return 0
