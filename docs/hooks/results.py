@@ -48,6 +48,14 @@ def context(run: dict) -> str:
             f"{_load_average(run)}).")
 
 
+def load_note(run: dict) -> str:
+    """A warning when the load average passed the CPU count during the run, else ``""``."""
+    if max(run["load_start"][0], run["load_end"][0]) <= run["cpus"]:
+        return ""
+    return (" The machine was loaded (load average above its CPU count), so the speed ratios are "
+            "rough: the methods ran one after another under a load that changed.")
+
+
 def _f(value, digits: int = 3) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
@@ -78,7 +86,7 @@ def readme_table(data: dict) -> str:
                      f"{_speed(methods, m)} |")
     return "\n".join(lines) + (
         f"\n\n{context(run)} Speed is tracking-only FPS (frames in memory, after compilation, one "
-        "OpenCV thread) as a ratio to CSRT's in the same run.")
+        "OpenCV thread) as a ratio to CSRT's in the same run." + load_note(run))
 
 
 def _trackers(data: dict) -> str:
@@ -88,7 +96,7 @@ def _trackers(data: dict) -> str:
     out = [context(run), "",
            "Accuracy (OTB one-pass evaluation) does not depend on the machine's load; FPS does, "
            f"so compare speeds by their ratio to CSRT's in this run (FPS: median of "
-           f"{run.get('repeats', '?')} timed run(s) per sequence).", "",
+           f"{run.get('repeats', '?')} timed run(s) per sequence).{load_note(run)}", "",
            "| method | mean AUC | precision@20 | mean CLE (px) | FPS | FPS / CSRT |",
            "|---|---:|---:|---:|---:|---:|"]
     for m in order:
