@@ -228,7 +228,7 @@ def main():
             "pairs": n, "pipelines": {name: {"pairs_per_s": pps, "tracked": float(okf),
                                              "led_rms_mm": float(rms)}
                                       for name, (pps, okf, rms) in results.items()},
-            "video": {"decode_pairs_per_s": k / td, "end_to_end_pairs_per_s": len(rows) / te}})
+            "video": {"decode_pairs_per_s": k / td, "end_to_end_pairs_per_s": len(pairs) / te}})
 
 
 if __name__ == "__main__":
