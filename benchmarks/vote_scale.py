@@ -41,7 +41,7 @@ MARGIN = 0.02  # an AUC change larger than this counts as a gain / loss
 # chapter 5's observations only, without the correlation filter, and the scale prior of before
 CHAPTER5 = dict(appearance=False, scale_floor=0.02)
 LOOSE = dict(CHAPTER5, temperature=0.03, scale_floor=0.04)  # a prior the likelihood can overcome
-VARIANTS = {  # docs/decisions.md, "Vote tracker: following scale", "a correlation filter"
+VARIANTS = {  # docs/decisions/18-vote-scale.md, 17-vote-correlation-filter.md
     "default": {},
     "chapter5": dict(CHAPTER5),
     "loose": dict(LOOSE),
