@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     for overrides in tqdm(todo, desc="settings", file=sys.stderr):
         key = params_key(overrides)
         if key not in runs:
-            result = sweep(items, "color", {}, params=color.default_params(**overrides))
+            result = sweep(items, {}, method="color", params=color.default_params(**overrides))
             runs[key] = result.auc[0]
     seconds = time.perf_counter() - start
     default_auc = runs[params_key({})]

@@ -11,12 +11,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from jvtrack import api, sequences
+from jvtrack import api, sequences, shared_data
 from jvtrack.trackers import METHODS
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
 # Table 5.1 of the dissertation: track-ability of the target with the color descriptor (OTB50)
 TABLE_5_1 = {
@@ -61,20 +58,22 @@ TABLE_5_1 = {
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
+    parser.add_argument("--sequences", nargs="+", metavar="DIR",
+                        help="sequence folders (default: the shared data's tracking/)")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     args = parser.parse_args(argv)
+    folders = args.sequences or [str(shared_data.path("tracking"))]
 
-    seqs = sequences.find_sequences(args.sequences)
+    seqs = sequences.find_sequences(folders)
     print("| sequence | " + " | ".join(args.methods) + " | Table 5.1 |")
     print("|---|" + "---|" * len(args.methods) + "---|")
     for seq in seqs:
         first = next(sequences.iter_frames(seq))
-        cells = [api.trackability(first, seq.boxes[0], method=m) for m in args.methods]
+        checks = [api.trackability(first, seq.boxes[0], method=m) for m in args.methods]
         listed = TABLE_5_1.get(seq.name)
         print(
             f"| {seq.name} | "
-            + " | ".join(cells)
+            + " | ".join(f"{c.score:.3f} ({c.verdict})" for c in checks)
             + f" | {'-' if listed is None else f'{listed:.3f}'} |"
         )
     return 0

@@ -2,7 +2,8 @@
 
 ``jvtrack.track`` tracks one sequence (``jvtrack.track_outputs``: with the per-frame score,
 lost flag and status), ``jvtrack.track_many`` several side by side, and ``jvtrack.sweep`` runs a
-grid of tracker parameters over sequences in one compiled call.
+grid of tracker parameters over sequences in one compiled call. Each takes ``method=`` as a name
+(``"color"``, ``"vote"``, ``"concept"``) or a :class:`jvtrack.trackers.driver.Tracker`.
 """
 from jvtrack.api import track, track_many, track_outputs
 from jvtrack.sweeps import sweep

@@ -1,4 +1,10 @@
-"""The high-level Python API: :func:`track` one sequence, :func:`track_many` several at once."""
+"""The high-level Python API: :func:`track` one sequence, :func:`track_many` several at once.
+
+Every function takes the tracking ``method`` as a name from :data:`jvtrack.trackers.METHODS`
+(``"color"``, ``"vote"``, ``"concept"``) or as a :class:`~jvtrack.trackers.driver.Tracker`
+object: one of the package's (``jvtrack.trackers.vote.TRACKER``) or a user's own init/step pair
+(:mod:`jvtrack.trackers.driver` states the protocol).
+"""
 from __future__ import annotations
 
 import concurrent.futures
@@ -6,21 +12,24 @@ import itertools
 import os
 import time
 from collections.abc import Iterable, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from numpy.typing import ArrayLike
 
 from jvtrack import sequences
 from jvtrack.trackers import driver, get_tracker
-from jvtrack.trackers.trackability import describe
+from jvtrack.trackers.trackability import TrackabilityCheck, describe
+
+Method = str | driver.Tracker  # a name from jvtrack.trackers.METHODS, or a Tracker object
 
 CHUNK = 64  # frames per compiled chunk when tracking a stream of frames (at most)
 CHUNK_BYTES = 32 * 2**20  # and at most this many bytes of frames per chunk (one frame at least)
 
 
-def check_box(box, image_hw, *, what: str = "box") -> np.ndarray:
+def check_box(box: ArrayLike, image_hw: tuple[int, int], *, what: str = "box") -> np.ndarray:
     """A first-frame box as (4,) float32 ``[x, y, w, h]``; :class:`~jvtrack.sequences.SequenceError`
     (a ValueError) naming ``what`` unless it is 4 finite numbers of positive size overlapping an
     image of ``image_hw = (height, width)``."""
@@ -40,8 +49,10 @@ def check_frames(frames: np.ndarray, *, what: str = "frames") -> np.ndarray:
     return frames
 
 
-def tracker_options(method, config, params, weights):
-    """The tracker of ``method`` and its options, each defaulted when None."""
+def tracker_options(method: Method, config: Any, params: Any,
+                    weights: Any) -> tuple[driver.Tracker, dict[str, Any]]:
+    """The :class:`~jvtrack.trackers.driver.Tracker` of ``method`` (a name or a Tracker) and its
+    options ``{config, params, weights}``, each defaulted when None."""
     tracker = get_tracker(method)
     config = tracker.default_config if config is None else config
     params = tracker.default_params() if params is None else params
@@ -50,8 +61,8 @@ def tracker_options(method, config, params, weights):
     return tracker, dict(config=config, params=params, weights=weights)
 
 
-def track(frames, box, *, method: str = "color", config=None, params=None,
-          weights=None) -> np.ndarray:
+def track(frames: np.ndarray | Iterable[np.ndarray], box: ArrayLike, *, method: Method = "color",
+          config: Any = None, params: Any = None, weights: Any = None) -> np.ndarray:
     """Track a target through a sequence.
 
     Args:
@@ -65,7 +76,9 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
         before it is tracked, or at once when it holds at most :data:`CHUNK` frames (the same
         boxes every way; ``benchmarks/frames_in_place.py`` measures them).
       box: the target in the first frame, ``[x, y, w, h]`` 0-based px.
-      method: a name from :data:`jvtrack.trackers.METHODS`.
+      method: a name from :data:`jvtrack.trackers.METHODS`, or a
+        :class:`~jvtrack.trackers.driver.Tracker` (e.g. ``jvtrack.trackers.vote.TRACKER``, or
+        a user's own init/step pair).
       config: the tracker's static configuration (default: its default preset).
       params: the tracker's numeric parameters pytree (default: its defaults).
       weights: the tracker's network weights pytree (default: its ``load_weights()``; None for
@@ -78,7 +91,9 @@ def track(frames, box, *, method: str = "color", config=None, params=None,
                          weights=weights).box
 
 
-def track_outputs(frames, box, *, method: str = "color", config=None, params=None, weights=None):
+def track_outputs(frames: np.ndarray | Iterable[np.ndarray], box: ArrayLike, *,
+                  method: Method = "color", config: Any = None, params: Any = None,
+                  weights: Any = None) -> tuple[np.ndarray, ...]:
     """:func:`track`, returning every per-frame output of the tracker, not only the boxes.
 
     Args: as :func:`track`.
@@ -135,14 +150,27 @@ def _with_first_row(box, outs):
                         outs)
 
 
-def trackability(frame, box, *, method: str = "color", config=None, params=None,
-                 weights=None) -> str:
-    """The track-ability check of ``method`` on a first frame (H, W, 3) uint8 RGB and box
-    ``[x, y, w, h]``, in words: ``"0.532 (tracked)"`` (thresholds 0.5 and 0.2, eq. 4.4)."""
+def trackability(frame: np.ndarray, box: ArrayLike, *, method: Method = "color",
+                 config: Any = None, params: Any = None, weights: Any = None) -> TrackabilityCheck:
+    """The track-ability check of ``method`` on a first frame (eqs. 4.3, 4.4; 5.2.1).
+
+    Args:
+      frame: (H, W, 3) uint8 RGB; box: ``[x, y, w, h]`` 0-based px.
+      method, config, params, weights: as for :func:`track`.
+    Returns:
+      :class:`~jvtrack.trackers.trackability.TrackabilityCheck`: ``score`` (float, the
+      tracker's ``(S_t - S_b) / S_x``) and ``verdict`` (str: ``"tracked"`` above 0.5, ``"may be
+      tracked"`` above 0.2, else ``"cannot be tracked"``); ``str()`` of it reads
+      ``"0.532 (tracked)"``.
+    Raises:
+      ValueError: a tracker without a ``trackability`` function, or a bad frame or box.
+    """
     tracker, options = tracker_options(method, config, params, weights)
     frame = check_frames(np.asarray(frame)[None], what="frame")[0]
     box = check_box(box, frame.shape[:2])
     hw = jnp.asarray(frame.shape[:2], jnp.int32)
+    if tracker.trackability is None:
+        raise ValueError(f"tracker {tracker.name!r} has no trackability check")
     return describe(tracker.trackability(frame, box, hw, **options))
 
 
@@ -210,8 +238,8 @@ def _track_stream(frames: Iterable, box, tracker, options):
     box = check_box(box, first.shape[:2])
     hw = jnp.asarray(first.shape[:2], jnp.int32)
     # Two buffers take turns: the dispatch is asynchronous, so one chunk is filled while the
-    # other is tracked; a buffer is refilled once the chunk read from it is done (fresh buffers
-    # for every chunk cost a page fault per 4 KiB written: 0.4x the tracking speed at 720p).
+    # other is tracked; a buffer is refilled once the chunk read from it is done (a fresh buffer
+    # for every chunk would cost a page fault per 4 KiB written).
     buffers = [_chunk_buffer(chunk, first.shape) for _ in range(2)]
 
     def chunks(done):
@@ -241,8 +269,7 @@ def _track_stream(frames: Iterable, box, tracker, options):
 def thread_count(*, workers: int | None = None) -> int:
     """``workers`` threads, checked to be >= 1, or by default the usable cores + 1: one thread
     more than cores keeps every core busy while a thread is in Python between compiled calls
-    (measured, six shared sequences on 2 cores: 3 threads 1.8x the aggregate FPS of one by one,
-    2 threads 1.6x)."""
+    (decision record: "track_many and sweep: threads = usable cores + 1")."""
     if workers is None:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
         return (cores or 1) + 1
@@ -251,8 +278,9 @@ def thread_count(*, workers: int | None = None) -> int:
     return workers
 
 
-def track_many(frames_list: Sequence[np.ndarray], boxes, *, method: str = "color", config=None,
-               params=None, weights=None, workers: int | None = None) -> list[np.ndarray]:
+def track_many(frames_list: Sequence[np.ndarray], boxes: ArrayLike, *, method: Method = "color",
+               config: Any = None, params: Any = None, weights: Any = None,
+               workers: int | None = None) -> list[np.ndarray]:
     """Track several sequences at once, for throughput.
 
     Each sequence is tracked by :func:`track` in one of ``workers`` threads, longest first: jax
@@ -277,10 +305,10 @@ def track_many(frames_list: Sequence[np.ndarray], boxes, *, method: str = "color
         check_frames(f, what=f"sequence {i} frames")
     first = [check_box(b, f.shape[1:3], what=f"box of sequence {i}")
              for i, (b, f) in enumerate(zip(boxes, frames_list))]
-    _, options = tracker_options(method, config, params, weights)
+    tracker, options = tracker_options(method, config, params, weights)
     longest_first = sorted(range(len(frames_list)), key=lambda i: -len(frames_list[i]))
     with concurrent.futures.ThreadPoolExecutor(min(workers, len(frames_list))) as pool:
-        futures = {i: pool.submit(track, frames_list[i], first[i], method=method, **options)
+        futures = {i: pool.submit(track, frames_list[i], first[i], method=tracker, **options)
                    for i in longest_first}
         return [futures[i].result() for i in range(len(frames_list))]
 
@@ -298,21 +326,21 @@ class Timed(NamedTuple):
         return (len(self.boxes) - 1) / max(self.track_s, 1e-9)
 
 
-def track_timed(frames: np.ndarray, box, *, method: str = "color", config=None, params=None,
-                weights=None, repeats: int = 1) -> Timed:
+def track_timed(frames: np.ndarray, box: ArrayLike, *, method: Method = "color", config: Any = None,
+                params: Any = None, weights: Any = None, repeats: int = 1) -> Timed:
     """:func:`track` on in-memory frames, once to compile (when the shape is new), then
     ``repeats`` times timed as tracking only (the median is reported). All calls give the same
     boxes."""
     if repeats < 1:
         raise ValueError(f"track_timed: repeats must be >= 1, got {repeats}")
-    _, options = tracker_options(method, config, params, weights)
+    tracker, options = tracker_options(method, config, params, weights)
     start = time.perf_counter()
-    track(frames, box, method=method, **options)
+    track(frames, box, method=tracker, **options)
     first = time.perf_counter() - start
     seconds = []
     for _ in range(repeats):
         start = time.perf_counter()
-        boxes = track(frames, box, method=method, **options)
+        boxes = track(frames, box, method=tracker, **options)
         seconds.append(time.perf_counter() - start)
     median = float(np.median(seconds))
     return Timed(boxes, max(first - median, 0.0), median)

@@ -15,9 +15,9 @@ import concurrent.futures
 import functools
 import itertools
 import json
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -25,8 +25,8 @@ import numpy as np
 
 from jvtrack import evaluation, evaluation_report
 from jvtrack import sequences as sequences_io
-from jvtrack.api import thread_count
-from jvtrack.trackers import driver, get_tracker
+from jvtrack.api import Method, thread_count, tracker_options
+from jvtrack.trackers import driver
 
 BATCH_BYTES = 1 << 30  # most padded frame bytes in one call
 PAD_WASTE = 1.5  # a group's padded frames may be at most this many times its real frames
@@ -35,7 +35,7 @@ PAD_WASTE = 1.5  # a group's padded frames may be at most this many times its re
 class SweepResult(NamedTuple):
     """AUC and precision of every setting on every sequence."""
 
-    method: str
+    method: str  # the tracker's name (Tracker.name)
     names: tuple[str, ...]  # (B,) sequence names
     settings: tuple[dict, ...]  # (P,) {parameter name: value} of each setting
     auc: np.ndarray  # (P, B) float64 OPE AUC
@@ -47,7 +47,7 @@ class SweepResult(NamedTuple):
         return self.auc.mean(axis=1)
 
 
-def param_grid(params, grid: dict[str, Sequence[float]]):
+def param_grid(params: Any, grid: dict[str, Sequence[float]]) -> tuple[Any, tuple[dict, ...]]:
     """Every combination of ``grid``'s values on top of ``params``, stacked.
 
     Args:
@@ -126,7 +126,8 @@ def _groups(shapes: list[tuple[int, int, int]], budget: int) -> list[list[int]]:
     return groups
 
 
-def pad_batch(frame_list, box_list):
+def pad_batch(frame_list: Sequence[np.ndarray], box_list: Sequence[np.ndarray]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Zero-pad sequences to one batch for :func:`jvtrack.trackers.driver.track_batch`.
 
     Args:
@@ -148,16 +149,19 @@ def pad_batch(frame_list, box_list):
     return frames, gts, lengths, hws
 
 
-def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, config=None, params=None,
-          weights=None, batch_bytes: int = BATCH_BYTES, workers: int | None = None) -> SweepResult:
+def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarray]],
+          grid: dict[str, Sequence[float]], *, method: Method = "color", config: Any = None,
+          params: Any = None, weights: Any = None, batch_bytes: int = BATCH_BYTES,
+          workers: int | None = None) -> SweepResult:
     """AUC of every combination of parameter values on every sequence.
 
     Args:
       seqs: :class:`jvtrack.sequences.Sequence` objects, or ``(name, frames, boxes)`` tuples
         with frames (T, H, W, 3) uint8 RGB and boxes (T, 4) float ground truth (row 0 = the
         first box; NaN rows are not evaluated).
-      method: tracker name (``"color"``, ``"vote"``).
       grid: {params field: values} (see :func:`param_grid`); ``{}`` runs the defaults once.
+      method: a name from :data:`jvtrack.trackers.METHODS` or a
+        :class:`~jvtrack.trackers.driver.Tracker`, as for :func:`jvtrack.track`.
       config: static tracker configuration (default: the tracker's default).
       params: params the grid starts from (default: the tracker's defaults).
       weights: the tracker's weights (default: its ``load_weights()``, or None), not swept.
@@ -167,12 +171,8 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, config=None, p
     Returns:
       :class:`SweepResult`.
     """
-    tracker = get_tracker(method)
-    config = tracker.default_config if config is None else config
-    params = tracker.default_params() if params is None else params
-    if weights is None and tracker.load_weights is not None:
-        weights = tracker.load_weights()
-    stacked, settings = param_grid(params, grid)
+    tracker, options = tracker_options(method, config, params, weights)
+    stacked, settings = param_grid(options["params"], grid)
     items = []
     for s in seqs:
         if isinstance(s, sequences_io.Sequence):
@@ -193,7 +193,8 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, config=None, p
         frames, gts, lengths, hws = pad_batch([items[i][1] for i in group],
                                               [items[i][2] for i in group])
         metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws,
-                              config=config, params=stacked, weights=weights)
+                              config=options["config"], params=stacked,
+                              weights=options["weights"])
         return np.asarray(metrics.auc), np.asarray(metrics.precision20)
 
     auc = np.zeros((len(settings), len(items)))
@@ -202,7 +203,7 @@ def sweep(seqs, method: str, grid: dict[str, Sequence[float]], *, config=None, p
     with concurrent.futures.ThreadPoolExecutor(min(workers, len(groups))) as pool:
         for group, (a, p) in zip(groups, pool.map(run, groups)):
             auc[:, group], prec[:, group] = a, p
-    return SweepResult(method, tuple(n for n, _, _ in items), settings, auc, prec)
+    return SweepResult(tracker.name, tuple(n for n, _, _ in items), settings, auc, prec)
 
 
 def _setting_label(setting: dict) -> str:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from jvtrack import evaluation, sweeps, synthetic
-from jvtrack.trackers import driver, get_tracker
+from jvtrack.trackers import color, driver, get_tracker
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +53,7 @@ def _individual(method, seqs, setting):
     ],
 )
 def test_sweep_matches_individual_runs(seqs, method, grid):
-    result = sweeps.sweep(seqs, method, grid)
+    result = sweeps.sweep(seqs, grid, method=method)
     assert result.names == ("a", "b")
     assert result.auc.shape == (np.prod([len(v) for v in grid.values()]), 2)
     assert [tuple(s) for s in result.settings] == [tuple(grid)] * len(result.settings)
@@ -65,13 +65,15 @@ def test_sweep_matches_individual_runs(seqs, method, grid):
 
 
 def test_groups_in_threads(seqs):
-    """One group per sequence, run in two threads: the numbers of the single batch."""
+    """One group per sequence, run in two threads: the numbers of the single batch (the method
+    given by name there, as the Tracker object here)."""
     grid = {"a": [0.3, 0.7]}
-    together = sweeps.sweep(seqs, "color", grid)
-    apart = sweeps.sweep(seqs, "color", grid, batch_bytes=1, workers=2)
+    together = sweeps.sweep(seqs, grid, method="color")
+    apart = sweeps.sweep(seqs, grid, method=color.TRACKER, batch_bytes=1, workers=2)
+    assert apart.method == together.method == "color"
     np.testing.assert_allclose(apart.auc, together.auc, atol=1e-6)
     with pytest.raises(ValueError, match="workers must be >= 1"):
-        sweeps.sweep(seqs, "color", grid, workers=0)
+        sweeps.sweep(seqs, grid, method="color", workers=0)
 
 
 def test_param_grid_and_errors():
@@ -88,7 +90,7 @@ def test_param_grid_and_errors():
     with pytest.raises(ValueError, match="no values"):
         sweeps.param_grid(base, {"theta_u": []})
     with pytest.raises(ValueError, match="no sequences"):
-        sweeps.sweep([], "vote", {})
+        sweeps.sweep([], {}, method="vote")
 
 
 def test_groups_bound_padding():
@@ -125,12 +127,12 @@ TOY = driver.Tracker(
 )
 
 
-def test_weights_are_loaded_once_and_not_swept(seqs, monkeypatch):
-    """Three settings and weights of 5 values: vmapping the weights with the settings would fail
-    on the sizes; each setting moves the box by shift x sum(weights) per frame."""
-    monkeypatch.setattr(sweeps, "get_tracker", lambda method: TOY)
-    result = sweeps.sweep(seqs, "toy", {"shift": [0.0, 1.0, 2.0]})
-    assert result.auc.shape == (3, 2)
+def test_weights_are_loaded_once_and_not_swept(seqs):
+    """A user's own Tracker object as the method. Three settings and weights of 5 values:
+    vmapping the weights with the settings would fail on the sizes; each setting moves the box
+    by shift x sum(weights) per frame."""
+    result = sweeps.sweep(seqs, {"shift": [0.0, 1.0, 2.0]}, method=TOY)
+    assert result.method == "toy" and result.auc.shape == (3, 2)
     for p, shift in enumerate((0.0, 1.0, 2.0)):
         for b, (_, frames, boxes) in enumerate(seqs):
             t = np.arange(len(frames))[:, None]

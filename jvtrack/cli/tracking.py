@@ -211,7 +211,7 @@ def run_sweep(args) -> int:
     frames = sum(len(boxes) for _, _, boxes in loaded)
     with progress.ticking(f"sweep: {len(settings)} settings x {len(loaded)} sequences "
                           f"({len(settings) * frames} frames), compiling and tracking"):
-        result = sweeps.sweep(loaded, args.method, grid)
+        result = sweeps.sweep(loaded, grid, method=args.method)
     paths = sweeps.write_sweep(result, out)
     print(sweeps.markdown_table(result))
     print("wrote " + ", ".join(str(p) for p in paths.values()))

@@ -4,7 +4,8 @@ A tracker marks the window pixels its first-frame model takes for the target (th
 tracker: colors with a positive vote, eq. 4.1; the vote tracker: unique cells, 5.2);
 :func:`score` turns them into ``(S_t - S_b) / S_x`` (target pixels that vote for the target,
 minus surround pixels that do, over the box area) and the verdict follows from the
-dissertation's two thresholds.
+dissertation's two thresholds. :func:`describe` reads a :class:`Trackability` back into Python
+values (:class:`TrackabilityCheck`) once it is computed.
 """
 from __future__ import annotations
 
@@ -23,6 +24,17 @@ class Trackability(NamedTuple):
 
     score: jax.Array    # () float32 (S_t - S_b) / S_x, at most 1
     verdict: jax.Array  # () int32 TRACKABLE / MAY_BE_TRACKED / CANNOT_BE_TRACKED
+
+
+class TrackabilityCheck(NamedTuple):
+    """The track-ability check as Python values (what :func:`jvtrack.api.trackability` returns);
+    ``str()`` gives ``"0.532 (tracked)"``."""
+
+    score: float  # (S_t - S_b) / S_x, at most 1
+    verdict: str  # one of VERDICTS
+
+    def __str__(self) -> str:
+        return f"{self.score:.3f} ({self.verdict})"
 
 
 def score(votes_target, in_box, inside):
@@ -51,6 +63,7 @@ def from_score(score) -> Trackability:
     return Trackability(score, verdict.astype(jnp.int32))
 
 
-def describe(result: Trackability) -> str:
-    """``"0.53 (tracked)"``: the score and its verdict in words."""
-    return f"{float(result.score):.3f} ({VERDICTS[int(result.verdict)]})"
+def describe(result: Trackability) -> TrackabilityCheck:
+    """The score of a computed :class:`Trackability` as a float and its verdict in words
+    (:data:`VERDICTS`)."""
+    return TrackabilityCheck(float(result.score), VERDICTS[int(result.verdict)])

@@ -66,7 +66,8 @@ def test_trackability(sequence, weights):
     result = jax.jit(lambda f, b: concept.trackability(f, b, hw, **kw))(frames[0], boxes[0])
     state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
     assert float(result.score) == pytest.approx(float(state.quality))
-    assert "(" in jvtrack.api.trackability(frames[0], boxes[0], method="concept")
+    check = jvtrack.api.trackability(frames[0], boxes[0], method="concept")
+    assert check.score == pytest.approx(float(result.score))
 
 
 def test_quality_gate_keeps_the_box(sequence, weights):

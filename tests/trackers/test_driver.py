@@ -49,14 +49,9 @@ def _blob_sequence(t, h, w, seed):
     return frames, np.array([centers[0, 0] - 4, centers[0, 1] - 4, 8, 8], np.float32)
 
 
-@pytest.fixture(autouse=True)
-def toy_registered(monkeypatch):
-    monkeypatch.setattr(api, "get_tracker", lambda method: TOY)
-
-
 def test_track_follows_blob():
     frames, box = _blob_sequence(12, 30, 40, 0)
-    boxes = api.track(frames, box, method="toy")
+    boxes = api.track(frames, box, method=TOY)
     assert boxes.shape == (12, 4) and boxes.dtype == np.float32
     np.testing.assert_array_equal(boxes[0], box)
     ys, xs = np.nonzero(frames[-1, ..., 0])
@@ -65,11 +60,11 @@ def test_track_follows_blob():
 
 def test_track_outputs_rows_and_frame_zero():
     frames, box = _blob_sequence(12, 30, 40, 3)
-    outs = api.track_outputs(frames, box, method="toy")
+    outs = api.track_outputs(frames, box, method=TOY)
     assert type(outs).__name__ == "Out"
     assert outs.box.shape == (12, 4) and outs.score.shape == outs.lost.shape == (12,)
     assert outs.status.dtype == np.int32 and outs.lost.dtype == bool
-    np.testing.assert_array_equal(outs.box, api.track(frames, box, method="toy"))
+    np.testing.assert_array_equal(outs.box, api.track(frames, box, method=TOY))
     # frame 0 is the initialization: the given box, score 1, tracked
     np.testing.assert_array_equal(outs.box[0], box)
     assert outs.score[0] == 1.0 and not outs.lost[0] and outs.status[0] == driver.TRACKED
@@ -78,13 +73,13 @@ def test_track_outputs_rows_and_frame_zero():
     assert not outs.lost.any()
     # the stream path gives the same rows, across chunks and for a one-frame sequence
     long_frames, long_box = _blob_sequence(api.CHUNK + 3, 30, 40, 6)
-    stream = api.track_outputs(iter(long_frames), long_box, method="toy")
-    array = api.track_outputs(long_frames, long_box, method="toy")
+    stream = api.track_outputs(iter(long_frames), long_box, method=TOY)
+    array = api.track_outputs(long_frames, long_box, method=TOY)
     for got, want in zip(stream, array):
         np.testing.assert_allclose(got, want, rtol=1e-5)
     for one in (
-        api.track_outputs(frames[:1], box, method="toy"),
-        api.track_outputs(iter(frames[:1]), box, method="toy"),
+        api.track_outputs(frames[:1], box, method=TOY),
+        api.track_outputs(iter(frames[:1]), box, method=TOY),
     ):
         np.testing.assert_array_equal(one.box, box[None])
         assert one.score.tolist() == [1.0] and one.status.tolist() == [driver.TRACKED]
@@ -93,7 +88,7 @@ def test_track_outputs_rows_and_frame_zero():
 def test_stream_equals_array_across_chunks():
     frames, box = _blob_sequence(api.CHUNK + 7, 30, 40, 1)
     np.testing.assert_allclose(
-        api.track(iter(frames), box, method="toy"), api.track(frames, box, method="toy"), atol=1e-5
+        api.track(iter(frames), box, method=TOY), api.track(frames, box, method=TOY), atol=1e-5
     )
 
 
@@ -108,8 +103,8 @@ def test_stream_chunks_bounded_in_bytes(monkeypatch):
         ((a[2].shape[0] - 64) // frames[0].nbytes, int(a[4]))) or chunk(*a, **k))
     aligned = sequences.empty_frames(frames.shape)
     aligned[...] = frames
-    np.testing.assert_array_equal(api.track(iter(frames), box, method="toy"),
-                                  api.track(aligned, box, method="toy"))
+    np.testing.assert_array_equal(api.track(iter(frames), box, method=TOY),
+                                  api.track(aligned, box, method=TOY))
     assert calls == [(3, 3)] * 6 + [(3, 1)]  # frames 1..19 after the first
 
 
@@ -123,7 +118,7 @@ def test_unaligned_arrays_are_read_in_place(monkeypatch):
     monkeypatch.setattr(api, "CHUNK_BYTES", 3 * size + 5)  # 3 frames a chunk: 7 chunks
     aligned = sequences.empty_frames(frames.shape)
     aligned[...] = frames
-    want = api.track_outputs(aligned, box, method="toy")
+    want = api.track_outputs(aligned, box, method=TOY)
     seen = []
     chunk = driver.track_chunk_bytes
     monkeypatch.setattr(driver, "track_chunk_bytes", lambda tracker, carry, data, offset, n, *a,
@@ -134,7 +129,7 @@ def test_unaligned_arrays_are_read_in_place(monkeypatch):
         shifted[...] = frames
         assert not api.in_place(shifted)
         seen.clear()
-        got = api.track_outputs(shifted, box, method="toy")
+        got = api.track_outputs(shifted, box, method=TOY)
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w)
         base = shifted.ctypes.data
@@ -143,7 +138,7 @@ def test_unaligned_arrays_are_read_in_place(monkeypatch):
             assert pointer % 64 == 0 and offset < 64
             assert pointer + offset == base + (1 + 3 * i) * size
         assert not base <= seen[-1][0] < base + shifted.nbytes and seen[-1][1] == 0
-    np.testing.assert_array_equal(api.track(shifted[:2], box, method="toy"), want.box[:2])
+    np.testing.assert_array_equal(api.track(shifted[:2], box, method=TOY), want.box[:2])
 
 
 def test_strided_arrays_are_tracked_in_aligned_chunks(monkeypatch):
@@ -156,10 +151,10 @@ def test_strided_arrays_are_tracked_in_aligned_chunks(monkeypatch):
     calls = []
     stream = api._track_stream
     monkeypatch.setattr(api, "_track_stream", lambda *a, **k: calls.append(1) or stream(*a, **k))
-    want = api.track(frames, box, method="toy")
-    np.testing.assert_array_equal(api.track(strided, box, method="toy"), want)
+    want = api.track(frames, box, method=TOY)
+    np.testing.assert_array_equal(api.track(strided, box, method=TOY), want)
     assert len(calls) == 1
-    np.testing.assert_array_equal(api.track(strided[:9], box, method="toy"), want[:9])
+    np.testing.assert_array_equal(api.track(strided[:9], box, method=TOY), want[:9])
     assert len(calls) == 1
 
 
@@ -172,11 +167,11 @@ def test_track_many_equals_loop():
     ]
     frames, boxes = [f for f, _ in seqs], [b for _, b in seqs]
     for workers in (1, 2, 8):
-        batch = api.track_many(frames, boxes, method="toy", workers=workers)
+        batch = api.track_many(frames, boxes, method=TOY, workers=workers)
         assert [b.shape for b in batch] == [(len(f), 4) for f in frames]
         for (f, box), got in zip(seqs, batch):
             assert got.dtype == np.float32
-            np.testing.assert_array_equal(got, api.track(f, box, method="toy"))
+            np.testing.assert_array_equal(got, api.track(f, box, method=TOY))
 
 
 def test_track_many_does_not_retrace():
@@ -197,43 +192,43 @@ def test_track_many_does_not_retrace():
         return driver.track_sequence._cache_size(), driver.track_chunk_bytes._cache_size()
 
     for shift in (0, 16):
-        api.track_many([placed(f, shift) for f, _ in seqs], [b for _, b in seqs], method="toy")
+        api.track_many([placed(f, shift) for f, _ in seqs], [b for _, b in seqs], method=TOY)
     before = compiled()
     for shift in (0, 16, 40):
         api.track_many([placed(f[::-1], shift) for f, _ in seqs[::-1]],
-                       [b + 1 for _, b in seqs], method="toy")
-    api.track_many([placed(f[:4], 16) for f, _ in seqs], [b for _, b in seqs], method="toy")
+                       [b + 1 for _, b in seqs], method=TOY)
+    api.track_many([placed(f[:4], 16) for f, _ in seqs], [b for _, b in seqs], method=TOY)
     assert compiled() == before
 
 
 def test_track_many_bad_input():
     frames, box = _blob_sequence(4, 30, 40, 23)
     with pytest.raises(ValueError, match="at least one sequence"):
-        api.track_many([], [], method="toy")
+        api.track_many([], [], method=TOY)
     with pytest.raises(ValueError, match="1 sequences but 2 boxes"):
-        api.track_many([frames], [box, box], method="toy")
+        api.track_many([frames], [box, box], method=TOY)
     with pytest.raises(ValueError, match="workers must be >= 1"):
-        api.track_many([frames], [box], method="toy", workers=0)
+        api.track_many([frames], [box], method=TOY, workers=0)
     with pytest.raises(ValueError, match="sequence 1 frames must be uint8"):
-        api.track_many([frames, frames.astype(np.float32)], [box, box], method="toy")
+        api.track_many([frames, frames.astype(np.float32)], [box, box], method=TOY)
     with pytest.raises(ValueError, match="box of sequence 1"):
-        api.track_many([frames, frames], [box, [500, 500, 4, 4]], method="toy")
+        api.track_many([frames, frames], [box, [500, 500, 4, 4]], method=TOY)
 
 
 def test_track_timed():
     frames, box = _blob_sequence(6, 30, 40, 24)
-    timed = api.track_timed(frames, box, method="toy", repeats=3)
-    np.testing.assert_array_equal(timed.boxes, api.track(frames, box, method="toy"))
+    timed = api.track_timed(frames, box, method=TOY, repeats=3)
+    np.testing.assert_array_equal(timed.boxes, api.track(frames, box, method=TOY))
     assert timed.track_s > 0 and timed.compile_s >= 0 and timed.fps == 5 / timed.track_s
     with pytest.raises(ValueError, match="repeats must be >= 1"):
-        api.track_timed(frames, box, method="toy", repeats=0)
+        api.track_timed(frames, box, method=TOY, repeats=0)
 
 
 def test_same_shapes_do_not_retrace():
     frames, box = _blob_sequence(6, 30, 40, 4)
-    api.track(frames, box, method="toy")
+    api.track(frames, box, method=TOY)
     before = driver.track_sequence._cache_size()
-    api.track(frames[::-1].copy(), box + 1, method="toy")
+    api.track(frames[::-1].copy(), box + 1, method=TOY)
     assert driver.track_sequence._cache_size() == before
 
 
@@ -249,13 +244,30 @@ def test_same_shapes_do_not_retrace():
 def test_bad_boxes(box, message):
     frames, _ = _blob_sequence(3, 30, 40, 5)
     with pytest.raises(ValueError, match=message):
-        api.track(frames, box, method="toy")
+        api.track(frames, box, method=TOY)
 
 
 def test_bad_frames():
     with pytest.raises(ValueError, match="uint8"):
-        api.track(np.zeros((3, 10, 10, 3), np.float32), [1, 1, 3, 3], method="toy")
+        api.track(np.zeros((3, 10, 10, 3), np.float32), [1, 1, 3, 3], method=TOY)
     with pytest.raises(ValueError, match=r"\(T, H, W, 3\)"):
-        api.track(np.zeros((3, 10, 10), np.uint8), [1, 1, 3, 3], method="toy")
+        api.track(np.zeros((3, 10, 10), np.uint8), [1, 1, 3, 3], method=TOY)
     with pytest.raises(ValueError, match="no frames"):
-        api.track(iter([]), [1, 1, 3, 3], method="toy")
+        api.track(iter([]), [1, 1, 3, 3], method=TOY)
+
+
+def test_method_is_a_name_or_a_tracker():
+    """A Tracker object is used as it is; a bad name or a value of another type is refused with
+    the choices; a tracker without a track-ability check says so."""
+    from jvtrack.trackers import METHODS, color, get_tracker
+
+    assert get_tracker(TOY) is TOY
+    assert get_tracker("color") is color.TRACKER
+    frames, box = _blob_sequence(3, 30, 40, 6)
+    with pytest.raises(ValueError, match="unknown tracking method 'nope'; choose one of " +
+                       ", ".join(METHODS)):
+        api.track(frames, box, method="nope")
+    with pytest.raises(TypeError, match="method must be a name .* or a .*Tracker, got int"):
+        api.track(frames, box, method=42)
+    with pytest.raises(ValueError, match="tracker 'toy' has no trackability check"):
+        api.trackability(frames[0], box, method=TOY)

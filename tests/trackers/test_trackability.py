@@ -1,4 +1,5 @@
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jvtrack.trackers import trackability
@@ -33,4 +34,24 @@ def test_verdicts_at_the_thresholds():
         trackability.CANNOT_BE_TRACKED,
         trackability.CANNOT_BE_TRACKED,
     ]
-    assert trackability.describe(trackability.from_score(0.532)) == "0.532 (tracked)"
+    check = trackability.describe(trackability.from_score(0.532))
+    assert check == (np.float32(0.532), "tracked") and type(check.score) is float
+    assert str(check) == "0.532 (tracked)"
+    low = trackability.describe(trackability.from_score(-0.25))
+    assert str(low) == "-0.250 (cannot be tracked)"
+
+
+def test_api_returns_the_trackers_score_and_verdict():
+    """``jvtrack.api.trackability`` is the tracker's check read back: the score as a float and
+    the verdict in words, the same for the method's name and its Tracker object."""
+    from jvtrack import api, synthetic
+    from jvtrack.trackers import color
+
+    seq = synthetic.make_sequence(num_frames=2, height=96, width=128, seed=0)
+    hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
+    want = color.trackability(seq.frames[0], seq.boxes[0], hw, config=color.DEFAULT,
+                              params=color.default_params(), weights=None)
+    for method in ("color", color.TRACKER):
+        got = api.trackability(seq.frames[0], seq.boxes[0], method=method)
+        assert type(got.score) is float and got.score == float(want.score)
+        assert got.verdict == trackability.VERDICTS[int(want.verdict)]
