@@ -11,8 +11,10 @@ A window is an image box ``wbox`` resampled to ``out_hw = (oh, ow)`` pixels: win
 maps by :func:`points_to_image` / :func:`points_to_window` and a box's extent by
 :func:`to_image` / :func:`to_window` (scale and shift the covered region).
 
-Where two algebraically equal expressions exist, the one here is the one the trackers were
-measured with (e.g. :func:`center` computes ``x + w / 2 - 0.5``), so floats stay as they were.
+The order of operations is part of the contract: where two algebraically equal expressions
+exist, the one written here is kept (e.g. :func:`center` computes ``x + w / 2 - 0.5``, not
+``x + (w - 1) / 2``), because float32 rounds them differently and tracking amplifies a last-bit
+difference into different boxes.
 """
 from __future__ import annotations
 
