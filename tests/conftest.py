@@ -1,6 +1,10 @@
 """Shared test fixtures."""
+from pathlib import Path
+
 import jax
 import pytest
+
+from jvtrack import shared_data as data_rule
 
 
 @pytest.fixture
@@ -9,3 +13,20 @@ def float64():
     global default stays float32 for the trackers tested in the same process."""
     with jax.enable_x64(True):
         yield
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    """``shared_data("tracking", "Crossing")``: the Path of that part of the development data,
+    found by :mod:`jvtrack.shared_data`'s rule ($JVTRACK_DATA, else ``shared/data`` in the first
+    folder upwards); the test skips, with the rule's message naming what is missing, when the
+    data or the part is absent. Session-scoped, so fixtures of any scope may use it."""
+
+    def locate(*parts: str) -> Path:
+        try:
+            return data_rule.path(*parts)
+        except FileNotFoundError as missing:
+            wanted = " ".join(["needs the shared data", "/".join(parts)]).strip()
+            pytest.skip(f"{wanted}: {missing}")
+
+    return locate

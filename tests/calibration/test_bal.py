@@ -1,6 +1,5 @@
 """BAL loader and camera model: hand-checked projection (cv2.Rodrigues), real files, bad files."""
 
-from pathlib import Path
 
 import cv2
 import jax
@@ -11,20 +10,13 @@ from jax.test_util import check_grads
 
 from jvtrack.calibration.bal import BALFormatError, bal_project, bal_residuals, load_bal
 
-BAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "bal"
-DUBROVNIK = BAL / "dubrovnik" / "dubrovnik-3-7-pre.txt"
-LADYBUG = BAL / "ladybug_49_7776" / "problem-49-7776-pre.txt"
-
-
-def _need(path):
-    if not path.is_file():
-        pytest.skip(f"BAL data {path} absent (../shared/data/bal next to the repo)")
+DUBROVNIK = ("bal", "dubrovnik", "dubrovnik-3-7-pre.txt")  # parts of the shared data
+LADYBUG = ("bal", "ladybug_49_7776", "problem-49-7776-pre.txt")
 
 
 @pytest.fixture(scope="module")
-def dubrovnik():
-    _need(DUBROVNIK)
-    return load_bal(DUBROVNIK)
+def dubrovnik(shared_data):
+    return load_bal(shared_data(*DUBROVNIK))
 
 
 def _hand_residual(camera, point, observed):
@@ -59,9 +51,8 @@ def test_residuals_match_hand_check(dubrovnik):
     assert np.sqrt(np.mean(res**2)) == pytest.approx(12.06, abs=0.005)
 
 
-def test_ladybug_initial_cost():
-    _need(LADYBUG)
-    prob = load_bal(LADYBUG)
+def test_ladybug_initial_cost(shared_data):
+    prob = load_bal(shared_data(*LADYBUG))
     assert (len(prob.cameras), len(prob.points), len(prob.obs)) == (49, 7776, 31843)
     with jax.enable_x64(True):
         cost = 0.5 * float(jnp.sum(jax.jit(bal_residuals)(*prob) ** 2))

@@ -5,7 +5,6 @@ Every bundle_adjust call here has the shapes of dubrovnik-3-7 (3 cameras, 7 poin
 observations) and the default static options, so the whole file compiles the solver once.
 """
 
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -17,22 +16,10 @@ from jvtrack.calibration import bundle, schur
 from jvtrack.calibration.bal import bal_project, bal_residuals, load_bal
 from jvtrack.calibration.bundle import bundle_adjust, robust_residuals, robust_rho
 
-DUBROVNIK = (
-    Path(__file__).resolve().parents[2]
-    / ".."
-    / "shared"
-    / "data"
-    / "bal"
-    / "dubrovnik"
-    / "dubrovnik-3-7-pre.txt"
-)
-
 
 @pytest.fixture(scope="module")
-def dubrovnik():
-    if not DUBROVNIK.is_file():
-        pytest.skip(f"BAL data {DUBROVNIK} absent (../shared/data/bal next to the repo)")
-    return load_bal(DUBROVNIK)
+def dubrovnik(shared_data):
+    return load_bal(shared_data("bal", "dubrovnik", "dubrovnik-3-7-pre.txt"))
 
 
 def _numpy_cost(cameras, points, prob, *, loss="linear", f_scale=1.0):

@@ -2,7 +2,6 @@
 implicit-diff gradients, degenerate and too-few views."""
 
 import glob
-from pathlib import Path
 
 import cv2
 import jax
@@ -13,14 +12,6 @@ from jax.test_util import check_grads
 
 from jvtrack.calibration import camera, chessboard, mono
 
-DATA = (
-    Path(__file__).resolve().parents[2]
-    / ".."
-    / "shared"
-    / "data"
-    / "calibration"
-    / "opencv_stereo_9x6"
-)
 BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
 TRUE = np.array([540.0, 530.0, 331.0, 246.0, -0.25, 0.08, 0.001, -0.0015, -0.01])
@@ -47,11 +38,10 @@ def synthetic_views(board, intrinsics, num_views, *, seed, noise=0.0, tilt=0.5):
 
 
 @pytest.fixture(scope="module")
-def shared_detections():
-    if not DATA.is_dir():
-        pytest.skip(f"shared calibration data not found at {DATA}")
+def shared_detections(shared_data):
+    data = shared_data("calibration", "opencv_stereo_9x6")
     return {
-        side: chessboard.detect(sorted(glob.glob(str(DATA / f"{side}*.jpg"))), BOARD)
+        side: chessboard.detect(sorted(glob.glob(str(data / f"{side}*.jpg"))), BOARD)
         for side in ("left", "right")
     }
 

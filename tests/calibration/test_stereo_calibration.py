@@ -1,7 +1,6 @@
 """Stereo calibration against cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS) and the truth."""
 
 import glob
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -9,14 +8,6 @@ import pytest
 
 from jvtrack.calibration import camera, chessboard, stereo_calibration
 
-DATA = (
-    Path(__file__).resolve().parents[2]
-    / ".."
-    / "shared"
-    / "data"
-    / "calibration"
-    / "opencv_stereo_9x6"
-)
 BOARD = chessboard.Board(9, 6, 1.0)
 SIZE = (640, 480)
 
@@ -29,11 +20,10 @@ def _angle_deg(r_a, r_b):
 
 
 @pytest.fixture(scope="module")
-def shared_pairs():
-    if not DATA.is_dir():
-        pytest.skip(f"shared calibration data not found at {DATA}")
-    left = chessboard.detect(sorted(glob.glob(str(DATA / "left*.jpg"))), BOARD)
-    right = chessboard.detect(sorted(glob.glob(str(DATA / "right*.jpg"))), BOARD)
+def shared_pairs(shared_data):
+    data = shared_data("calibration", "opencv_stereo_9x6")
+    left = chessboard.detect(sorted(glob.glob(str(data / "left*.jpg"))), BOARD)
+    right = chessboard.detect(sorted(glob.glob(str(data / "right*.jpg"))), BOARD)
     assert left.failed == [] and right.failed == []
     return left.corners, right.corners
 

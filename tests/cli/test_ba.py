@@ -12,16 +12,13 @@ import pytest
 from jvtrack import cli
 from jvtrack.calibration.bal import bal_residuals, load_bal
 
-DUBROVNIK = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "bal" / "dubrovnik"
-             / "dubrovnik-3-7-pre.txt")
 CONTRACT = {"initial_cost", "final_cost", "iterations", "converged", "compile_seconds",
             "solve_seconds"}
 
 
-def _dubrovnik():
-    if not DUBROVNIK.is_file():
-        pytest.skip(f"BAL data {DUBROVNIK} absent (../shared/data/bal next to the repo)")
-    return DUBROVNIK
+@pytest.fixture
+def dubrovnik(shared_data) -> Path:
+    return shared_data("bal", "dubrovnik", "dubrovnik-3-7-pre.txt")
 
 
 def _write_bal(path, problem):
@@ -35,9 +32,9 @@ def _write_bal(path, problem):
     return path
 
 
-def test_ba_writes_contract_fields(tmp_path, run_cli):
+def test_ba_writes_contract_fields(tmp_path, run_cli, dubrovnik):
     compressed = tmp_path / "dubrovnik-3-7-pre.txt.bz2"  # as BAL problems are distributed
-    compressed.write_bytes(bz2.compress(_dubrovnik().read_bytes()))
+    compressed.write_bytes(bz2.compress(dubrovnik.read_bytes()))
     out = tmp_path / "sub" / "ba.json"
     ran = run_cli("ba", compressed, "--out", out, "--maxiter", "20")
     assert ran.status == 0, ran.err
@@ -57,10 +54,10 @@ def test_ba_writes_contract_fields(tmp_path, run_cli):
     assert "bundle adjustment" in ran.err  # the stage and elapsed time while it runs
 
 
-def test_ba_converged_says_nothing_of_the_cap(tmp_path, run_cli):
+def test_ba_converged_says_nothing_of_the_cap(tmp_path, run_cli, dubrovnik):
     """Observations moved onto the projections of the initial values: LM stops at once, on
     its tolerance (same shapes as the test above: the compiled solve is reused)."""
-    problem = load_bal(_dubrovnik())
+    problem = load_bal(dubrovnik)
     with jax.enable_x64(True):
         r = np.asarray(bal_residuals(problem.cameras, problem.points, problem.cam_idx,
                                      problem.pt_idx, problem.obs))
@@ -72,17 +69,15 @@ def test_ba_converged_says_nothing_of_the_cap(tmp_path, run_cli):
     assert "iteration cap" not in ran.err and "under-determined" in ran.err
 
 
-def test_ba_reads_gzip_too(tmp_path):
+def test_ba_reads_gzip_too(tmp_path, dubrovnik):
     packed = tmp_path / "p.txt.gz"
-    packed.write_bytes(gzip.compress(_dubrovnik().read_bytes()))
-    for a, b in zip(load_bal(packed), load_bal(_dubrovnik())):
+    packed.write_bytes(gzip.compress(dubrovnik.read_bytes()))
+    for a, b in zip(load_bal(packed), load_bal(dubrovnik)):
         np.testing.assert_array_equal(a, b)
 
 
-def test_ba_warns_on_one_camera_one_point(capsys):
-    one = DUBROVNIK.parent / "dubrovnik-1-1-pre.txt"
-    if not one.is_file():
-        pytest.skip(f"BAL data {one} absent")
+def test_ba_warns_on_one_camera_one_point(capsys, shared_data):
+    one = shared_data("bal", "dubrovnik", "dubrovnik-1-1-pre.txt")
     cli.ba._warn_underdetermined(load_bal(one))  # what ba prints before it solves
     err = capsys.readouterr().err
     assert "warning: under-determined problem: 2 residuals for 12 parameters" in err

@@ -3,16 +3,12 @@ the per-view plot, and every bad-input case."""
 import glob
 import json
 import re
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
 from jvtrack import cli
-
-DATA = (Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "calibration"
-        / "opencv_stereo_9x6")
 
 
 def _run(argv):
@@ -21,10 +17,11 @@ def _run(argv):
     return args.func(args)
 
 
-def _shared(side):
-    if not DATA.is_dir():
-        pytest.skip(f"shared calibration data not found at {DATA}")
-    return sorted(glob.glob(str(DATA / f"{side}*.jpg")))
+@pytest.fixture
+def shared_views(shared_data):
+    """``shared_views("left")``: the shared stereo set's image paths of one side, sorted."""
+    data = shared_data("calibration", "opencv_stereo_9x6")
+    return lambda side: sorted(glob.glob(str(data / f"{side}*.jpg")))
 
 
 def _render_board(path, angle, shift):
@@ -42,8 +39,8 @@ def _render_board(path, angle, shift):
     return str(path)
 
 
-def test_mono_on_shared_set_writes_contract(tmp_path):
-    images = _shared("left")
+def test_mono_on_shared_set_writes_contract(tmp_path, shared_views):
+    images = shared_views("left")
     out = tmp_path / "mono.json"
     argv = ["calibrate", "mono", *images, "--board", "9x6", "--square", "1.0", "--out", str(out)]
     assert _run(argv) == 0
@@ -54,8 +51,8 @@ def test_mono_on_shared_set_writes_contract(tmp_path):
     assert np.array(d["covariance"]["matrix"]).shape == (9, 9)
 
 
-def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path, capsys):
-    left, right = _shared("left"), _shared("right")
+def test_stereo_on_shared_set_writes_contract_yaml_and_plot(tmp_path, capsys, shared_views):
+    left, right = shared_views("left"), shared_views("right")
     out, plot, yml = tmp_path / "stereo.json", tmp_path / "views.png", tmp_path / "stereo.yml"
     argv = ["calibrate", "stereo", "--left", *left, "--right", *right, "--board", "9x6",
             "--square", "1.0", "--out", str(out), "--plot", str(plot), "--yaml", str(yml)]
@@ -145,8 +142,9 @@ def test_outputs_are_checked_before_the_images(tmp_path, run_cli):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.json"]
 
 
-def test_rejected_views_are_counted_named_and_warned_about(tmp_path, run_cli, bars_at_once):
-    images = _shared("left")[:3]
+def test_rejected_views_are_counted_named_and_warned_about(tmp_path, run_cli, bars_at_once,
+                                                          shared_views):
+    images = shared_views("left")[:3]
     for i in range(4):
         path = tmp_path / f"blank{i}.png"
         cv2.imwrite(str(path), np.full((480, 640), 128, np.uint8))
@@ -161,8 +159,8 @@ def test_rejected_views_are_counted_named_and_warned_about(tmp_path, run_cli, ba
     assert len(json.loads(out.read_text())["failed"]) == 4
 
 
-def test_most_views_found_no_warning(tmp_path, run_cli):
-    images = _shared("left")[:4]
+def test_most_views_found_no_warning(tmp_path, run_cli, shared_views):
+    images = shared_views("left")[:4]
     ran = run_cli("calibrate", "mono", *images, "--out", tmp_path / "mono.json")
     assert ran.status == 0, ran.err
     assert "mono: 4 of 4 views used\n" in ran.out and "warning" not in ran.err

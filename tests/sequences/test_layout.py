@@ -1,13 +1,11 @@
 """Sequence I/O, layouts: OTB / UAV123, VOT, plain folders and videos; frame ranges;
-find_sequences; the six shared sequences (skipped without ../shared)."""
+find_sequences; the six shared sequences (skipped without the shared data)."""
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from jvtrack.sequences import SequenceError, find_sequences, iter_frames, load_frames, load_sequence
-
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 
 
 def test_otb_one_based_and_mixed_delimiters(tmp_path, files):
@@ -157,10 +155,8 @@ def test_video_errors(tmp_path, files):
         load_sequence(video, box=[-50, 1, 4, 4])
 
 
-def test_shared_sequences():
-    if not DATA.is_dir():
-        pytest.skip(f"shared tracking data not found at {DATA} (../shared next to the repo)")
-    seqs = find_sequences([DATA])
+def test_shared_sequences(shared_data):
+    seqs = find_sequences([shared_data("tracking")])
     counts = {s.name: s.num_frames for s in seqs}
     assert counts == {"Biker": 142, "Couple": 140, "Crossing": 120, "Football1": 74, "Girl": 500,
                       "vot15_bag": 196}

@@ -1,7 +1,6 @@
 """The chapter-4 color tracker: accuracy on the synthetic and a real sequence, jit == eager, no
 retracing, padded batches == single runs, the track-ability verdict."""
 
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -12,7 +11,6 @@ from jvtrack.evaluation import sequence_metrics
 from jvtrack.synthetic import make_sequence
 from jvtrack.trackers import color, driver, trackability
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 PARAMS = color.default_params()
 CFG = color.DEFAULT
 
@@ -150,12 +148,11 @@ def test_bad_config():
         color.default_params(sigma=1.0)
 
 
-def test_shared_sequence_auc():
-    if not (DATA / "Girl").is_dir():
-        pytest.skip(f"shared tracking data not found at {DATA}")
+def test_shared_sequence_auc(shared_data):
     from jvtrack.sequences import load_frames, load_sequence
 
-    seq = load_sequence(DATA / "Girl")  # 96 x 128 frames: the compiled shape of the tests above
+    # 96 x 128 frames: the compiled shape of the tests above
+    seq = load_sequence(shared_data("tracking", "Girl"))
     frames = load_frames(seq)[:T]
     gt = seq.boxes[:T]
     out = _track(frames, gt[0], tracker=COUNTING)

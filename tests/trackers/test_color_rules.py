@@ -8,7 +8,6 @@ all red, both surrounds all green. The stored models are set by hand too, so Lam
 the intersection of the long-time histograms) and the blends (eq. 4.8) are computed below.
 """
 
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -19,7 +18,6 @@ from jvtrack.evaluation import sequence_metrics
 from jvtrack.kernels import color_space as color_kernels
 from jvtrack.trackers import color, driver
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 CFG = color.ColorConfig(window=40, stride=1, return_mask=True)
 NUM_BINS = CFG.bins[0] * CFG.bins[1] * CFG.bins[2]
 HW = jnp.array([60, 60], jnp.int32)
@@ -162,14 +160,12 @@ def test_redetection_window_and_states(frame):
     assert int(out.status) == color.TRACKED and int(new.lost_count) == 0
 
 
-def test_football1_whole_sequence_auc():
+def test_football1_whole_sequence_auc(shared_data):
     """All 74 frames of Football1: long enough for a wrong model update to lose the target
     (a reversed eq. 4.8 blend measured 0.203 in issue 13, 0.214 with learn_short 0.15)."""
-    if not (DATA / "Football1").is_dir():
-        pytest.skip(f"shared tracking data not found at {DATA}")
     from jvtrack.sequences import load_frames, load_sequence
 
-    seq = load_sequence(DATA / "Football1")
+    seq = load_sequence(shared_data("tracking", "Football1"))
     frames = load_frames(seq)  # (74, 288, 352, 3)
     out = driver.track_sequence(color.TRACKER, jnp.asarray(frames),
                                 jnp.asarray(seq.boxes[0], jnp.float32),

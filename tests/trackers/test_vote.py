@@ -3,7 +3,6 @@ jit == eager, batch == loop, no retracing, the track-ability check."""
 
 import dataclasses
 import functools
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -14,7 +13,6 @@ from jvtrack import evaluation, sequences, synthetic
 from jvtrack.kernels import boxes as box_geometry
 from jvtrack.trackers import driver, get_tracker, trackability, vote
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "tracking"
 TRACKER = get_tracker("vote")
 CFG = vote.DEFAULT
 
@@ -59,10 +57,8 @@ def test_synthetic_accuracy(synthetic_run):
     assert np.all((np.asarray(out.score) >= 0) & (np.asarray(out.score) <= 1))
 
 
-def test_shared_sequence_accuracy():
-    if not (DATA / "Crossing").is_dir():
-        pytest.skip(f"shared tracking data not found at {DATA}")
-    seq = sequences.load_sequence(DATA / "Crossing")
+def test_shared_sequence_accuracy(shared_data):
+    seq = sequences.load_sequence(shared_data("tracking", "Crossing"))
     frames = sequences.load_frames(seq)[:60]
     gt = seq.boxes[:60].astype(np.float32)
     _, pred = _track(frames, gt[0])
