@@ -11,7 +11,7 @@ import jvtrack
 from jvtrack import evaluation, synthetic
 from jvtrack.networks import correlation, localizer
 from jvtrack.networks import weights as weight_files
-from jvtrack.trackers import METHODS, concept, driver, get_tracker
+from jvtrack.trackers import METHODS, concept, driver, get_tracker, trackability
 
 TRACKER = get_tracker("concept")
 CFG = concept.DEFAULT
@@ -67,7 +67,9 @@ def test_trackability(sequence, weights):
     state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
     assert float(result.score) == pytest.approx(float(state.quality))
     check = jvtrack.api.trackability(frames[0], boxes[0], method="concept")
-    assert check.score == pytest.approx(float(result.score))
+    # the API calls the check eagerly: float32 CNN sums in another order than under jit
+    assert check.score == pytest.approx(float(result.score), abs=1e-5)
+    assert check.verdict == trackability.VERDICTS[int(result.verdict)]
 
 
 def test_quality_gate_keeps_the_box(sequence, weights):
