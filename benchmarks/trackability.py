@@ -15,16 +15,11 @@ import argparse
 import sys
 from pathlib import Path
 
-import jax.numpy as jnp
-
-from jvtrack import api, sequences
+from jvtrack import api, sequences, shared_data
 from jvtrack.trackers import METHODS
-from jvtrack.trackers.trackability import VERDICTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
 # Table 5.1 of the dissertation: track-ability of the target with the color descriptor (OTB50)
 TABLE_5_1 = {
@@ -69,40 +64,32 @@ TABLE_5_1 = {
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sequences", nargs="+", default=[str(DATA)], metavar="DIR")
+    parser.add_argument("--sequences", nargs="+", metavar="DIR",
+                        help="sequence folders (default: the shared data's tracking/)")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--json", metavar="FILE", help="also write the scores and the run here")
     args = parser.parse_args(argv)
     run = run_record.start()
 
-    seqs = sequences.find_sequences(args.sequences)
+    folders = args.sequences or [str(shared_data.path("tracking"))]
+    seqs = sequences.find_sequences(folders)
     print("| sequence | " + " | ".join(args.methods) + " | Table 5.1 |")
     print("|---|" + "---|" * len(args.methods) + "---|")
     rows = {}
     for seq in seqs:
         first = next(sequences.iter_frames(seq))
-        rows[seq.name] = {m: first_frame_check(first, seq.boxes[0], m) for m in args.methods}
+        checks = {m: api.trackability(first, seq.boxes[0], method=m) for m in args.methods}
+        rows[seq.name] = {m: c._asdict() for m, c in checks.items()}
         listed = TABLE_5_1.get(seq.name)
         rows[seq.name]["table_5_1"] = listed
-        cells = [f"{c['score']:.3f} ({c['verdict']})" for m, c in rows[seq.name].items()
-                 if m in args.methods]
         print(
             f"| {seq.name} | "
-            + " | ".join(cells)
+            + " | ".join(f"{c.score:.3f} ({c.verdict})" for c in checks.values())
             + f" | {'-' if listed is None else f'{listed:.3f}'} |"
         )
     if args.json:
         run_record.write(args.json, run, {"methods": list(args.methods), "sequences": rows})
     return 0
-
-
-def first_frame_check(frame, box, method: str) -> dict:
-    """``{"score", "verdict"}`` of ``method``'s track-ability check (the tracker's own, as
-    ``api.trackability`` runs it) on a first frame (H, W, 3) uint8 RGB and box [x, y, w, h]."""
-    tracker, options = api.tracker_options(method, None, None, None)
-    hw = jnp.asarray(frame.shape[:2], jnp.int32)
-    result = tracker.trackability(frame, jnp.asarray(box, jnp.float32), hw, **options)
-    return {"score": float(result.score), "verdict": VERDICTS[int(result.verdict)]}
 
 
 if __name__ == "__main__":
