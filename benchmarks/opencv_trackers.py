@@ -21,7 +21,8 @@ ones (MOSSE, MedianFlow) take it as floats. A frame whose ``update`` reports fai
 row, which the OTB protocol replaces by the previous result.
 
 As a cross-check of jvtrack.evaluation and jvtrack.sequences this reproduces the mean AUCs
-recorded in DESIGN.md (CSRT 0.554, KCF 0.149, MOSSE 0.088, MedianFlow 0.287), and the check is
+measured with OpenCV's own tools when the project began (the project's design notes: CSRT 0.554,
+KCF 0.149, MOSSE 0.088, MedianFlow 0.287), and the check is
 sensitive to the conventions: from the same MedianFlow boxes, IoU >= t instead of > t gives 0.309
 and a trapezoid AUC 0.288; reading OTB files as 0-based gives 0.306, VOT as 1-based 0.292.
 
