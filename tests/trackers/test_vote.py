@@ -188,3 +188,10 @@ def test_params_and_config_are_checked():
     assert TRACKER.name == "vote" and TRACKER.default_config is CFG
     assert float(TRACKER.default_params().theta_u) == pytest.approx(0.05)
     assert float(TRACKER.default_params().theta_v) == pytest.approx(0.2)
+
+
+def test_paper_preset_is_chapter_5_alone():
+    """``PAPER`` is the dissertation's tracker (no correlation filter, which chapter 5 does not
+    have); ``DEFAULT`` adds the filter; every other field is the same."""
+    assert not vote.PAPER.appearance and vote.DEFAULT.appearance
+    assert dataclasses.replace(vote.DEFAULT, appearance=False) == vote.PAPER

@@ -108,7 +108,7 @@ def default_params(**overrides) -> VoteParams:
 
 
 # 5.3.1: window 2.8 x the box, 16^3 cells, scales 0.9..1.1, 10 frames of motion
-PAPER = VoteConfig()
-DEFAULT = PAPER
+PAPER = VoteConfig(appearance=False)  # chapter 5's observations only (5.3.1's setup)
+DEFAULT = VoteConfig()  # with the correlation filter (decision record 17)
 
 __all__ = ["DEFAULT", "PAPER", "VoteConfig", "VoteParams", "default_params"]
