@@ -4,10 +4,10 @@ Ceres runs through pycolmap's own Ceres bundle adjuster (``pycolmap`` 4.2.1 + ``
 the ``bench`` extra; both wheels carry Ceres 2.2): the BAL problem becomes a pycolmap
 Reconstruction with one RADIAL camera per image (f, cx = cy = 0 held, k1, k2), the pose
 ``R' = diag(1, -1, -1) R``, ``t' = diag(1, -1, -1) t`` and observations ``(x, -y)``, which is
-exactly BAL's model (DESIGN.md section 6); pycolmap builds the Ceres problem (quaternion
+exactly BAL's model (``bal.projection``); pycolmap builds the Ceres problem (quaternion
 manifolds, principal point held) and we solve it with our own solver options. COLMAP's cost
 is zero for a point behind its camera, so compare on problems without such points
-(``front_subset``) and score every result with the same numpy BAL residual (``bal_cost``).
+(``front_subset``) and score every result with the same BAL residual (``bal_cost``).
 
 SciPy runs ``least_squares(method="trf", jac_sparsity=..., x_scale="jac")`` as its
 bundle-adjustment cookbook does.
@@ -17,28 +17,32 @@ from __future__ import annotations
 import resource
 import time
 
+import jax
 import numpy as np
 
-from jvtrack.calibration.bal import BALProblem
-from jvtrack.calibration.bal_synthetic import project, rotation_matrices
+from jvtrack.calibration.bal import BALProblem, bal_residuals, observe
 
 FLIP = np.array([1.0, -1.0, -1.0])
 
 
+def _observe(cameras, points, problem):
+    """``bal.observe`` of the problem's observations in float64, as numpy arrays."""
+    with jax.enable_x64(True):
+        terms = observe(np.asarray(cameras, np.float64), np.asarray(points, np.float64),
+                        problem.cam_idx, problem.pt_idx)
+        return jax.tree_util.tree_map(np.asarray, terms)
+
+
 def bal_cost(cameras, points, problem):
     """``0.5 * sum(residuals ** 2)`` of BAL cameras and points on the problem's observations."""
-    residual = project(np.asarray(cameras), np.asarray(points), problem.cam_idx,
-                       problem.pt_idx) - problem.obs
+    residual = _observe(cameras, points, problem).pixels - problem.obs
     return 0.5 * float(np.sum(residual ** 2))
 
 
 def front_subset(problem):
     """The problem without the points that are behind (P_z >= 0, BAL looks down -z) any camera
     observing them at the start. Returns (BALProblem re-indexed, number of points dropped)."""
-    cams = problem.cameras[problem.cam_idx]
-    p_cam = np.einsum("mij,mj->mi", rotation_matrices(cams[:, :3]),
-                      problem.points[problem.pt_idx])
-    behind = (p_cam + cams[:, 3:6])[:, 2] >= 0.0
+    behind = _observe(problem.cameras, problem.points, problem).p_cam[:, 2] >= 0.0
     bad = np.zeros(len(problem.points), bool)
     bad[problem.pt_idx[behind]] = True
     keep_obs = ~bad[problem.pt_idx]
@@ -161,10 +165,12 @@ def solve_scipy(problem, *, ftol=1e-6):
     from scipy.optimize import least_squares
 
     c = len(problem.cameras)
+    residuals = jax.jit(bal_residuals)  # bal's model, compiled once, called in float64
 
     def fun(x):
-        return (project(x[:9 * c].reshape(c, 9), x[9 * c:].reshape(-1, 3), problem.cam_idx,
-                        problem.pt_idx) - problem.obs).ravel()
+        with jax.enable_x64(True):
+            return np.asarray(residuals(x[:9 * c].reshape(c, 9), x[9 * c:].reshape(-1, 3),
+                                        problem.cam_idx, problem.pt_idx, problem.obs)).ravel()
 
     x0 = np.hstack([problem.cameras.ravel(), problem.points.ravel()])
     sparsity = jacobian_sparsity(c, len(problem.points), problem.cam_idx, problem.pt_idx)

@@ -18,6 +18,7 @@ import gzip
 from pathlib import Path
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -144,6 +145,39 @@ def _read_text(path: Path) -> str:
         raise BALFormatError(f"{path}: cannot read this {kind} file as BAL text: {err}") from None
 
 
+class Projection(NamedTuple):
+    """The BAL camera model evaluated at matched (camera, point) rows, with its intermediates
+    (the closed-form Jacobian of ``bundle`` is built from them). Leading axes (...) as the
+    inputs broadcast."""
+
+    rx: jax.Array  # (..., 3) R X, the point rotated into the camera frame
+    p_cam: jax.Array  # (..., 3) P = R X + t, camera frame (BAL cameras look along -z)
+    p: jax.Array  # (..., 2) -P[:2] / P[2], normalized image point
+    r2: jax.Array  # (..., 1) |p|^2
+    radial: jax.Array  # (..., 1) 1 + k1 r2 + k2 r2^2
+    pixels: jax.Array  # (..., 2) f * radial * p, pixels (origin at the image center, y up)
+
+
+def projection(rotation, camera, point) -> Projection:
+    """The BAL camera model (the module docstring's equations), the one implementation.
+
+    Args:
+      rotation: (..., 3, 3) float R of each row's camera (``rodrigues_to_matrix(camera[..., :3])``,
+        passed in so that a caller computes it once per camera, not once per observation).
+      camera: (..., 9) float [rodrigues (3), t (3), f (px), k1, k2]; point: (..., 3) float world
+        points. The leading axes broadcast.
+    Returns:
+      Projection of (..., ...) arrays. ``R X`` is a multiply and sum, not a batched matrix
+      product: XLA:CPU runs a batched 3x3 dot_general several times slower.
+    """
+    rx = jnp.sum(rotation * point[..., None, :], axis=-1)
+    p_cam = rx + camera[..., 3:6]
+    p = -p_cam[..., :2] / p_cam[..., 2:3]
+    r2 = jnp.sum(p * p, axis=-1, keepdims=True)
+    radial = 1.0 + camera[..., 7:8] * r2 + camera[..., 8:9] * r2 * r2
+    return Projection(rx, p_cam, p, r2, radial, camera[..., 6:7] * radial * p)
+
+
 def bal_project(camera, point):
     """Project world points with one BAL camera.
 
@@ -153,17 +187,20 @@ def bal_project(camera, point):
     Returns:
       (..., 2) image points in pixels (BAL frame: origin at the image center, y up).
     """
-    rotation = rodrigues_to_matrix(camera[:3])
-    return distort_project(point @ rotation.T + camera[3:6], camera[6], camera[7], camera[8])
+    return projection(rodrigues_to_matrix(camera[:3]), camera, point).pixels
 
 
-def distort_project(p_cam, f, k1, k2):
-    """BAL projection of camera-frame points ``P`` (..., 3) to pixels (..., 2):
-    ``f (1 + k1 |p|^2 + k2 |p|^4) p`` with ``p = -P[:2] / P[2]``; f, k1, k2 broadcast against
-    the leading axes (...)."""
-    p = -p_cam[..., :2] / p_cam[..., 2:3]
-    r2 = jnp.sum(p * p, axis=-1)
-    return (f * (1.0 + k1 * r2 + k2 * r2 * r2))[..., None] * p
+def observe(cameras, points, cam_idx, pt_idx) -> Projection:
+    """The BAL model at every observation.
+
+    Args:
+      cameras: (C, 9) float BAL cameras; points: (P, 3) float world points.
+      cam_idx: (M,) int camera of each observation; pt_idx: (M,) int point of each observation.
+    Returns:
+      Projection of (M, ...) arrays (``.pixels`` (M, 2) the projected observations, pixels).
+    """
+    rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3), once per camera
+    return projection(rotations[cam_idx], cameras[cam_idx], points[pt_idx])
 
 
 def bal_residuals(cameras, points, cam_idx, pt_idx, obs):
@@ -177,8 +214,4 @@ def bal_residuals(cameras, points, cam_idx, pt_idx, obs):
     Returns:
       (M, 2) residuals in pixels; the BAL cost is ``0.5 * sum(residuals ** 2)``.
     """
-    rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3), once per camera
-    cams = cameras[cam_idx]
-    # R X as multiply + sum (XLA:CPU runs a batched 3x3 dot_general several times slower)
-    p_cam = jnp.sum(rotations[cam_idx] * points[pt_idx][:, None, :], axis=-1) + cams[:, 3:6]
-    return distort_project(p_cam, cams[:, 6], cams[:, 7], cams[:, 8]) - obs
+    return observe(cameras, points, cam_idx, pt_idx).pixels - obs

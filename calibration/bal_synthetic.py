@@ -5,14 +5,18 @@ look along world +y; each point lies in front of a run of consecutive cameras (i
 6 long, 4 on average, as ladybug's 4.1) and is observed by all of them. So the reduced camera
 system is banded, as in a real sequence, and the problem grows linearly with the cameras.
 Observations get Gaussian pixel noise, a small fraction of them a gross error (outliers), and
-the initial values are the true ones perturbed. numpy only (host-side data generation).
+the initial values are the true ones perturbed. Host-side data generation in numpy; the
+projection and the rotations are ``bal``'s and ``rotation``'s (evaluated in float64).
 """
 from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from jvtrack.calibration import bal, rotation
 from jvtrack.calibration.bal import BALProblem
 
 # ladybug-49-7776: 49 cameras, 7,776 points, 31,843 observations
@@ -26,33 +30,23 @@ class SyntheticBAL(NamedTuple):
     outliers: np.ndarray  # (M,) bool observations given a gross error
 
 
-def rotation_matrices(rvec):
-    """(N, 3) Rodrigues vectors -> (N, 3, 3) rotation matrices (numpy)."""
-    theta = np.linalg.norm(rvec, axis=-1)[:, None, None]
-    axis = rvec / np.maximum(theta[:, :, 0], 1e-300)
-    k = np.zeros(rvec.shape[:1] + (3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k = k - np.swapaxes(k, 1, 2)
-    return np.eye(3) + np.sin(theta) * k + (1.0 - np.cos(theta)) * (k @ k)
+def _rotations(rvec):
+    """(N, 3) Rodrigues vectors -> (N, 3, 3) float64 numpy rotations (``rotation``'s, in x64)."""
+    with jax.enable_x64(True):
+        return np.asarray(rotation.rodrigues_to_matrix(jnp.asarray(rvec, jnp.float64)))
 
 
-def _matrix_to_rodrigues(r):
-    """(N, 3, 3) rotations (angles < pi) -> (N, 3) Rodrigues vectors (numpy)."""
-    angle = np.arccos(np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
-    axis = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]],
-                    axis=-1)
-    scale = np.where(angle > 1e-12, angle / np.maximum(2.0 * np.sin(angle), 1e-300), 0.5)
-    return axis * scale[:, None]
+def _rodrigues(matrices):
+    """(N, 3, 3) rotations -> (N, 3) float64 numpy Rodrigues vectors (``rotation``'s, in x64)."""
+    with jax.enable_x64(True):
+        return np.asarray(rotation.matrix_to_rodrigues(jnp.asarray(matrices, jnp.float64)))
 
 
-def project(cameras, points, cam_idx, pt_idx):
-    """BAL projection (bal.py's model) of every observation, numpy: (M, 2) pixels."""
-    cams = cameras[cam_idx]
-    p_cam = (np.einsum("mij,mj->mi", rotation_matrices(cams[:, :3]), points[pt_idx])
-             + cams[:, 3:6])
-    p = -p_cam[:, :2] / p_cam[:, 2:3]
-    r2 = np.sum(p * p, axis=1, keepdims=True)
-    return cams[:, 6:7] * (1.0 + cams[:, 7:8] * r2 + cams[:, 8:9] * r2 ** 2) * p
+def _pixels(cameras, points, cam_idx, pt_idx):
+    """The BAL model (``bal.observe``, in x64) of every observation: (M, 2) float64 numpy px."""
+    with jax.enable_x64(True):
+        return np.asarray(bal.observe(jnp.asarray(cameras, jnp.float64),
+                                      jnp.asarray(points, jnp.float64), cam_idx, pt_idx).pixels)
 
 
 def _bal_cameras(rng, rotations, centers):
@@ -60,7 +54,7 @@ def _bal_cameras(rng, rotations, centers):
     (C, 3), with random intrinsics (f about 500 px, mild barrel distortion)."""
     num_cameras = len(centers)
     return np.concatenate([
-        _matrix_to_rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
+        _rodrigues(rotations), -np.einsum("cij,cj->ci", rotations, centers),
         rng.normal(500.0, 20.0, (num_cameras, 1)), rng.normal(-0.05, 0.01, (num_cameras, 1)),
         rng.normal(0.01, 0.002, (num_cameras, 1))], axis=1)
 
@@ -86,7 +80,7 @@ def synthetic_bal(num_cameras, num_points, *, noise_px=0.5, outlier_fraction=1e-
     rng = np.random.default_rng(seed)
     # camera k at (k, small height, 0), looking along +y: camera -z = world +y
     base = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-    tilt = rotation_matrices(rng.normal(0.0, 0.02, (num_cameras, 3)))
+    tilt = _rotations(rng.normal(0.0, 0.02, (num_cameras, 3)))
     rotations = tilt @ base
     centers = np.stack([np.arange(num_cameras, dtype=float), np.zeros(num_cameras),
                         rng.normal(0.0, 0.05, num_cameras)], axis=-1)
@@ -113,13 +107,13 @@ def _observed(rng, cameras, rotations, centers, points, cam_idx, pt_idx, point_s
     cam_idx, pt_idx (M,); point_scale (P,): each point's perturbation in units of 0.02 m.
     """
     num_cameras = len(cameras)
-    obs = project(cameras, points, cam_idx, pt_idx) + rng.normal(0.0, noise_px, (len(pt_idx), 2))
+    obs = _pixels(cameras, points, cam_idx, pt_idx) + rng.normal(0.0, noise_px, (len(pt_idx), 2))
     outliers = rng.random(len(pt_idx)) < outlier_fraction
     obs[outliers] += rng.uniform(-outlier_px, outlier_px, (int(outliers.sum()), 2))
 
     start_cameras = cameras.copy()
-    start_rotations = rotation_matrices(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations
-    start_cameras[:, :3] = _matrix_to_rodrigues(start_rotations)
+    start_rotations = _rotations(rng.normal(0.0, 2e-3, (num_cameras, 3))) @ rotations
+    start_cameras[:, :3] = _rodrigues(start_rotations)
     # t = -R c from the perturbed R and the true center (perturbing R alone would move a camera
     # at distance d from the origin by about 2e-3 d: metres at d in the thousands), then noise
     start_cameras[:, 3:6] = (-np.einsum("cij,cj->ci", start_rotations, centers)
@@ -162,7 +156,7 @@ def synthetic_collection(num_cameras, num_points, *, mean_track=4.7, noise_px=0.
     z = centers / np.linalg.norm(centers, axis=1, keepdims=True)
     x = np.cross([0.0, 0.0, 1.0], z)
     x /= np.linalg.norm(x, axis=1, keepdims=True)
-    rotations = (rotation_matrices(rng.normal(0.0, 0.02, (num_cameras, 3)))
+    rotations = (_rotations(rng.normal(0.0, 0.02, (num_cameras, 3)))
                  @ np.stack([x, np.cross(z, x), z], axis=1))
     cameras = _bal_cameras(rng, rotations, centers)
 

@@ -62,7 +62,7 @@ import numpy as np
 from jaxopt import implicit_diff
 
 from jvtrack.calibration import compiler_options, lm, schur
-from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals
+from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE, bal_residuals, projection
 from jvtrack.calibration.lm import TERMINATIONS  # noqa: F401 (bundle.TERMINATIONS)
 from jvtrack.calibration.rotation import rodrigues_left_jacobian, rodrigues_to_matrix
 
@@ -175,21 +175,17 @@ def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_camer
     rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3)
     left = rodrigues_left_jacobian(cameras[:, :3])  # (C, 3, 3)
     rot, left, cams = (schur.camera_rows(a, cam_idx, run=run) for a in (rotations, left, cameras))
-    point = points[pt_idx]
-    rx = jnp.sum(rot * point[:, None, :], axis=-1)  # R X (M, 3)
-    p_cam = rx + cams[:, 3:6]
+    model = projection(rot, cams, points[pt_idx])
     f, k1, k2 = cams[:, 6:7], cams[:, 7:8], cams[:, 8:9]  # (M, 1) each
-    p = -p_cam[:, :2] / p_cam[:, 2:3]  # (M, 2), as bal.distort_project
-    r2 = jnp.sum(p * p, axis=-1, keepdims=True)
-    d = 1.0 + k1 * r2 + k2 * r2 * r2
-    raw = (f * d * p - obs) * weight[:, None]
+    p, r2, d = model.p, model.r2, model.radial
+    raw = (model.pixels - obs) * weight[:, None]
     c = 2.0 * (k1 + 2.0 * k2 * r2)
-    scale = -f / p_cam[:, 2:3]  # (M, 1)
+    scale = -f / model.p_cam[:, 2:3]  # (M, 1)
     a = (d[:, :, None] * jnp.eye(2, dtype=p.dtype) + c[:, :, None] * p[:, :, None] * p[:, None, :])
     d_proj_dp = scale[:, :, None] * jnp.concatenate(
         [a, ((d + c * r2) * p)[:, :, None]], axis=-1)  # (M, 2, 3)
     # row i of d_proj_dp @ -skew(R X) is cross(R X, row i)
-    cross = jnp.cross(rx[:, None, :], d_proj_dp)
+    cross = jnp.cross(model.rx[:, None, :], d_proj_dp)
     d_proj_di = jnp.stack([d * p, f * r2 * p, f * r2 * r2 * p], axis=-1)  # (M, 2, 3)
     slope = _robust_slope(raw, f_scale, loss_code)[:, :, None] * weight[:, None, None]
     jc = jnp.concatenate([schur.mat_mat(cross, left), d_proj_dp, d_proj_di], axis=-1)

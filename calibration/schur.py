@@ -32,8 +32,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-CAMERA_SIZE = 9
-POINT_SIZE = 3
+from jvtrack.calibration.bal import CAMERA_SIZE, POINT_SIZE
+
 CAMERA_RUN = 16  # observations per camera run (``camera_runs``): <= C x 15 padding
 
 

@@ -1,10 +1,11 @@
 """Bundle adjustment on synthetic BAL problems (no shared data), a row of cameras and a photo
 collection: both Schur solvers reach the optimum (a cost at or below that of the true scene),
 at the noise level."""
+import jax
 import numpy as np
 import pytest
 
-from jvtrack.calibration import bal_synthetic
+from jvtrack.calibration import bal, bal_synthetic, rotation
 from jvtrack.calibration.bundle import TERMINATIONS, bundle_adjust
 
 
@@ -19,9 +20,18 @@ def collection():
                                               seed=1)
 
 
+def _pixels(cameras, points, problem):
+    with jax.enable_x64(True):
+        return np.asarray(bal.observe(cameras, points, problem.cam_idx, problem.pt_idx).pixels)
+
+
+def _rotations(rvecs):
+    with jax.enable_x64(True):
+        return np.asarray(rotation.rodrigues_to_matrix(rvecs))
+
+
 def _cost(cameras, points, problem):
-    residual = bal_synthetic.project(cameras, points, problem.cam_idx, problem.pt_idx)
-    return 0.5 * np.sum((residual - problem.obs) ** 2)
+    return 0.5 * np.sum((_pixels(cameras, points, problem) - problem.obs) ** 2)
 
 
 def test_generator_shapes_and_truth(row):
@@ -30,7 +40,7 @@ def test_generator_shapes_and_truth(row):
     assert problem.cameras.shape == (8, 9) and problem.points.shape == (150, 3)
     assert 2 * 150 <= m <= 6 * 150 and problem.cam_idx.shape == problem.pt_idx.shape == (m,)
     # every observation is of a point in front of its camera, noise 0.5 px around the truth
-    truth = bal_synthetic.project(scene.cameras, scene.points, problem.cam_idx, problem.pt_idx)
+    truth = _pixels(scene.cameras, scene.points, problem)
     assert np.std(problem.obs - truth) == pytest.approx(0.5, rel=0.1)
     assert _cost(problem.cameras, problem.points, problem) > 10 * _cost(
         scene.cameras, scene.points, problem)
@@ -49,7 +59,7 @@ def test_collection_is_clustered_with_long_tracks(collection):
     # clustered: on 40 cameras, those that share a point stand closer on the arc (6-10 m from
     # the scene's center) than cameras at random (measured: 0.21 against 0.68 rad)
     wide = bal_synthetic.synthetic_collection(40, 300, seed=1)
-    rotations = bal_synthetic.rotation_matrices(wide.cameras[:, :3])
+    rotations = _rotations(wide.cameras[:, :3])
     centers = -np.einsum("cji,cj->ci", rotations, wide.cameras[:, 3:6])
     distance = np.hypot(centers[:, 0], centers[:, 1])
     assert np.all((distance > 6) & (distance < 10))
@@ -58,12 +68,11 @@ def test_collection_is_clustered_with_long_tracks(collection):
     sharing = np.abs(angle[cam_idx[1:]] - angle[cam_idx[:-1]])[pt_idx[1:] == pt_idx[:-1]]
     assert np.mean(sharing) < 0.5 * np.mean(np.abs(angle[:, None] - angle[None, :]))
     # every point in front of each camera that sees it, 0.5 px noise around the truth
-    rotations = bal_synthetic.rotation_matrices(collection.cameras[problem.cam_idx, :3])
+    rotations = _rotations(collection.cameras[problem.cam_idx, :3])
     depth = (np.einsum("mij,mj->mi", rotations, collection.points[problem.pt_idx])
              + collection.cameras[problem.cam_idx, 3:6])[:, 2]
     assert np.all(depth < -1.0)  # BAL cameras look along -z
-    truth = bal_synthetic.project(collection.cameras, collection.points, problem.cam_idx,
-                                  problem.pt_idx)
+    truth = _pixels(collection.cameras, collection.points, problem)
     assert np.std(problem.obs - truth) == pytest.approx(0.5, rel=0.1)
     with pytest.raises(ValueError, match="mean track over 2"):
         bal_synthetic.synthetic_collection(10, 10, mean_track=2.0)
