@@ -1,14 +1,18 @@
 """jvtrack mono + stereo calibration against cv2 on the same chessboard detections, one run.
 
-    JAX_PLATFORMS=cpu python benchmarks/calibration_vs_opencv.py [DATA_DIR]
+    JAX_PLATFORMS=cpu python benchmarks/calibration_vs_opencv.py [DATA_DIR] [--options]
 
-DATA_DIR defaults to ../shared/data/calibration/opencv_stereo_9x6 (9x6 inner corners, square
+DATA_DIR defaults to the shared data's calibration/opencv_stereo_9x6 (9x6 inner corners, square
 1.0). Prints, for each camera and for the stereo pair, the parameters of both, their
 differences, and wall times: jvtrack's first call (compile + solve) apart from the mean of
 later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
-(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); for the left camera also the LM alone,
-jaxopt's LevenbergMarquardt against ``lm.solve``; then the compile times of ``mono.calibrate``
-and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with XLA's defaults.
+(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); then the compile times of
+``mono.calibrate`` and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with
+XLA's defaults. With ``--options``, also the LM alone for the left camera and for the stereo
+pair under each of jaxopt's LevenbergMarquardt options tried (compile, solve, steps, cost):
+the one ``least_squares.solve`` uses (the Jacobian materialized from per-view blocks,
+Cholesky), ``jax.jacfwd``'s materialized Jacobian with Cholesky, and the matrix-free ``J^T J``
+products with ``least_squares.views_normal_solve`` (Cholesky) or with conjugate gradients.
 """
 
 import sys
@@ -20,8 +24,17 @@ import jax
 import jax.numpy as jnp
 import jaxopt
 import numpy as np
+from jaxopt import linear_solve
 
-from jvtrack.calibration import chessboard, compiler_options, lm, mono, stereo_calibration
+from jvtrack import shared_data
+from jvtrack.calibration import (
+    chessboard,
+    compiler_options,
+    least_squares,
+    lm,
+    mono,
+    stereo_calibration,
+)
 
 REPEATS = 5
 XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
@@ -33,24 +46,46 @@ def _compile_seconds(jitted, args, options):
     return time.perf_counter() - start
 
 
-def _print_jaxopt_peer(jobj, corners, jsize):
-    """The LM that ``lm.solve`` replaced: jaxopt's LevenbergMarquardt (dense Jacobian by
-    jacfwd, Cholesky, the Madsen-Nielsen stop at xtol 1e-12, gtol 1e-10) on the same residuals
-    from the same closed-form start, against ``lm.solve`` with the per-view blocks."""
-    intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners, jsize)
-    x0 = mono.pack(intrinsics0, rvecs0, tvecs0)
-    solver = jaxopt.LevenbergMarquardt(
-        residual_fun=mono.residuals, maxiter=100, xtol=1e-12, gtol=1e-10,
-        stop_criterion="madsen-nielsen", solver="cholesky", materialize_jac=True, jit=True)
-    theirs = jax.jit(lambda x: solver.run(x, jobj, corners))
-    ours = jax.jit(lambda x: lm.solve(mono.residuals, x, jobj, corners,
-                                      linearize=mono.linearize))
-    for name, fn in (("jaxopt LevenbergMarquardt", theirs), ("lm.solve", ours)):
-        out, _, seconds = _timed(lambda f=fn: _block(f(x0)), REPEATS)
-        steps = out[1].iter_num if name.startswith("jaxopt") else out.iterations
-        cost = out[1].value if name.startswith("jaxopt") else out.cost
-        print(f"  LM alone, {name}: {int(steps)} steps to cost {float(cost):.9e}, "
-              f"{seconds * 1e3:.1f} ms ({seconds * 1e3 / int(steps):.2f} ms a step)")
+def _cg(matvec, b, ridge, init=None):
+    """jaxopt's conjugate gradients on ``(J^T J + ridge I) x = b``, to 1e-12 or 500 steps."""
+    return linear_solve.solve_cg(matvec, b, ridge=ridge, init=init, maxiter=500, tol=1e-12)
+
+
+def _print_lm_options(name, residual_fn, jacobian, shared_size, x0, args):
+    """The LM alone from the closed-form start x0 under each jaxopt option (module docstring),
+    the stopping rule and tolerances of ``least_squares.solve`` for all."""
+    def matrix_free(linear):
+        solver = jaxopt.LevenbergMarquardt(
+            residual_fun=residual_fn, materialize_jac=False, solver=linear,
+            stop_criterion="madsen-nielsen", gtol=1e-10, xtol=1e-12, tol=0.0, maxiter=100,
+            damping_parameter=least_squares.DAMPING, implicit_diff=True,
+            implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False)
+
+        def run(x, *a):
+            params, state = solver.run(x, *a)
+            return params, state.iter_num, state.value
+        return run
+
+    def wrapper(jac):
+        def run(x, *a):
+            out = least_squares.solve(residual_fn, x, *a, jacobian=jac)
+            return out.params, out.iterations, out.cost
+        return run
+
+    variants = (("materialized per-view-block Jacobian, Cholesky (least_squares.solve)",
+                 wrapper(jacobian)),
+                ("materialized jax.jacfwd Jacobian, Cholesky", wrapper(None)),
+                ("matrix-free J^T J, views_normal_solve (S + P products), Cholesky",
+                 matrix_free(least_squares.views_normal_solve(shared_size, 6))),
+                ("matrix-free J^T J, conjugate gradients", matrix_free(_cg)))
+    for option, run in variants:
+        start = time.perf_counter()
+        compiled = jax.jit(run).lower(x0, *args).compile()
+        compile_s = time.perf_counter() - start
+        (_, steps, cost), _, seconds = _timed(lambda c=compiled: _block(c(x0, *args)), REPEATS)
+        print(f"  {name} LM alone, {option}: compile {compile_s:.2f} s, solve "
+              f"{seconds * 1e3:.1f} ms, {int(steps)} steps ({seconds * 1e3 / int(steps):.2f} ms "
+              f"a step), cost {float(cost):.12e}")
 
 
 def _print_compiles(jobj, cl, cr, jsize):
@@ -79,7 +114,7 @@ def _block(result):
     return jax.tree_util.tree_map(lambda a: np.asarray(a), result)
 
 
-def main(data_dir):
+def main(data_dir, options=False):
     board = chessboard.Board(9, 6, 1.0)
     det = {
         s: chessboard.detect(sorted(Path(data_dir).glob(f"{s}*.jpg")), board)
@@ -126,8 +161,11 @@ def main(data_dir):
                 f"solve {solve_s * 1e3:.1f} ms; "
                 f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
             )
-            if side == "left":
-                _print_jaxopt_peer(jobj, corners, jsize)
+            if side == "left" and options:
+                intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners,
+                                                                               jsize)
+                _print_lm_options("mono left", mono.residuals, mono.jacobian, 9,
+                                  mono.pack(intrinsics0, rvecs0, tvecs0), (jobj, corners))
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
@@ -177,16 +215,15 @@ def main(data_dir):
         f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
     )
     with jax.enable_x64(True):
+        if options:
+            x0, _ = jax.jit(stereo_calibration.initial_parameters)(jobj, cl, cr, jsize)
+            _print_lm_options("stereo", stereo_calibration.residuals,
+                              stereo_calibration.jacobian, 24, x0, (jobj, cl, cr))
         _print_compiles(jobj, cl, cr, jsize)
 
 
 if __name__ == "__main__":
-    default = (
-        Path(__file__).resolve().parents[1]
-        / ".."
-        / "shared"
-        / "data"
-        / "calibration"
-        / "opencv_stereo_9x6"
-    )
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else default)
+    positional = [a for a in sys.argv[1:] if not a.startswith("--")]
+    main(Path(positional[0]) if positional else shared_data.path("calibration",
+                                                                 "opencv_stereo_9x6"),
+         options="--options" in sys.argv[1:])

@@ -1,13 +1,15 @@
 """Bundle adjustment of BAL cameras and points: Levenberg-Marquardt with an exact Schur step.
 
 The problem: minimize ``0.5 * sum(residuals ** 2)`` (or the robust cost below) over every camera
-``(C, 9)`` and point ``(P, 3)`` of a BAL problem (camera model in ``bal.py``). The solver is
-Ceres' trust-region Levenberg-Marquardt, written as one ``lax.while_loop``:
+``(C, 9)`` and point ``(P, 3)`` of a BAL problem (camera model: ``bal.projection``). The solver
+is Ceres' trust-region Levenberg-Marquardt, the loop of ``lm.minimize`` (trust region,
+acceptance test on actual over predicted cost drop, stopping rules), with a step solver that
+exploits the structure:
 
 * Linearization: each observation's residual depends on one camera and one point, so the
   Jacobian is per-observation blocks ``(M, 2, 9)`` and ``(M, 2, 3)``, in closed form
   (``_linearize``, one pass over the observations), Jacobi-scaled by ``1 / (1 + ||J_i||)`` at
-  the start (Ceres' ``jacobi_scaling``). Fixed parameters get scale 0.
+  the first linearization (Ceres' ``jacobi_scaling``). Fixed parameters get scale 0.
 * Step: ``(J^T J + D / radius) dz = -J^T r``, ``D = clip(diag(J^T J), 1e-6, 1e32)``, solved by
   eliminating the points (``schur.py``): a dense Cholesky of the reduced camera system
   (``linear_solver="dense"``, Ceres' DENSE_SCHUR: exact) or PCG on it with Schur-Jacobi
@@ -17,25 +19,18 @@ Ceres' trust-region Levenberg-Marquardt, written as one ``lax.while_loop``:
   one point per observation, PCG beyond. The observations are regrouped by camera into runs
   (``schur.camera_runs``), so that the per-camera sums are matrix products; their order in the
   input does not matter.
-* Trust region (Ceres' defaults): initial radius 1e4; a step is accepted when the cost drops by
-  more than 1e-3 of the model's predicted drop (relative decrease ``rho``); then
-  ``radius /= max(1/3, 1 - (2 rho - 1)^3)`` and the Jacobian is recomputed; on rejection
-  ``radius /= nu``, ``nu *= 2`` and the same linearization is solved again.
-* Stopping (Ceres' rules and defaults): ``|cost change| <= function_tolerance * cost`` (1e-6),
-  ``max |J^T r| <= gradient_tolerance`` (1e-10, unscaled parameters), ``||step|| <=
-  parameter_tolerance * (||x|| + parameter_tolerance)`` (1e-8), or ``maxiter`` steps (50,
+* Stopping (Ceres' rules and defaults, ``lm.minimize``): ``|cost change| <= function_tolerance *
+  cost`` (1e-6), ``max |J^T r| <= gradient_tolerance`` (1e-10, unscaled parameters), ``||step||
+  <= parameter_tolerance * (||x|| + parameter_tolerance)`` (1e-8), or ``maxiter`` steps (50,
   accepted or not). Tolerances are traced arguments: changing them does not recompile.
 
-Why not jaxopt's LM (measured on ladybug-49, 31,843 observations, this 2-core CPU, under load
-from other jobs; ``python benchmarks/bundle_adjustment_profile.py``): jaxopt hands its linear
-solver only ``v -> J^T J v``. One such product (linearize + transpose of the gather/scatter
-residual) took 119 ms, against 10 ms for the residual itself; recovering the 9x9 and 3x3 blocks
-took 12 products (1.24 s) and one Schur-PCG solve 2.1 s, and the compiled whole needed 93 s.
-With the Jacobian blocks explicit, the whole step (linearize, form and factor S, back-substitute)
-costs tens of milliseconds (the profile prints the numbers). jaxopt's loop also damps with
-``mu * I`` and re-evaluates the residual and gradient on both branches of its gain-ratio test.
-jaxopt stays for the gradients: ``jaxopt.implicit_diff.custom_root`` differentiates the optimum
-through its optimality condition (below).
+Bundle adjustment keeps this in-house loop rather than jaxopt's ``LevenbergMarquardt`` (the
+solver of mono and stereo calibration): jaxopt hands its linear solver a dense Jacobian or only
+the product ``v -> J^T J v``, while the Schur elimination needs the per-observation Jacobian
+blocks and the point blocks of ``J^T J``. jaxopt also damps with ``mu I`` instead of Ceres'
+``diag(J^T J)`` and evaluates the Jacobian on both branches of its gain test, so even a dense
+Schur solve recovered from products would relinearize on every rejected step. jaxopt's
+``implicit_diff.custom_root`` still gives the gradients (below).
 
 Gradients (reverse mode: ``jax.grad``, ``jax.vjp``) reach ``obs``, ``f_scale`` and the initial
 values of fixed parameters, by implicit differentiation of ``grad cost(x*) = 0`` on the free
@@ -70,7 +65,7 @@ LOSSES = ("linear", "huber", "cauchy")
 LINEAR_SOLVERS = ("auto", "dense", "pcg")
 # "auto" takes the dense solve up to 1,800 camera unknowns and 2 pairs of observations of one
 # point per observation: forming S costs 81 multiply-adds x 3 per pair, so on long tracks PCG is
-# cheaper (ladybug, 3.9 pairs per observation: dense step 0.76 s, PCG step 0.11 s of CPU)
+# cheaper (``benchmarks/bundle_adjustment_vs_ceres.py --dense`` times both)
 DENSE_MAX_CAMERAS = 200
 DENSE_MAX_PAIRS_PER_OBSERVATION = 2.0
 
@@ -137,10 +132,16 @@ def _split(x, num_cameras):
     return x[:split].reshape(num_cameras, CAMERA_SIZE), x[split:].reshape(-1, POINT_SIZE)
 
 
-def _cost(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
+def _residuals(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
+    """(M, 2) robust residuals (``_robust``) of the weighted observations at x (n,)."""
     cameras, points = _split(x, num_cameras)
     raw = bal_residuals(cameras, points, cam_idx, pt_idx, obs) * weight[:, None]
-    return 0.5 * jnp.sum(_robust(raw, f_scale, loss_code) ** 2)
+    return _robust(raw, f_scale, loss_code)
+
+
+def _cost(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_cameras):
+    return 0.5 * jnp.sum(_residuals(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code,
+                                    num_cameras=num_cameras) ** 2)
 
 
 def _robust_slope(f, f_scale, loss_code):
@@ -168,8 +169,9 @@ def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_camer
     ``A = d I + 2 (k1 + 2 k2 r2) p p^T`` (``d = 1 + k1 r2 + k2 r2^2``), ``dP/dr = -skew(R X)
     J_l(r)`` (``rotation.rodrigues_left_jacobian``, once per camera), ``dP/dt = I``, ``dP/dX =
     R``, ``d proj / d(f, k1, k2) = [d p, f r2 p, f r2^2 p]``; the loss's slope last. Closed
-    forms instead of ``jax.jacfwd``: the same numbers (tested against it) from 360 traced
-    operations and 21 XLA fusions instead of 526 and 49 on Ladybug, for a shorter compile.
+    forms instead of ``jax.jacfwd`` (the same numbers, tested against it) for fewer traced
+    operations and fusions, so a shorter compile (decision record: "Bundle adjustment's
+    compile: closed-form Jacobian blocks, one scatter per kind of block").
     """
     cameras, points = _split(x, num_cameras)
     rotations = rodrigues_to_matrix(cameras[:, :3])  # (C, 3, 3)
@@ -194,6 +196,7 @@ def _linearize(x, cam_idx, pt_idx, obs, weight, f_scale, loss_code, *, num_camer
 
 
 class _Linearization(NamedTuple):
+    residual: jax.Array  # (M, 2) robust residuals
     jc: jax.Array  # (M, 2, 9) scaled camera blocks
     jp: jax.Array  # (M, 2, 3) scaled point blocks
     blocks: schur.NormalBlocks
@@ -201,51 +204,56 @@ class _Linearization(NamedTuple):
     scale_p: jax.Array  # (P, 3)
 
 
-class _State(NamedTuple):
-    x: jax.Array  # (n,) parameters
-    cost: jax.Array
-    lin: _Linearization  # at x unless stale
-    stale: jax.Array  # x moved since lin was computed
-    radius: jax.Array
-    nu: jax.Array  # Ceres' decrease factor
-    iteration: jax.Array
-    status: jax.Array  # index into TERMINATIONS
+def _schur_solver(data, free, pairs, tolerances, *, num_cameras, num_points, linear_solver,
+                  pcg_maxiter) -> lm.StepSolver:
+    """The step solver of bundle adjustment for ``lm.minimize`` (module docstring).
 
-
-def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, tolerances, *,
-        num_cameras, maxiter, linear_solver, pcg_maxiter):
-    """The LM loop (module docstring). Returns (x (n,), aux: iterations, status, max |g|).
-
-    One ``lax.while_loop``; each trip relinearizes if the last step was accepted (one
-    ``lax.cond``, the only place the Jacobian is computed, so it is compiled once), checks the
-    gradient, then tries one step. The loop runs once more after a stop to relinearize, so the
-    gradient is that of the result.
+    data: (cam_idx, pt_idx, obs, weight, f_scale, loss_code) as ``_linearize`` takes them;
+    free: (n,) bool; pairs: ``schur.Pairs`` ("dense") or None ("pcg"); tolerances: (5,) [...,
+    pcg tolerance, pcg eta]. The linearization is computed in one place (``linearize``), so
+    it is compiled once.
     """
-    num_points = (x0.shape[0] - CAMERA_SIZE * num_cameras) // POINT_SIZE
-    gtol, pcg_tol, pcg_eta = tolerances[1], tolerances[3], tolerances[4]
-    data = (cam_idx, pt_idx, obs, weight, f_scale, loss_code)
+    cam_idx, pt_idx = data[0], data[1]
     free_c, free_p = _split(free, num_cameras)
-    m = obs.shape[0]
+    run = schur.CAMERA_RUN
 
-    def relinearize(state):  # the cost too: no separate cost evaluation before the loop
-        r, jc, jp = _linearize(state.x, *data, num_cameras=num_cameras, run=schur.CAMERA_RUN)
+    def linearize(x, previous, first):
+        r, jc, jp = _linearize(x, *data, num_cameras=num_cameras, run=run)
         unscaled = schur.normal_blocks(jc, jp, r, cam_idx, pt_idx, num_cameras=num_cameras,
-                                       num_points=num_points, run=schur.CAMERA_RUN)
-        # the Jacobi scaling from the squared column norms, U's and V's diagonals; the blocks
-        # are scaled after they are summed, so that each is summed once
+                                       num_points=num_points, run=run)
+        # the Jacobi scaling from the squared column norms, U's and V's diagonals, of the first
+        # linearization; the blocks are scaled after they are summed, so that each is summed once
         def scaling(block, free_part, last):
             norm = jnp.sqrt(jnp.diagonal(block, axis1=1, axis2=2))
-            return jnp.where(state.iteration == 0, jnp.where(free_part, 1.0 / (1.0 + norm), 0.0),
-                             last)
-        scale_c = scaling(unscaled.u, free_c, state.lin.scale_c)
-        scale_p = scaling(unscaled.v, free_p, state.lin.scale_p)
+            return jnp.where(first, jnp.where(free_part, 1.0 / (1.0 + norm), 0.0), last)
+        scale_c = scaling(unscaled.u, free_c, previous.scale_c)
+        scale_p = scaling(unscaled.v, free_p, previous.scale_p)
         blocks = schur.NormalBlocks(
             u=unscaled.u * scale_c[:, :, None] * scale_c[:, None, :],
             v=unscaled.v * scale_p[:, :, None] * scale_p[:, None, :],
             g_cameras=unscaled.g_cameras * scale_c, g_points=unscaled.g_points * scale_p)
-        jc = jc * schur.camera_rows(scale_c, cam_idx, run=schur.CAMERA_RUN)[:, None, :]
+        jc = jc * schur.camera_rows(scale_c, cam_idx, run=run)[:, None, :]
         jp = jp * scale_p[pt_idx][:, None, :]
-        return _Linearization(jc, jp, blocks, scale_c, scale_p), 0.5 * jnp.sum(r ** 2)
+        return _Linearization(r, jc, jp, blocks, scale_c, scale_p)
+
+    def step(lin, radius):
+        diag_c = jnp.clip(jnp.diagonal(lin.blocks.u, axis1=1, axis2=2), lm.MIN_DIAGONAL,
+                          lm.MAX_DIAGONAL) / radius
+        diag_p = jnp.clip(jnp.diagonal(lin.blocks.v, axis1=1, axis2=2), lm.MIN_DIAGONAL,
+                          lm.MAX_DIAGONAL) / radius
+        if linear_solver == "dense":
+            dc, dp = schur.dense_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
+                                      pt_idx, pairs, run=run)
+        else:
+            dc, dp, _ = schur.pcg_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
+                                       pt_idx, maxiter=pcg_maxiter, tol=tolerances[3],
+                                       eta=tolerances[4], run=run)
+        j_step = schur.camera_apply(lin.jc, dc, cam_idx, run=run) + schur.mat_vec(lin.jp,
+                                                                                 dp[pt_idx])
+        model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
+                       + 0.5 * jnp.sum(j_step ** 2))
+        dx = jnp.concatenate([(lin.scale_c * dc).reshape(-1), (lin.scale_p * dp).reshape(-1)])
+        return dx, model_drop
 
     def gradient_max(lin):  # max |J^T r| in the unscaled parameters, free ones only
         def unscaled(g, s):
@@ -254,54 +262,34 @@ def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, toler
                            jnp.max(jnp.abs(unscaled(lin.blocks.g_points, lin.scale_p)),
                                    initial=0.0))
 
-    def try_step(state):
-        lin = state.lin
-        diag_c = jnp.clip(jnp.diagonal(lin.blocks.u, axis1=1, axis2=2), lm.MIN_DIAGONAL,
-                          lm.MAX_DIAGONAL) / state.radius
-        diag_p = jnp.clip(jnp.diagonal(lin.blocks.v, axis1=1, axis2=2), lm.MIN_DIAGONAL,
-                          lm.MAX_DIAGONAL) / state.radius
-        if linear_solver == "dense":
-            dc, dp = schur.dense_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
-                                      pt_idx, pairs, run=schur.CAMERA_RUN)
-        else:
-            dc, dp, _ = schur.pcg_step(lin.jc, lin.jp, lin.blocks, diag_c, diag_p, cam_idx,
-                                       pt_idx, maxiter=pcg_maxiter, tol=pcg_tol, eta=pcg_eta,
-                                       run=schur.CAMERA_RUN)
-        dx = jnp.concatenate([(lin.scale_c * dc).reshape(-1), (lin.scale_p * dp).reshape(-1)])
-        candidate = state.x + dx
-        new_cost = _cost(candidate, *data, num_cameras=num_cameras)
-        j_step = (schur.camera_apply(lin.jc, dc, cam_idx, run=schur.CAMERA_RUN)
-                  + schur.mat_vec(lin.jp, dp[pt_idx]))
-        model_drop = -(jnp.vdot(lin.blocks.g_cameras, dc) + jnp.vdot(lin.blocks.g_points, dp)
-                       + 0.5 * jnp.sum(j_step ** 2))
-        accepted, radius, nu, status = lm.trust_region_update(
-            state.radius, state.nu, state.cost, state.cost - new_cost, model_drop, dx, state.x,
-            state.iteration, tolerances, maxiter=maxiter)
-        return state._replace(
-            x=jnp.where(accepted, candidate, state.x),
-            cost=jnp.where(accepted, new_cost, state.cost),
-            stale=accepted, radius=radius, nu=nu, iteration=state.iteration + 1, status=status)
+    return lm.StepSolver(linearize=linearize, step=step, gradient_max=gradient_max)
 
-    def body(state):
-        lin, cost = jax.lax.cond(state.stale, relinearize, lambda s: (s.lin, s.cost), state)
-        state = state._replace(lin=lin, cost=cost, stale=jnp.asarray(False),
-                               status=jnp.where((state.status == 0) & (gradient_max(lin) <= gtol),
-                                                2, state.status))
-        return jax.lax.cond(state.status == 0, try_step, lambda s: s, state)
 
-    dtype = x0.dtype
-    zeros_lin = _Linearization(
-        jnp.zeros((m, 2, CAMERA_SIZE), dtype), jnp.zeros((m, 2, POINT_SIZE), dtype),
-        schur.NormalBlocks(jnp.zeros((num_cameras, CAMERA_SIZE, CAMERA_SIZE), dtype),
-                           jnp.zeros((num_points, POINT_SIZE, POINT_SIZE), dtype),
-                           jnp.zeros((num_cameras, CAMERA_SIZE), dtype),
-                           jnp.zeros((num_points, POINT_SIZE), dtype)),
-        jnp.zeros((num_cameras, CAMERA_SIZE), dtype), jnp.zeros((num_points, POINT_SIZE), dtype))
-    state = _State(x0, jnp.asarray(jnp.inf, dtype), zeros_lin, jnp.asarray(True),
-                   jnp.asarray(lm.INITIAL_RADIUS, dtype), jnp.asarray(2.0, dtype), jnp.asarray(0),
-                   jnp.asarray(0))
-    state = jax.lax.while_loop(lambda s: (s.status == 0) | s.stale, body, state)
-    return state.x, (state.iteration, state.status, gradient_max(state.lin))
+def _zeros_linearization(m, num_cameras, num_points, dtype) -> _Linearization:
+    """The loop's carry before the first linearization."""
+    def zeros(*shape):
+        return jnp.zeros(shape, dtype)
+    return _Linearization(
+        zeros(m, 2), zeros(m, 2, CAMERA_SIZE), zeros(m, 2, POINT_SIZE),
+        schur.NormalBlocks(zeros(num_cameras, CAMERA_SIZE, CAMERA_SIZE),
+                           zeros(num_points, POINT_SIZE, POINT_SIZE),
+                           zeros(num_cameras, CAMERA_SIZE), zeros(num_points, POINT_SIZE)),
+        zeros(num_cameras, CAMERA_SIZE), zeros(num_points, POINT_SIZE))
+
+
+def _lm(x0, cam_idx, pt_idx, obs, weight, f_scale, loss_code, free, pairs, tolerances, *,
+        num_cameras, maxiter, linear_solver, pcg_maxiter):
+    """``lm.minimize`` with the Schur step solver. Returns (x (n,), aux: iterations, status,
+    max |g| at x)."""
+    num_points = (x0.shape[0] - CAMERA_SIZE * num_cameras) // POINT_SIZE
+    data = (cam_idx, pt_idx, obs, weight, f_scale, loss_code)
+    solver = _schur_solver(data, free, pairs, tolerances, num_cameras=num_cameras,
+                           num_points=num_points, linear_solver=linear_solver,
+                           pcg_maxiter=pcg_maxiter)
+    out = lm.minimize(lambda x: _residuals(x, *data, num_cameras=num_cameras), solver, x0,
+                      _zeros_linearization(obs.shape[0], num_cameras, num_points, x0.dtype),
+                      tolerances, maxiter=maxiter)
+    return out.x, (out.iterations, out.status, solver.gradient_max(out.lin))
 
 
 @compiler_options.jit(static_argnames=("maxiter", "linear_solver", "pcg_maxiter"))
@@ -465,8 +453,9 @@ def bundle_adjust(cameras, points, cam_idx, pt_idx, obs, *, loss="linear", f_sca
         parameter_tolerance)`` (Ceres, 1e-8).
       linear_solver: "dense" (Cholesky of the reduced camera system), "pcg" (conjugate
         gradients on it, for large problems) or "auto" (module docstring).
-      pcg_maxiter, pcg_tolerance, pcg_eta: CG iteration cap (Ceres' 500 costs more here:
-        ``docs/decisions.md``), relative residual (0: off, as in Ceres' LM) and forcing ``eta``
+      pcg_maxiter, pcg_tolerance, pcg_eta: CG iteration cap (50, not Ceres' 500: decision
+        record "Bundle adjustment at scale: per-camera rotation Jacobians, camera runs, Ceres'
+        CG rule"), relative residual (0: off, as in Ceres' LM) and forcing ``eta``
         of the quadratic-model rule (Ceres' 0.1; ``schur.pcg_step``) ("pcg" only).
     Returns:
       BundleResult (float64 arrays) with the cost ``0.5 * sum(residuals ** 2)`` (robust: the

@@ -2,10 +2,11 @@
 
 XLA:CPU's newer fusion emitters (jaxlib 0.10's default) compile these float64 solver programs
 (hundreds of small fusions: projections, their Jacobians, Cholesky factorizations inside a
-``while_loop``) much more slowly than its legacy emitters, and the programs run no faster.
-Measured on this project's 2-core CPU (``python benchmarks/calibration_vs_opencv.py`` and
-``python benchmarks/bundle_adjustment_vs_ceres.py`` print both; the numbers are in
-``docs/decisions.md``). So ``jit`` compiles with ``xla_cpu_use_fusion_emitters=False``
+``while_loop``) more slowly than its legacy emitters, and the programs run no faster
+(``python benchmarks/calibration_vs_opencv.py`` and ``python
+benchmarks/bundle_adjustment_vs_ceres.py`` print both; decision record: "Calibration: Ceres'
+trust-region LM instead of jaxopt's, blocks per view, legacy XLA emitters"). So ``jit``
+compiles with ``xla_cpu_use_fusion_emitters=False``
 wherever this XLA knows the option (other backends ignore it), and with no extra option where it
 does not. The trackers keep XLA's defaults.
 """

@@ -1,12 +1,13 @@
 """Single-camera calibration from planar boards: Zhang's closed form, then joint LM.
 
-Pipeline (all JAX, float64): per-view homographies by normalized DLT; intrinsics from the
-``B = K^-T K^-1`` constraints (Zhang 2000) with zero skew imposed; per-view poses from
-``K^-1 H``; zero initial distortion; then one Levenberg-Marquardt (``lm.solve``) over the
-intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``,
-minimizing pixel reprojection error - the same model and cost as ``cv2.calibrateCamera`` with
-flags 0. ``calibrate`` is jitted, vmappable over independent problems of the same shape, and
-differentiable (reverse mode) w.r.t. the observed corners (implicit differentiation).
+Pipeline (all JAX, float64): per-view homographies by normalized DLT; intrinsics from the ``B =
+K^-T K^-1`` constraints (Zhang 2000) with zero skew imposed; per-view poses from ``K^-1 H``;
+zero initial distortion; then one Levenberg-Marquardt (``least_squares.solve``, jaxopt's, with
+the dense Jacobian from per-view blocks: ``jacobian``) over the intrinsics ``[fx, fy, cx, cy,
+k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``, minimizing pixel reprojection error -
+the same model and cost as ``cv2.calibrateCamera`` with flags 0. ``calibrate`` is jitted,
+vmappable over independent problems of the same shape, and differentiable (reverse mode) w.r.t.
+the observed corners (implicit differentiation).
 
 ``calibrate`` does not switch on float64: call it under ``jax.enable_x64(True)`` (as
 ``calibrate_views`` and the CLI do) and pass float64 arrays; in float32 it runs but is not
@@ -24,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.calibration import camera, compiler_options, lm, rotation
+from jvtrack.calibration import camera, compiler_options, least_squares, rotation
 
 MIN_BOARD_ANGLE_DEG = 3.0  # below this largest pairwise angle between board planes: degenerate
 MIN_VIEWS = 3
@@ -71,7 +72,7 @@ def homography(source, target):
     rows_u = jnp.concatenate([-sh, zero, zero, zero, t[:, :1] * sh], axis=-1)
     rows_v = jnp.concatenate([zero, zero, zero, -sh, t[:, 1:] * sh], axis=-1)
     a = jnp.concatenate([rows_u, rows_v], axis=0)
-    h = tt_inv @ lm.null_vector(a).reshape(3, 3) @ ts
+    h = tt_inv @ least_squares.null_vector(a).reshape(3, 3) @ ts
     return h / h[2, 2]
 
 
@@ -99,7 +100,7 @@ def intrinsics_from_homographies(homographies):
     vdiff = jax.vmap(lambda h: _zhang_row(h, 0, 0) - _zhang_row(h, 1, 1))(homographies)
     skew_row = jnp.zeros((1, 6), homographies.dtype).at[0, 1].set(1.0)
     system = jnp.concatenate([v12, vdiff, skew_row * jnp.sqrt(homographies.shape[0])], axis=0)
-    b = lm.null_vector(system)
+    b = least_squares.null_vector(system)
     b = b * jnp.sign(b[0])
     b11, b12, b22, b13, b23, b33 = b
     v0 = (b12 * b13 - b11 * b23) / (b11 * b22 - b12**2)
@@ -192,13 +193,12 @@ def residuals(x, object_points, corners):
     return jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners)).ravel()
 
 
-def linearize(x, object_points, corners):
-    """``lm.Linearization`` of ``residuals`` from per-view Jacobian blocks (15 tangents a view:
-    the intrinsics and the view's pose; ``lm.shared_and_views``)."""
+def jacobian(x, object_points, corners):
+    """The Jacobian (V * N * 2, 9 + 6V) of ``residuals``, from per-view blocks: 15 tangents a
+    view, the intrinsics and the view's pose (``least_squares.views_jacobian``)."""
     data = _by_view(x, object_points, corners)
-    r = jax.vmap(_view_residuals, _VIEWS)(*data)
     j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
-    return lm.shared_and_views(r, j_shared, j_views)
+    return least_squares.views_jacobian(j_shared, j_views)
 
 
 @compiler_options.jit(static_argnames=("maxiter",))
@@ -217,11 +217,12 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         raise ValueError(f"corners: need at least {MIN_VIEWS} views, got {corners.shape[0]}")
     intrinsics0, rvecs0, tvecs0, homographies = initial_estimate(object_points, corners, image_size)
     x0 = pack(intrinsics0, rvecs0, tvecs0)
-    result = lm.solve(residuals, x0, object_points, corners, linearize=linearize,
-                      maxiter=maxiter)
+    result = least_squares.solve(residuals, x0, object_points, corners, jacobian=jacobian,
+                                 maxiter=maxiter)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)
-    cov = lm.covariance(result.linearization, camera.INTRINSICS_SIZE, view_size=camera.POSE_SIZE)
+    cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,
+                                   camera.INTRINSICS_SIZE, view_size=camera.POSE_SIZE)
     angle = max_board_angle(homographies, image_size)
     return MonoCalibration(
         intrinsics=intrinsics,

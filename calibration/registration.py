@@ -18,7 +18,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.calibration import camera, compiler_options, lm, mono, rotation
+from jvtrack.calibration import camera, compiler_options, least_squares, lm, mono, rotation
 
 _FLAT = 1e-6  # smallest/largest singular value of centered points below this: coplanar
 
@@ -70,7 +70,7 @@ def _initial_pose(world_points, xy):
     rows_u = jnp.concatenate([xh, zero, -xy[:, :1] * xh], axis=-1)
     rows_v = jnp.concatenate([zero, xh, -xy[:, 1:] * xh], axis=-1)
     a = jnp.concatenate([rows_u, rows_v], axis=0)
-    p = lm.null_vector(a).reshape(3, 4) @ unscale
+    p = least_squares.null_vector(a).reshape(3, 4) @ unscale
     scale = jnp.cbrt(jnp.linalg.det(p[:, :3]))
     p = p / scale
     r_g = rotation.nearest_rotation(p[:, :3])

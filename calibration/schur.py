@@ -127,7 +127,8 @@ def camera_apply(jc, x, cam_idx, *, run):
 
     With ``run > 1`` (observations in camera runs, ``camera_runs``) each run's camera vector is
     broadcast over the run: XLA:CPU's gather of a 9-wide row per observation costs about as much
-    as the products themselves (``docs/decisions.md``).
+    as the products themselves (decision record: "Bundle adjustment's CG product: camera
+    vectors broadcast over their runs, not gathered").
     """
     if run == 1:
         return mat_vec(jc, x[cam_idx])
@@ -312,7 +313,9 @@ def pcg_step(jc, jp, blocks, diag_c, diag_p, cam_idx, pt_idx, *, maxiter, tol, e
     inner = mat_mat(mat_mat(jp, v_inv[pt_idx]), jnp.swapaxes(jp, -1, -2))  # (M, 2, 2)
     s_diag = u - camera_gram(jc, mat_mat(inner, jc), cam_idx, num_cameras=num_cameras, run=run)
     # inverted by Cholesky, not jnp.linalg.inv: the blocks are Schur complements of the damped
-    # positive definite system, and XLA:CPU compiles the batched LU inverse ~0.6 s slower
+    # positive definite system, and XLA:CPU compiles the batched LU inverse (its pivoting adds
+    # while loops) more slowly (decision record: "Bundle adjustment's compile: closed-form
+    # Jacobian blocks, one scatter per kind of block")
     eye = jnp.broadcast_to(jnp.eye(CAMERA_SIZE, dtype=u.dtype), u.shape)
     precond = jax.scipy.linalg.cho_solve((jnp.linalg.cholesky(s_diag), True), eye)
 

@@ -1,19 +1,22 @@
 """Stereo calibration: joint LM over both cameras' intrinsics, the relative pose and the boards.
 
-Unknowns (one ``lm.solve``): left and right intrinsics (9 + 9, ``camera`` layout), the relative
-pose ``(rvec, tvec)`` (a Rodrigues vector: minimal, 3 parameters) and each view's board pose in
-the left camera. The right camera sees view i at ``R @ (R_i X + t_i) + T``: ``R, T`` map
-left-camera coordinates to right-camera coordinates, as ``cv2.stereoCalibrate`` returns them.
-The cost is the pixel reprojection error in both images, the same as cv2.stereoCalibrate with
-``CALIB_USE_INTRINSIC_GUESS`` (all five distortion coefficients free).
+Unknowns (one ``least_squares.solve``, jaxopt's Levenberg-Marquardt): left and right intrinsics
+(9 + 9, ``camera`` layout), the relative pose ``(rvec, tvec)`` (a Rodrigues vector: minimal, 3
+parameters) and each view's board pose in the left camera. The right camera sees view i at ``R @
+(R_i X + t_i) + T``: ``R, T`` map left-camera coordinates to right-camera coordinates, as
+``cv2.stereoCalibrate`` returns them. The cost is the pixel reprojection error in both images,
+the same as cv2.stereoCalibrate with ``CALIB_USE_INTRINSIC_GUESS`` (all five distortion
+coefficients free).
 
 Initial values: Zhang's closed form for each camera (``mono.initial_estimate``, zero
 distortion; as ``cv2.stereoCalibrate`` initializes the intrinsics itself), the relative pose
 from the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R_l,i^T``;
-translation: the per-axis median of ``t_r,i - R t_l,i``). A mono LM of each camera first is not
-needed: on OpenCV's 9x6 sample the joint LM from the closed form reaches the same optimum (RMS
-equal to 1e-14, intrinsics to 2e-8 px) in 18 steps instead of 16, and the one jitted function
-then holds one LM instead of three (its compile: ``benchmarks/calibration_vs_opencv.py``).
+translation: the per-axis median of ``t_r,i - R t_l,i``). No mono LM of each camera comes
+first: the joint LM from the closed form reaches the same optimum, and the one jitted function
+holds one LM instead of three (decision record: "Calibration: Ceres' trust-region LM instead
+of jaxopt's, blocks per view, legacy XLA emitters"). The LM takes the dense Jacobian from
+per-view blocks (``jacobian``); the covariance of the 24 camera parameters is the Schur
+complement of the view poses in ``J^T J`` at the optimum (``least_squares.covariance``).
 
 Like ``mono.calibrate``, ``calibrate`` is jitted, expects float64 inputs under
 ``jax.enable_x64(True)`` (``calibrate_views`` sets it), works under vmap and is differentiable
@@ -26,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.calibration import camera, compiler_options, lm, mono, rotation
+from jvtrack.calibration import camera, compiler_options, least_squares, mono, rotation
 
 _N_CAMERA = 2 * camera.INTRINSICS_SIZE + camera.POSE_SIZE  # 24 parameters before the views
 
@@ -91,13 +94,15 @@ def residuals(x, object_points, corners_left, corners_right):
     return jnp.swapaxes(r.reshape(r.shape[0], 2, -1), 0, 1).ravel()
 
 
-def linearize(x, object_points, corners_left, corners_right):
-    """``lm.Linearization`` of the same residuals (ordered by view) from per-view Jacobian
-    blocks: 30 tangents a view (``lm.shared_and_views``)."""
+def jacobian(x, object_points, corners_left, corners_right):
+    """The Jacobian (2 * V * N * 2, 24 + 6V) of ``residuals`` (rows in its order: left views,
+    then right views), from per-view blocks: 30 tangents a view, the 24 shared parameters and
+    the view's pose (``least_squares.views_jacobian``)."""
     data = _by_view(x, object_points, corners_left, corners_right)
-    r = jax.vmap(_view_residuals, _VIEWS)(*data)
     j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
-    return lm.shared_and_views(r, j_shared, j_views)
+    by_view = least_squares.views_jacobian(j_shared, j_views)  # rows (V, [left, right], 2N)
+    v, n = j_shared.shape[0], by_view.shape[-1]
+    return jnp.swapaxes(by_view.reshape(v, 2, -1, n), 0, 1).reshape(by_view.shape)
 
 
 def initial_relative_pose(rvecs_left, tvecs_left, rvecs_right, tvecs_right):
@@ -128,11 +133,12 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
     object_points: (N, 3); corners_left, corners_right: (V, N, 2) px; degenerate: () bool
     carried into the result. Returns StereoCalibration.
     """
-    result = lm.solve(residuals, x0, object_points, corners_left, corners_right,
-                      linearize=linearize, maxiter=maxiter)
+    result = least_squares.solve(residuals, x0, object_points, corners_left, corners_right,
+                                 jacobian=jacobian, maxiter=maxiter)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
-    cov = lm.covariance(result.linearization, _N_CAMERA, view_size=camera.POSE_SIZE)
+    cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,
+                                   _N_CAMERA, view_size=camera.POSE_SIZE)
     return StereoCalibration(
         intrinsics_left=il,
         intrinsics_right=ir,

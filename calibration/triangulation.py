@@ -12,7 +12,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.calibration import camera, compiler_options, lm, rotation
+from jvtrack.calibration import camera, compiler_options, least_squares, lm, rotation
 
 
 class Triangulation(NamedTuple):
@@ -37,7 +37,7 @@ def linear(xy, rotations, translations, visible):
     )  # (2V, 4)
     w = jnp.concatenate([visible, visible]).astype(rows.dtype)
     rows = rows * w[:, None]
-    h = lm.null_vector(rows)
+    h = least_squares.null_vector(rows)
     return h[:3] / h[3]
 
 

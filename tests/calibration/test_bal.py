@@ -28,7 +28,9 @@ def dubrovnik():
 
 
 def _hand_residual(camera, point, observed):
-    """One observation by hand: cv2.Rodrigues, then the BAL formulas of DESIGN.md section 5."""
+    """One observation by hand: cv2.Rodrigues, then the BAL camera model as its authors publish it
+    (grail.cs.washington.edu/projects/bal: P = R X + t, p = -P / P.z,
+    f (1 + k1 |p|^2 + k2 |p|^4) p)."""
     rotation, _ = cv2.Rodrigues(camera[:3].reshape(3, 1))
     p_cam = rotation @ point + camera[3:6]
     p = -p_cam[:2] / p_cam[2]
@@ -65,7 +67,9 @@ def test_ladybug_initial_cost():
     assert (len(prob.cameras), len(prob.points), len(prob.obs)) == (49, 7776, 31843)
     with jax.enable_x64(True):
         cost = 0.5 * float(jnp.sum(jax.jit(bal_residuals)(*prob) ** 2))
-    assert cost == pytest.approx(8.509e5, rel=1e-3)  # DESIGN.md section 5
+    # the data's SOURCE.txt: 0.5 SSE ~ 8.5e5, the initial cost SciPy's bundle-adjustment
+    # cookbook and Ceres report for this problem
+    assert cost == pytest.approx(8.509e5, rel=1e-3)
 
 
 def test_project_jit_vmap_and_gradients(dubrovnik):

@@ -1,5 +1,5 @@
-"""calibration.lm: the dense trust-region LM, its normal equations from per-view blocks, the
-Schur-complement covariance and the trust-region rules, against numpy and hand-computed cases."""
+"""calibration.lm: the trust-region LM loop with its dense Cholesky step, and the trust-region
+rules, against exact fits, finite differences and hand-computed cases."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -28,46 +28,6 @@ def test_solve_recovers_an_exact_fit_and_its_gradient():
         e = jnp.zeros_like(y).at[3].set(1e-6)
         numeric = (rate(y + e) - rate(y - e)) / 2e-6
         np.testing.assert_allclose(float(grad[3]), float(numeric), rtol=1e-5)
-
-
-def _views_problem(seed):
-    rng = np.random.default_rng(seed)
-    v, k, s, p = 4, 7, 3, 2
-    return (jnp.asarray(rng.normal(size=(v, k))), jnp.asarray(rng.normal(size=(v, k, s))),
-            jnp.asarray(rng.normal(size=(v, k, p))))
-
-
-def _dense_jacobian(j_shared, j_views):
-    """The (V k, S + V P) Jacobian of the blocks, laid out as shared_and_views orders it."""
-    v, k, s = j_shared.shape
-    p = j_views.shape[-1]
-    jac = np.zeros((v * k, s + v * p))
-    for i in range(v):
-        jac[i * k:(i + 1) * k, :s] = j_shared[i]
-        jac[i * k:(i + 1) * k, s + i * p:s + (i + 1) * p] = j_views[i]
-    return jac
-
-
-def test_shared_and_views_is_the_dense_normal_equations():
-    with jax.enable_x64(True):
-        r, js, jp = _views_problem(0)
-        lin = lm.shared_and_views(r, js, jp)
-        jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
-        np.testing.assert_allclose(np.asarray(lin.jtj), jac.T @ jac, atol=1e-12)
-        np.testing.assert_allclose(np.asarray(lin.gradient), jac.T @ np.asarray(r).ravel(),
-                                   atol=1e-12)
-
-
-def test_covariance_by_schur_complement_is_the_inverse_block():
-    with jax.enable_x64(True):
-        r, js, jp = _views_problem(1)
-        lin = lm.shared_and_views(r, js, jp)
-        jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
-        m, n = jac.shape
-        expected = np.linalg.inv(jac.T @ jac)[:3, :3] * np.sum(np.asarray(r) ** 2) / (m - n)
-        np.testing.assert_allclose(np.asarray(lm.covariance(lin, 3, view_size=2)), expected,
-                                   rtol=1e-10)
-        np.testing.assert_allclose(np.asarray(lm.covariance(lin, 3)), expected, rtol=1e-10)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,101 @@
+"""calibration.least_squares: the jaxopt LM wrapper (exact fits, implicit gradients against
+finite differences, the convergence flag), the dense Jacobian of per-view blocks and the
+Schur-complement covariance against numpy."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jvtrack.calibration import least_squares
+
+pytestmark = pytest.mark.usefixtures("float64")
+
+
+def _exp_residuals(x, t, y):
+    return x[0] * jnp.exp(x[1] * t) - y
+
+
+def _exp_jacobian(x, t, y):
+    e = jnp.exp(x[1] * t)
+    return jnp.stack([e, x[0] * t * e], axis=-1)
+
+
+@pytest.mark.parametrize("jacobian", [None, _exp_jacobian])
+def test_solve_recovers_an_exact_fit_and_its_gradient(jacobian):
+    t = jnp.linspace(0.0, 1.0, 20)
+    y = 2.0 * jnp.exp(-1.5 * t)
+
+    def fit(y):
+        return least_squares.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, y,
+                                   jacobian=jacobian, maxiter=100)
+
+    out = jax.jit(fit)(y)
+    np.testing.assert_allclose(np.asarray(out.params), [2.0, -1.5], rtol=1e-10)
+    assert bool(out.converged) and float(out.cost) < 1e-20 and 1 < int(out.iterations) < 100
+    jac = np.asarray(_exp_jacobian(out.params, t, y))
+    np.testing.assert_allclose(np.asarray(out.jtj), jac.T @ jac, rtol=1e-9)
+    # implicit gradient of the fitted rate w.r.t. the data, against central differences, by
+    # jax.grad of a jitted solve (the solver is built outside the trace of the jit)
+    def rate(y):
+        return fit(y).params[1]
+    grad = jax.grad(jax.jit(rate))(y)
+    e = jnp.zeros_like(y).at[3].set(1e-6)
+    numeric = (rate(y + e) - rate(y - e)) / 2e-6
+    np.testing.assert_allclose(float(grad[3]), float(numeric), rtol=1e-5)
+
+
+def test_solve_says_not_converged_at_the_step_cap():
+    t = jnp.linspace(0.0, 1.0, 20)
+    y = 2.0 * jnp.exp(-1.5 * t)
+    out = least_squares.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, y, maxiter=2)
+    assert int(out.iterations) == 2 and not bool(out.converged)
+
+
+def _views_problem(seed):
+    rng = np.random.default_rng(seed)
+    v, k, s, p = 4, 7, 3, 2
+    return (jnp.asarray(rng.normal(size=(v, k))), jnp.asarray(rng.normal(size=(v, k, s))),
+            jnp.asarray(rng.normal(size=(v, k, p))))
+
+
+def _dense_jacobian(j_shared, j_views):
+    """The (V k, S + V P) Jacobian of the blocks, by a loop."""
+    v, k, s = j_shared.shape
+    p = j_views.shape[-1]
+    jac = np.zeros((v * k, s + v * p))
+    for i in range(v):
+        jac[i * k:(i + 1) * k, :s] = j_shared[i]
+        jac[i * k:(i + 1) * k, s + i * p:s + (i + 1) * p] = j_views[i]
+    return jac
+
+
+def test_views_jacobian_is_the_dense_layout():
+    _, js, jp = _views_problem(0)
+    np.testing.assert_array_equal(np.asarray(least_squares.views_jacobian(js, jp)),
+                                  _dense_jacobian(np.asarray(js), np.asarray(jp)))
+
+
+def test_covariance_by_schur_complement_is_the_inverse_block():
+    r, js, jp = _views_problem(1)
+    jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
+    m, n = jac.shape
+    residual = np.asarray(r).ravel()
+    expected = np.linalg.inv(jac.T @ jac)[:3, :3] * np.sum(residual ** 2) / (m - n)
+    jtj = jnp.asarray(jac.T @ jac)
+    np.testing.assert_allclose(
+        np.asarray(least_squares.covariance(jnp.asarray(residual), jtj, 3, view_size=2)),
+        expected, rtol=1e-10)
+    np.testing.assert_allclose(
+        np.asarray(least_squares.covariance(jnp.asarray(residual), jtj, 3)), expected,
+        rtol=1e-10)
+
+
+def test_null_vector_against_numpy_svd():
+    a = np.random.default_rng(2).normal(size=(8, 5))
+    x = np.asarray(least_squares.null_vector(jnp.asarray(a)))
+    want = np.linalg.svd(a)[2][-1]
+    np.testing.assert_allclose(np.abs(x), np.abs(want), atol=1e-12)
+    # fewer rows than unknowns: a null vector of the system
+    x = np.asarray(least_squares.null_vector(jnp.asarray(a[:3])))
+    np.testing.assert_allclose(a[:3] @ x, 0.0, atol=1e-12)
+    assert np.linalg.norm(x) == pytest.approx(1.0)
