@@ -99,3 +99,17 @@ def test_null_vector_against_numpy_svd():
     x = np.asarray(least_squares.null_vector(jnp.asarray(a[:3])))
     np.testing.assert_allclose(a[:3] @ x, 0.0, atol=1e-12)
     assert np.linalg.norm(x) == pytest.approx(1.0)
+
+
+def test_solve_uses_the_given_jacobian():
+    traced = []
+
+    def jacobian(x, t, y):
+        traced.append(x.shape)
+        return _exp_jacobian(x, t, y)
+
+    t = jnp.linspace(0.0, 1.0, 20)
+    out = least_squares.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, 2.0 * jnp.exp(-t),
+                              jacobian=jacobian, maxiter=50)
+    assert traced and bool(out.converged)
+    np.testing.assert_allclose(np.asarray(out.params), [2.0, -1.0], rtol=1e-10)

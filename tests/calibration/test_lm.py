@@ -86,3 +86,19 @@ def test_compiler_options_jit_works_nested_and_at_top_level():
     nested = jax.jit(jax.vmap(lambda x: f(x, power=3)))(jnp.arange(3.0))
     np.testing.assert_allclose(np.asarray(nested), [0.0, 1.0, 8.0])
     assert float(jax.grad(lambda x: f(x, power=2))(3.0)) == 6.0
+
+
+def _offset_residuals(x, offset):
+    return jnp.concatenate([x - jnp.array([1.0, 2.0]), offset])
+
+
+def test_actual_drop_keeps_its_digits_beside_a_large_cost():
+    """A residual of 1e8 that no step changes makes the cost 5e15, whose rounding (about 1)
+    swallows the late drops (1e-8 and less) when they are taken as ``cost - new_cost``; from the
+    residuals' differences they are exact, so the LM reaches the gradient tolerance instead of
+    stopping early on a drop of exactly 0."""
+    with jax.enable_x64(True):
+        out = jax.jit(lambda x0, offset: lm.solve(_offset_residuals, x0, offset))(
+            jnp.zeros(2), jnp.array([1e8]))
+        assert lm.TERMINATIONS[int(out.termination)] == "gradient_tolerance"
+        np.testing.assert_allclose(np.asarray(out.params), [1.0, 2.0], rtol=0, atol=1e-11)
