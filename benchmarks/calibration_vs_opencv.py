@@ -10,9 +10,10 @@ later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
 ``mono.calibrate`` and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with
 XLA's defaults. With ``--options``, also the LM alone for the left camera and for the stereo
 pair under each of jaxopt's LevenbergMarquardt options tried (compile, solve, steps, cost):
-the one ``least_squares.solve`` uses (the Jacobian materialized from per-view blocks,
-Cholesky), ``jax.jacfwd``'s materialized Jacobian with Cholesky, and the matrix-free ``J^T J``
-products with ``least_squares.views_normal_solve`` (Cholesky) or with conjugate gradients.
+the one ``least_squares.solve`` uses (matrix-free ``J^T J`` products, J^T J recovered from S +
+P of them by ``least_squares.views_normal_solve``, Cholesky), ``jax.jacfwd``'s materialized
+Jacobian with Cholesky, a materialized Jacobian written from per-view blocks with Cholesky,
+and the matrix-free products with conjugate gradients.
 """
 
 import sys
@@ -51,33 +52,54 @@ def _cg(matvec, b, ridge, init=None):
     return linear_solve.solve_cg(matvec, b, ridge=ridge, init=init, maxiter=500, tol=1e-12)
 
 
-def _print_lm_options(name, residual_fn, jacobian, shared_size, x0, args):
+def _blocks_jacobian(module):
+    """The dense Jacobian of ``module.residuals`` (mono or stereo_calibration) written from
+    per-view blocks (``jax.jacfwd`` of one view's residuals in its 15 or 30 unknowns), rows in
+    the order of ``residuals``."""
+    def jacobian(x, *data):
+        views = module._by_view(x, *data)
+        j_shared, j_views = jax.vmap(jax.jacfwd(module._view_residuals, argnums=(0, 1)),
+                                     module._VIEWS)(*views)
+        v, k, s = j_shared.shape
+        own = j_views[:, :, None, :] * jnp.eye(v, dtype=j_views.dtype)[:, None, :, None]
+        jac = jnp.concatenate([j_shared.reshape(v * k, s), own.reshape(v * k, -1)], axis=1)
+        if module is stereo_calibration:  # rows by view [left, right] -> left views, right views
+            jac = jnp.swapaxes(jac.reshape(v, 2, -1, jac.shape[-1]), 0, 1).reshape(jac.shape)
+        return jac
+    return jacobian
+
+
+def _print_lm_options(name, module, shared_size, x0, args):
     """The LM alone from the closed-form start x0 under each jaxopt option (module docstring),
     the stopping rule and tolerances of ``least_squares.solve`` for all."""
-    def matrix_free(linear):
+    def jaxopt_lm(**options):
         solver = jaxopt.LevenbergMarquardt(
-            residual_fun=residual_fn, materialize_jac=False, solver=linear,
-            stop_criterion="madsen-nielsen", gtol=1e-10, xtol=1e-12, tol=0.0, maxiter=100,
-            damping_parameter=least_squares.DAMPING, implicit_diff=True,
-            implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False)
+            residual_fun=module.residuals, stop_criterion="madsen-nielsen", gtol=1e-10,
+            xtol=1e-12, tol=0.0, maxiter=100, damping_parameter=least_squares.DAMPING,
+            implicit_diff=True, implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False,
+            **options)
+        if options.get("jac_fun"):  # jaxopt 0.8.5 installs a given jac_fun only without
+            solver._jac_fun = options["jac_fun"]  # materialize_jac, where it is not used
 
         def run(x, *a):
             params, state = solver.run(x, *a)
             return params, state.iter_num, state.value
         return run
 
-    def wrapper(jac):
+    def wrapper(views):
         def run(x, *a):
-            out = least_squares.solve(residual_fn, x, *a, jacobian=jac)
+            out = least_squares.solve(module.residuals, x, *a, views=views)
             return out.params, out.iterations, out.cost
         return run
 
-    variants = (("materialized per-view-block Jacobian, Cholesky (least_squares.solve)",
-                 wrapper(jacobian)),
+    variants = (("matrix-free J^T J, views_normal_solve (S + P products), Cholesky "
+                 "(least_squares.solve)", wrapper((shared_size, 6))),
                 ("materialized jax.jacfwd Jacobian, Cholesky", wrapper(None)),
-                ("matrix-free J^T J, views_normal_solve (S + P products), Cholesky",
-                 matrix_free(least_squares.views_normal_solve(shared_size, 6))),
-                ("matrix-free J^T J, conjugate gradients", matrix_free(_cg)))
+                ("materialized per-view-block Jacobian, Cholesky",
+                 jaxopt_lm(materialize_jac=True, jac_fun=_blocks_jacobian(module),
+                           solver="cholesky")),
+                ("matrix-free J^T J, conjugate gradients",
+                 jaxopt_lm(materialize_jac=False, solver=_cg)))
     for option, run in variants:
         start = time.perf_counter()
         compiled = jax.jit(run).lower(x0, *args).compile()
@@ -164,8 +186,8 @@ def main(data_dir, options=False):
             if side == "left" and options:
                 intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners,
                                                                                jsize)
-                _print_lm_options("mono left", mono.residuals, mono.jacobian, 9,
-                                  mono.pack(intrinsics0, rvecs0, tvecs0), (jobj, corners))
+                _print_lm_options("mono left", mono, 9, mono.pack(intrinsics0, rvecs0, tvecs0),
+                                  (jobj, corners))
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
@@ -217,8 +239,7 @@ def main(data_dir, options=False):
     with jax.enable_x64(True):
         if options:
             x0, _ = jax.jit(stereo_calibration.initial_parameters)(jobj, cl, cr, jsize)
-            _print_lm_options("stereo", stereo_calibration.residuals,
-                              stereo_calibration.jacobian, 24, x0, (jobj, cl, cr))
+            _print_lm_options("stereo", stereo_calibration, 24, x0, (jobj, cl, cr))
         _print_compiles(jobj, cl, cr, jsize)
 
 

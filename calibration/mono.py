@@ -2,12 +2,12 @@
 
 Pipeline (all JAX, float64): per-view homographies by normalized DLT; intrinsics from the ``B =
 K^-T K^-1`` constraints (Zhang 2000) with zero skew imposed; per-view poses from ``K^-1 H``;
-zero initial distortion; then one Levenberg-Marquardt (``least_squares.solve``, jaxopt's, with
-the dense Jacobian from per-view blocks: ``jacobian``) over the intrinsics ``[fx, fy, cx, cy,
-k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``, minimizing pixel reprojection error -
-the same model and cost as ``cv2.calibrateCamera`` with flags 0. ``calibrate`` is jitted,
-vmappable over independent problems of the same shape, and differentiable (reverse mode) w.r.t.
-the observed corners (implicit differentiation).
+zero initial distortion; then one Levenberg-Marquardt (``least_squares.solve``, jaxopt's, its
+J^T J recovered from products by views: ``least_squares.views_normal_solve``) over the
+intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``,
+minimizing pixel reprojection error - the same model and cost as ``cv2.calibrateCamera`` with
+flags 0. ``calibrate`` is jitted, vmappable over independent problems of the same shape, and
+differentiable (reverse mode) w.r.t. the observed corners (implicit differentiation).
 
 ``calibrate`` does not switch on float64: call it under ``jax.enable_x64(True)`` (as
 ``calibrate_views`` and the CLI do) and pass float64 arrays; in float32 it runs but is not
@@ -193,14 +193,6 @@ def residuals(x, object_points, corners):
     return jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners)).ravel()
 
 
-def jacobian(x, object_points, corners):
-    """The Jacobian (V * N * 2, 9 + 6V) of ``residuals``, from per-view blocks: 15 tangents a
-    view, the intrinsics and the view's pose (``least_squares.views_jacobian``)."""
-    data = _by_view(x, object_points, corners)
-    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
-    return least_squares.views_jacobian(j_shared, j_views)
-
-
 @compiler_options.jit(static_argnames=("maxiter",))
 def calibrate(object_points, corners, image_size, *, maxiter=100):
     """Calibrate one camera from V views of a planar board.
@@ -217,7 +209,8 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         raise ValueError(f"corners: need at least {MIN_VIEWS} views, got {corners.shape[0]}")
     intrinsics0, rvecs0, tvecs0, homographies = initial_estimate(object_points, corners, image_size)
     x0 = pack(intrinsics0, rvecs0, tvecs0)
-    result = least_squares.solve(residuals, x0, object_points, corners, jacobian=jacobian,
+    result = least_squares.solve(residuals, x0, object_points, corners,
+                                 views=(camera.INTRINSICS_SIZE, camera.POSE_SIZE),
                                  maxiter=maxiter)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)

@@ -11,12 +11,13 @@ coefficients free).
 Initial values: Zhang's closed form for each camera (``mono.initial_estimate``, zero
 distortion; as ``cv2.stereoCalibrate`` initializes the intrinsics itself), the relative pose
 from the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R_l,i^T``;
-translation: the per-axis median of ``t_r,i - R t_l,i``). No mono LM of each camera comes
-first: the joint LM from the closed form reaches the same optimum, and the one jitted function
-holds one LM instead of three (decision record: "Calibration: Ceres' trust-region LM instead
-of jaxopt's, blocks per view, legacy XLA emitters"). The LM takes the dense Jacobian from
-per-view blocks (``jacobian``); the covariance of the 24 camera parameters is the Schur
-complement of the view poses in ``J^T J`` at the optimum (``least_squares.covariance``).
+translation: the per-axis median of ``t_r,i - R t_l,i``). No mono LM of each camera comes first:
+the joint LM from the closed form reaches the same optimum, and the one jitted function holds
+one LM instead of three (decision record: "Calibration: Ceres' trust-region LM instead of
+jaxopt's, blocks per view, legacy XLA emitters"). The LM recovers J^T J from products by views
+(``least_squares.views_normal_solve``: 24 shared parameters, 6 per view); the covariance of the
+24 camera parameters is the Schur complement of the view poses in ``J^T J`` at the optimum
+(``least_squares.covariance``).
 
 Like ``mono.calibrate``, ``calibrate`` is jitted, expects float64 inputs under
 ``jax.enable_x64(True)`` (``calibrate_views`` sets it), works under vmap and is differentiable
@@ -94,17 +95,6 @@ def residuals(x, object_points, corners_left, corners_right):
     return jnp.swapaxes(r.reshape(r.shape[0], 2, -1), 0, 1).ravel()
 
 
-def jacobian(x, object_points, corners_left, corners_right):
-    """The Jacobian (2 * V * N * 2, 24 + 6V) of ``residuals`` (rows in its order: left views,
-    then right views), from per-view blocks: 30 tangents a view, the 24 shared parameters and
-    the view's pose (``least_squares.views_jacobian``)."""
-    data = _by_view(x, object_points, corners_left, corners_right)
-    j_shared, j_views = jax.vmap(jax.jacfwd(_view_residuals, argnums=(0, 1)), _VIEWS)(*data)
-    by_view = least_squares.views_jacobian(j_shared, j_views)  # rows (V, [left, right], 2N)
-    v, n = j_shared.shape[0], by_view.shape[-1]
-    return jnp.swapaxes(by_view.reshape(v, 2, -1, n), 0, 1).reshape(by_view.shape)
-
-
 def initial_relative_pose(rvecs_left, tvecs_left, rvecs_right, tvecs_right):
     """Relative pose (rvec (3,), tvec (3,)) from per-view board poses of both cameras."""
     rl = rotation.rodrigues_to_matrix(rvecs_left)
@@ -134,7 +124,7 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
     carried into the result. Returns StereoCalibration.
     """
     result = least_squares.solve(residuals, x0, object_points, corners_left, corners_right,
-                                 jacobian=jacobian, maxiter=maxiter)
+                                 views=(_N_CAMERA, camera.POSE_SIZE), maxiter=maxiter)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
     cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,

@@ -1,6 +1,6 @@
 """calibration.least_squares: the jaxopt LM wrapper (exact fits, implicit gradients against
-finite differences, the convergence flag), the dense Jacobian of per-view blocks and the
-Schur-complement covariance against numpy."""
+finite differences, the convergence flag, the views' matrix-free solve against the dense one),
+J^T J from products by views and the Schur-complement covariance against numpy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -15,33 +15,36 @@ def _exp_residuals(x, t, y):
     return x[0] * jnp.exp(x[1] * t) - y
 
 
-def _exp_jacobian(x, t, y):
-    e = jnp.exp(x[1] * t)
-    return jnp.stack([e, x[0] * t * e], axis=-1)
+def _views_residuals(x, t, y):
+    """View v (of V): a exp(b_v t) + c_v - y_v; x = [a, b_0, c_0, b_1, c_1, ...]."""
+    b, c = x[1::2], x[2::2]
+    return (x[0] * jnp.exp(b[:, None] * t) + c[:, None] - y).ravel()
 
 
-@pytest.mark.parametrize("jacobian", [None, _exp_jacobian])
-def test_solve_recovers_an_exact_fit_and_its_gradient(jacobian):
+@pytest.mark.parametrize("views", [None, (1, 2)])
+def test_solve_recovers_an_exact_fit_and_its_gradient(views):
     t = jnp.linspace(0.0, 1.0, 20)
-    y = 2.0 * jnp.exp(-1.5 * t)
+    truth = jnp.array([2.0, -1.5, 0.3, -0.5, -0.2, 0.7, 0.1])
+    y = _views_residuals(truth, t, 0.0).reshape(3, -1)
+    start = jnp.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
     def fit(y):
-        return least_squares.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, y,
-                                   jacobian=jacobian, maxiter=100)
+        return least_squares.solve(_views_residuals, start, t, y, views=views, maxiter=100)
 
     out = jax.jit(fit)(y)
-    np.testing.assert_allclose(np.asarray(out.params), [2.0, -1.5], rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(out.params), truth, rtol=1e-9, atol=1e-10)
     assert bool(out.converged) and float(out.cost) < 1e-20 and 1 < int(out.iterations) < 100
-    jac = np.asarray(_exp_jacobian(out.params, t, y))
-    np.testing.assert_allclose(np.asarray(out.jtj), jac.T @ jac, rtol=1e-9)
-    # implicit gradient of the fitted rate w.r.t. the data, against central differences, by
+    jac = np.asarray(jax.jacfwd(_views_residuals)(out.params, t, y))
+    np.testing.assert_allclose(np.asarray(out.jtj), jac.T @ jac, rtol=1e-9, atol=1e-12)
+    # implicit gradient of a fitted rate w.r.t. the data, against central differences, by
     # jax.grad of a jitted solve (the solver is built outside the trace of the jit)
     def rate(y):
-        return fit(y).params[1]
+        return fit(y).params[3]
     grad = jax.grad(jax.jit(rate))(y)
-    e = jnp.zeros_like(y).at[3].set(1e-6)
+    e = jnp.zeros_like(y).at[1, 3].set(1e-6)
     numeric = (rate(y + e) - rate(y - e)) / 2e-6
-    np.testing.assert_allclose(float(grad[3]), float(numeric), rtol=1e-5)
+    np.testing.assert_allclose(float(grad[1, 3]), float(numeric), rtol=1e-5)
+    assert abs(float(grad[1, 3])) > 1e-3
 
 
 def test_solve_says_not_converged_at_the_step_cap():
@@ -69,10 +72,16 @@ def _dense_jacobian(j_shared, j_views):
     return jac
 
 
-def test_views_jacobian_is_the_dense_layout():
+def test_views_normal_matrix_is_the_dense_normal_matrix():
     _, js, jp = _views_problem(0)
-    np.testing.assert_array_equal(np.asarray(least_squares.views_jacobian(js, jp)),
-                                  _dense_jacobian(np.asarray(js), np.asarray(jp)))
+    jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
+    def matvec(v):
+        return jnp.asarray(jac.T) @ (jnp.asarray(jac) @ v)
+
+    got = least_squares.views_normal_matrix(matvec, jac.shape[1], 3, 2)
+    np.testing.assert_allclose(np.asarray(got), jac.T @ jac, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="not 3 shared"):
+        least_squares.views_normal_matrix(matvec, jac.shape[1] + 1, 3, 2)
 
 
 def test_covariance_by_schur_complement_is_the_inverse_block():
@@ -99,17 +108,3 @@ def test_null_vector_against_numpy_svd():
     x = np.asarray(least_squares.null_vector(jnp.asarray(a[:3])))
     np.testing.assert_allclose(a[:3] @ x, 0.0, atol=1e-12)
     assert np.linalg.norm(x) == pytest.approx(1.0)
-
-
-def test_solve_uses_the_given_jacobian():
-    traced = []
-
-    def jacobian(x, t, y):
-        traced.append(x.shape)
-        return _exp_jacobian(x, t, y)
-
-    t = jnp.linspace(0.0, 1.0, 20)
-    out = least_squares.solve(_exp_residuals, jnp.array([1.0, 0.0]), t, 2.0 * jnp.exp(-t),
-                              jacobian=jacobian, maxiter=50)
-    assert traced and bool(out.converged)
-    np.testing.assert_allclose(np.asarray(out.params), [2.0, -1.0], rtol=1e-10)
