@@ -1,14 +1,19 @@
 """jvtrack mono + stereo calibration against cv2 on the same chessboard detections, one run.
 
-    JAX_PLATFORMS=cpu python benchmarks/calibration_vs_opencv.py [DATA_DIR]
+    JAX_PLATFORMS=cpu python benchmarks/calibration_vs_opencv.py [DATA_DIR] [--options]
 
-DATA_DIR defaults to ../shared/data/calibration/opencv_stereo_9x6 (9x6 inner corners, square
+DATA_DIR defaults to the shared data's calibration/opencv_stereo_9x6 (9x6 inner corners, square
 1.0). Prints, for each camera and for the stereo pair, the parameters of both, their
 differences, and wall times: jvtrack's first call (compile + solve) apart from the mean of
 later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
-(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); for the left camera also the LM alone,
-jaxopt's LevenbergMarquardt against ``lm.solve``; then the compile times of ``mono.calibrate``
-and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with XLA's defaults.
+(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); then the compile times of
+``mono.calibrate`` and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with
+XLA's defaults. With ``--options``, also the LM alone for the left camera and for the stereo
+pair under each of jaxopt's LevenbergMarquardt options tried (compile, solve, steps, cost):
+the one ``least_squares.solve`` uses (matrix-free ``J^T J`` products, J^T J recovered from S +
+P of them by ``least_squares.views_normal_solve``, Cholesky), ``jax.jacfwd``'s materialized
+Jacobian with Cholesky, a materialized Jacobian written from per-view blocks with Cholesky,
+and the matrix-free products with conjugate gradients.
 """
 
 import sys
@@ -20,8 +25,17 @@ import jax
 import jax.numpy as jnp
 import jaxopt
 import numpy as np
+from jaxopt import linear_solve
 
-from jvtrack.calibration import chessboard, compiler_options, lm, mono, stereo_calibration
+from jvtrack import shared_data
+from jvtrack.calibration import (
+    chessboard,
+    compiler_options,
+    least_squares,
+    lm,
+    mono,
+    stereo_calibration,
+)
 
 REPEATS = 5
 XLA_DEFAULT = {"xla_cpu_use_fusion_emitters": True}  # undoes compiler_options.FAST_COMPILE
@@ -33,24 +47,67 @@ def _compile_seconds(jitted, args, options):
     return time.perf_counter() - start
 
 
-def _print_jaxopt_peer(jobj, corners, jsize):
-    """The LM that ``lm.solve`` replaced: jaxopt's LevenbergMarquardt (dense Jacobian by
-    jacfwd, Cholesky, the Madsen-Nielsen stop at xtol 1e-12, gtol 1e-10) on the same residuals
-    from the same closed-form start, against ``lm.solve`` with the per-view blocks."""
-    intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners, jsize)
-    x0 = mono.pack(intrinsics0, rvecs0, tvecs0)
-    solver = jaxopt.LevenbergMarquardt(
-        residual_fun=mono.residuals, maxiter=100, xtol=1e-12, gtol=1e-10,
-        stop_criterion="madsen-nielsen", solver="cholesky", materialize_jac=True, jit=True)
-    theirs = jax.jit(lambda x: solver.run(x, jobj, corners))
-    ours = jax.jit(lambda x: lm.solve(mono.residuals, x, jobj, corners,
-                                      linearize=mono.linearize))
-    for name, fn in (("jaxopt LevenbergMarquardt", theirs), ("lm.solve", ours)):
-        out, _, seconds = _timed(lambda f=fn: _block(f(x0)), REPEATS)
-        steps = out[1].iter_num if name.startswith("jaxopt") else out.iterations
-        cost = out[1].value if name.startswith("jaxopt") else out.cost
-        print(f"  LM alone, {name}: {int(steps)} steps to cost {float(cost):.9e}, "
-              f"{seconds * 1e3:.1f} ms ({seconds * 1e3 / int(steps):.2f} ms a step)")
+def _cg(matvec, b, ridge, init=None):
+    """jaxopt's conjugate gradients on ``(J^T J + ridge I) x = b``, to 1e-12 or 500 steps."""
+    return linear_solve.solve_cg(matvec, b, ridge=ridge, init=init, maxiter=500, tol=1e-12)
+
+
+def _blocks_jacobian(module):
+    """The dense Jacobian of ``module.residuals`` (mono or stereo_calibration) written from
+    per-view blocks (``jax.jacfwd`` of one view's residuals in its 15 or 30 unknowns), rows in
+    the order of ``residuals``."""
+    def jacobian(x, *data):
+        views = module._by_view(x, *data)
+        j_shared, j_views = jax.vmap(jax.jacfwd(module._view_residuals, argnums=(0, 1)),
+                                     module._VIEWS)(*views)
+        v, k, s = j_shared.shape
+        own = j_views[:, :, None, :] * jnp.eye(v, dtype=j_views.dtype)[:, None, :, None]
+        jac = jnp.concatenate([j_shared.reshape(v * k, s), own.reshape(v * k, -1)], axis=1)
+        if module is stereo_calibration:  # rows by view [left, right] -> left views, right views
+            jac = jnp.swapaxes(jac.reshape(v, 2, -1, jac.shape[-1]), 0, 1).reshape(jac.shape)
+        return jac
+    return jacobian
+
+
+def _print_lm_options(name, module, shared_size, x0, args):
+    """The LM alone from the closed-form start x0 under each jaxopt option (module docstring),
+    the stopping rule and tolerances of ``least_squares.solve`` for all."""
+    def jaxopt_lm(**options):
+        solver = jaxopt.LevenbergMarquardt(
+            residual_fun=module.residuals, stop_criterion="madsen-nielsen", gtol=1e-10,
+            xtol=1e-12, tol=0.0, maxiter=100, damping_parameter=least_squares.DAMPING,
+            implicit_diff=True, implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False,
+            **options)
+        if options.get("jac_fun"):  # jaxopt 0.8.5 installs a given jac_fun only without
+            solver._jac_fun = options["jac_fun"]  # materialize_jac, where it is not used
+
+        def run(x, *a):
+            params, state = solver.run(x, *a)
+            return params, state.iter_num, state.value
+        return run
+
+    def wrapper(views):
+        def run(x, *a):
+            out = least_squares.solve(module.residuals, x, *a, views=views)
+            return out.params, out.iterations, out.cost
+        return run
+
+    variants = (("matrix-free J^T J, views_normal_solve (S + P products), Cholesky "
+                 "(least_squares.solve)", wrapper((shared_size, 6))),
+                ("materialized jax.jacfwd Jacobian, Cholesky", wrapper(None)),
+                ("materialized per-view-block Jacobian, Cholesky",
+                 jaxopt_lm(materialize_jac=True, jac_fun=_blocks_jacobian(module),
+                           solver="cholesky")),
+                ("matrix-free J^T J, conjugate gradients",
+                 jaxopt_lm(materialize_jac=False, solver=_cg)))
+    for option, run in variants:
+        start = time.perf_counter()
+        compiled = jax.jit(run).lower(x0, *args).compile()
+        compile_s = time.perf_counter() - start
+        (_, steps, cost), _, seconds = _timed(lambda c=compiled: _block(c(x0, *args)), REPEATS)
+        print(f"  {name} LM alone, {option}: compile {compile_s:.2f} s, solve "
+              f"{seconds * 1e3:.1f} ms, {int(steps)} steps ({seconds * 1e3 / int(steps):.2f} ms "
+              f"a step), cost {float(cost):.12e}")
 
 
 def _print_compiles(jobj, cl, cr, jsize):
@@ -79,7 +136,7 @@ def _block(result):
     return jax.tree_util.tree_map(lambda a: np.asarray(a), result)
 
 
-def main(data_dir):
+def main(data_dir, options=False):
     board = chessboard.Board(9, 6, 1.0)
     det = {
         s: chessboard.detect(sorted(Path(data_dir).glob(f"{s}*.jpg")), board)
@@ -126,8 +183,11 @@ def main(data_dir):
                 f"solve {solve_s * 1e3:.1f} ms; "
                 f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
             )
-            if side == "left":
-                _print_jaxopt_peer(jobj, corners, jsize)
+            if side == "left" and options:
+                intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners,
+                                                                               jsize)
+                _print_lm_options("mono left", mono, 9, mono.pack(intrinsics0, rvecs0, tvecs0),
+                                  (jobj, corners))
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
@@ -177,16 +237,14 @@ def main(data_dir):
         f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
     )
     with jax.enable_x64(True):
+        if options:
+            x0, _ = jax.jit(stereo_calibration.initial_parameters)(jobj, cl, cr, jsize)
+            _print_lm_options("stereo", stereo_calibration, 24, x0, (jobj, cl, cr))
         _print_compiles(jobj, cl, cr, jsize)
 
 
 if __name__ == "__main__":
-    default = (
-        Path(__file__).resolve().parents[1]
-        / ".."
-        / "shared"
-        / "data"
-        / "calibration"
-        / "opencv_stereo_9x6"
-    )
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else default)
+    positional = [a for a in sys.argv[1:] if not a.startswith("--")]
+    main(Path(positional[0]) if positional else shared_data.path("calibration",
+                                                                 "opencv_stereo_9x6"),
+         options="--options" in sys.argv[1:])
