@@ -81,7 +81,7 @@ def locate(filt: correlation_filter.Filter, feats, config: VoteConfig,
 def candidates(response: Response, config: VoteConfig):
     """(M, 2) float32 candidate centers around the filter's peak, every second px within
     ``search_radius``."""
-    return response.center + jnp.asarray(search.shifts(config, 2))
+    return response.center + jnp.asarray(search.shifts(config, step=2))
 
 
 def center_log_likelihood(response: Response, centers, config: VoteConfig, params: VoteParams):

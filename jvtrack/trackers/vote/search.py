@@ -47,7 +47,7 @@ def log_ratio(values, best):
     return jnp.log(jnp.maximum(values / jnp.maximum(best, 1e-9), LIKELIHOOD_FLOOR))
 
 
-def shifts(config: VoteConfig, step: int = 1) -> np.ndarray:
+def shifts(config: VoteConfig, *, step: int = 1) -> np.ndarray:
     """(M, 2) float32 (dx, dy) candidate offsets, every ``step`` px within +-``search_radius``."""
     r = np.arange(-config.search_radius, config.search_radius + 1, step, dtype=np.float32)
     gx, gy = np.meshgrid(r, r, indexing="xy")
