@@ -9,7 +9,7 @@ import pytest
 
 import jvtrack
 from jvtrack import evaluation, synthetic
-from jvtrack.networks import correlation, localizer
+from jvtrack.networks import class_activation, correlation, localizer
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import METHODS, concept, driver, get_tracker, trackability
 
@@ -97,7 +97,7 @@ def test_concept_update_rule(sequence, weights):
     half, out = step(state, frames[1], params)
     win = concept.observe(frames[1], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
     fc = weights.backbone["fc"]["kernel"].T
-    current, _ = concept.cam.target_concept(win.feats, fc[state.classes],
+    current, _ = class_activation.target_concept(win.feats, fc[state.classes],
                                             concept.to_fractions(out.box, concept.window_box(
                                                 state.box, CFG)))
     np.testing.assert_allclose(half.concept, 0.5 * state.concept + 0.5 * current, atol=2e-3)
@@ -131,11 +131,11 @@ def test_correlated_box(sequence, weights):
     state = concept.init(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
     win = concept.observe(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
                           CFG)
-    heat = concept.cam.heat_map(win.feats, state.concept)
+    heat = class_activation.heat_map(win.feats, state.concept)
     got = np.asarray(concept.correlated(win, heat, state.template, params))
     resp = correlation.response(win.mid, state.template)
     c = 0.5 * (np.asarray(correlation.peak(resp, window_influence=params.window_influence))
-               + np.asarray(concept.cam.mass_center(heat)))
+               + np.asarray(class_activation.mass_center(heat)))
     s = float(correlation.scale_change(win.mid, state.template, resp, step=params.scale_step,
                                        penalty=params.scale_penalty))
     half = 0.25 * (0.5 + 0.5 * s)
@@ -160,7 +160,7 @@ def test_regression_localizer(sequence, weights):
                                                weights=weights))(state, frames[1])
     wbox = concept.window_box(state.box, cfg)
     win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
-    heat = concept.cam.heat_map(win.feats, state.concept)
+    heat = class_activation.heat_map(win.feats, state.concept)
     search = localizer.embed(weights.localizer, concept.localizer_input(win, heat)[None],
                              weights.backbone)
     rect = concept.combined(localizer.regress(weights.localizer, state.target[None], search)[0],
