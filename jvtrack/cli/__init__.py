@@ -2,9 +2,12 @@
 :func:`main`.
 
 Each module of :data:`GROUPS` has ``register(subparsers) -> None``, which adds its subcommands
-with ``set_defaults(func=handler)``; ``handler(args) -> int`` is the exit status. A handler
-reports a user's mistake by raising ValueError or OSError (FileNotFoundError, ...) with a
-one-line message; :func:`main` prints ``jvtrack <command>: error: <message>`` and returns 2.
+with ``set_defaults(func=handler)``; ``handler(args) -> int`` is the exit status. A command with
+subcommands (``calibrate``, ``stereo``) keeps the subcommand's name in ``args.<command>_command``.
+A handler reports a user's mistake by raising ValueError or OSError (FileNotFoundError, ...)
+with a one-line message in the command line's words (the options, not the Python API's
+arguments); :func:`main` prints ``jvtrack <command> [<subcommand>]: error: <message>`` and
+returns 2.
 """
 from __future__ import annotations
 
@@ -43,18 +46,26 @@ def main(*, argv=None) -> int:
     """Run the command line on ``argv`` (default: ``sys.argv[1:]``); returns the exit status.
 
     argparse exits (status 2, with usage) on malformed arguments; a handler's ValueError or
-    OSError becomes one line ``jvtrack <command>: error: <message>`` on stderr and status 2.
+    OSError becomes one line ``jvtrack <command> [<subcommand>]: error: <message>`` on stderr
+    and status 2.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(_join_number_lists(argv))
+    name = command_name(args)
     try:
         return args.func(args)
     except (ValueError, OSError) as err:
-        print(f"jvtrack {args.command}: error: {err}", file=sys.stderr)
+        print(f"{name}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"jvtrack {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
+
+
+def command_name(args) -> str:
+    """``"jvtrack stereo track"``: the program, the command and its subcommand, if any."""
+    sub = getattr(args, f"{args.command.replace('-', '_')}_command", None)
+    return " ".join(["jvtrack", args.command] + ([sub] if sub else []))
 
 
 def _join_number_lists(argv: list[str]) -> list[str]:
@@ -72,4 +83,4 @@ def _join_number_lists(argv: list[str]) -> list[str]:
     return out
 
 
-__all__ = ["GROUPS", "build_parser", "main"]
+__all__ = ["GROUPS", "build_parser", "command_name", "main"]

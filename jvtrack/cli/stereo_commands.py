@@ -143,11 +143,27 @@ def _host_port(text):
     return host, int(port)
 
 
+def _check_token(host, token, option):
+    """The server's rule in the command line's words: off loopback clients must present
+    ``--token``, and a given token is not empty (``option`` named ``host``)."""
+    from jvtrack.server.pose_server import is_loopback
+
+    if token is not None and not token:
+        raise ValueError("--token must not be empty")
+    if token is None and not is_loopback(host):
+        raise ValueError(f"{option} {host}: not a loopback address, so clients must present a "
+                         "token: add --token T (e.g. python -c 'import secrets; "
+                         "print(secrets.token_urlsafe(16))')")
+
+
 def run_track(args) -> int:
     from jvtrack.server import schema
     from jvtrack.stereo import pipeline, pivot, rig, sources, table, track
 
     out = outputs.check_file(args.out, option="--out", suffixes=(".csv",))
+    if args.serve:
+        host, port = _host_port(args.serve)
+        _check_token(host, args.token, "--serve")
     stereo_rig = rig.load_rig(args.calib)
     m = None if args.table is None else table.load_transform(args.table, stereo_rig)
     tip_holder = None if args.pivot is None else pivot.load(args.pivot)
@@ -159,10 +175,10 @@ def run_track(args) -> int:
         if args.serve:
             from jvtrack.server import PoseServer
 
-            host, port = _host_port(args.serve)
             server = PoseServer(host=host, port=port, token=args.token)
             print(f"streaming at {server.url}", file=sys.stderr)
-        bar = progress.bar(iter(source), total=source.length, desc="tracking", unit="pair")
+        bar = progress.bar(iter(source), total=source.length, desc="tracking", unit="pair",
+                           first_compiles=True)
         publish = None if server is None else (
             lambda pair: server.publish(schema.pair_message(pair)))
         pairs = track.run(bar, geom, smooth=args.smooth, fps=args.fps, on_pair=publish)
@@ -182,6 +198,7 @@ def run_track(args) -> int:
 def run_serve(args) -> int:
     from jvtrack.server import serve_replay
 
+    _check_token(args.host, args.token, "--host")
     serve_replay(args.replay, host=args.host, port=args.port, token=args.token,
                  loop=not args.once)
     return 0

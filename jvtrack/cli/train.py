@@ -1,6 +1,7 @@
 """``jvtrack train-localizer --data DIR --out DIR``: train the concept tracker's localizer.
 
-Writes into ``--out`` the trained weights ``localizer.npz`` (use them with
+Writes into ``--out`` the trained weights ``localizer.npz`` (use them with ``jvtrack track |
+eval | sweep --method concept --localizer regression --weights OUT/localizer.npz``, or
 ``jvtrack.trackers.concept.load_weights(localizer_path=path)``, or copy them to
 ``networks/weights/localizer.npz`` to ship them), ``loss.png``, ``history.json``, a resumable
 ``checkpoint.npz`` and the cached samples under ``cache/`` (see
@@ -11,7 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from jvtrack.cli import outputs
 from jvtrack.training.loop import TrainSettings
+
+OUT_FILES = ("localizer.npz", "loss.png", "history.json", "checkpoint.npz")
 
 
 def register(subparsers) -> None:
@@ -42,12 +46,16 @@ def run_train(args) -> int:
     """Run ``train-localizer`` from parsed arguments; returns the exit status (0)."""
     from jvtrack.training.loop import train
 
-    try:
-        settings = dataclasses.replace(TrainSettings(), steps=args.steps, batch=args.batch,
-                                       learning_rate=args.learning_rate,
-                                       per_frame=args.per_frame, seed=args.seed)
-    except ValueError as e:
-        raise ValueError(f"invalid settings: {e}") from None
+    for flag, value in (("--steps", args.steps), ("--batch", args.batch),
+                        ("--per-frame", args.per_frame)):
+        if value < 1:
+            raise ValueError(f"{flag} must be at least 1, got {value}")
+    if not args.learning_rate > 0:
+        raise ValueError(f"--learning-rate must be positive, got {args.learning_rate}")
+    settings = dataclasses.replace(TrainSettings(), steps=args.steps, batch=args.batch,
+                                   learning_rate=args.learning_rate, per_frame=args.per_frame,
+                                   seed=args.seed)
+    outputs.check_folder(args.out, names=OUT_FILES)
     result = train(args.data, args.out, settings=settings)
     h = result.history
     print(f"trained on {', '.join(h['train_sequences'])}; validation on "
@@ -55,5 +63,6 @@ def run_train(args) -> int:
     print(f"final training loss {h['loss'][-1]:.4f}" + (
         f", validation loss {h['val'][-1]:.4f} (box not moved: {h['still']:.4f})"
         if h["val"] else ""))
-    print(f"wrote {result.weights} in {result.seconds:.0f} s")
+    print(f"wrote {result.weights} in {result.seconds:.0f} s; track with it: --method concept "
+          f"--localizer regression --weights {result.weights}")
     return 0

@@ -123,7 +123,7 @@ def test_degenerate_parallel_boards_are_reported(tmp_path):
 def _user_error(ran, *needles):
     assert ran.status == 2 and "Traceback" not in ran.err, ran.err
     line, = ran.err.strip().splitlines()
-    assert line.startswith("jvtrack calibrate: error: "), line
+    assert re.match(r"jvtrack calibrate (mono|stereo): error: ", line), line  # names the subcommand
     for needle in needles:
         assert needle in line, (needle, line)
 

@@ -73,3 +73,13 @@ def test_box_values_may_start_with_a_minus():
     assert cli._join_number_lists(["track", "v.mp4", "--box", "-20,-20,30,30", "--no-video"]) == [
         "track", "v.mp4", "--box=-20,-20,30,30", "--no-video"]
     assert cli._join_number_lists(["track", "--box", "1,2,3,4"]) == ["track", "--box", "1,2,3,4"]
+
+
+@pytest.mark.parametrize("flag, value", [("--steps", "0"), ("--batch", "0"),
+                                         ("--per-frame", "0"), ("--learning-rate", "0")])
+def test_train_localizer_errors_name_the_flag(tmp_path, run_cli, flag, value):
+    ran = run_cli("train-localizer", "--data", tmp_path, "--out", tmp_path / "o", flag, value)
+    assert ran.status == 2 and "Traceback" not in ran.err
+    line, = ran.err.strip().splitlines()
+    assert line.startswith(f"jvtrack train-localizer: error: {flag} must be"), line
+    assert "TrainSettings" not in line and not (tmp_path / "o").exists()

@@ -39,7 +39,7 @@ def files(tmp_path_factory, scene, renderer):
 def _error(capsys, argv):
     assert main(argv=argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("jvtrack stereo: error:"), err
+    assert len(err) == 1 and err[0].startswith(f"jvtrack stereo {argv[1]}: error:"), err
     assert "Traceback" not in err[0]
     return err[0]
 
@@ -143,3 +143,17 @@ def test_demo_contract(tmp_path, capsys):
     assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 1280  # both cameras at half size
     cap.release()
     assert "20 pairs" in capsys.readouterr().out
+
+
+def test_off_loopback_without_token_names_the_flags(capsys, tmp_path):
+    """The server's rule in the command line's words, checked before any file is read."""
+    msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
+                          "--host", "0.0.0.0"])
+    assert "--host 0.0.0.0" in msg and "--token" in msg and "token=" not in msg
+    msg = _error(capsys, ["stereo", "track", "--calib", str(tmp_path / "none.json"), "--left",
+                          "l", "--right", "r", "--out", str(tmp_path / "t.csv"), "--serve",
+                          "0.0.0.0:8765"])
+    assert "--serve 0.0.0.0" in msg and "--token" in msg
+    msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
+                          "--token", ""])
+    assert "--token must not be empty" in msg
