@@ -2,17 +2,37 @@
 
 Output files (a contract): ``demo`` writes ``demo.mp4``, ``boxes.txt`` and the report of
 :func:`jvtrack.evaluation_report.write_report` (``success.png``, ``precision.png``,
-``metrics.json``, ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` (OTB
-text, 1-based) and ``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence
-and the report; ``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output
-path is checked before the work starts, and files are written only once the work is done.
+``metrics.json``, ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` and
+``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence and the report;
+``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output path is checked
+before the work starts, and files are written only once the work is done.
+
+One box convention on the command line, ``--box-format`` (:data:`BOX_FORMATS`): ``otb`` (the
+default) is 1-based, as the rows of an OTB ``groundtruth_rect.txt``, so a ground-truth row
+copied into ``--box`` is the same box; ``zero`` is 0-based, as jvtrack's Python API. ``--box``
+is read in it and the box files (``.txt``) are written in it, after a header line that says
+which (:func:`jvtrack.sequences.write_boxes`), which jvtrack's readers honour (decision record
+"The command line's box convention").
+
+``--localizer`` and ``--weights`` choose the concept tracker's localizer
+(:data:`jvtrack.trackers.concept.LOCALIZERS`; the default is its config's, correlation) and the
+regression localizer's weights (``train-localizer``'s ``localizer.npz``; default: the shipped
+``networks/weights/localizer.npz``).
 """
 from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from jvtrack.cli import outputs, progress
-from jvtrack.trackers import METHODS
+from jvtrack.trackers import METHODS, concept
+
+# --box-format: one_based of each convention, and how the help and the output name it
+BOX_FORMATS = {"otb": True, "zero": False}
+BOX_FORMAT_WORDS = {"otb": "1-based, as OTB ground-truth rows", "zero": "0-based"}
 
 REPORT_FILES = ("success.png", "precision.png", "metrics.md", "metrics.json")
 SWEEP_FILES = ("sweep.md", "sweep.json", "sweep.png")
@@ -28,20 +48,24 @@ def register(subparsers) -> None:
                     "write an annotated video (demo.mp4), precision/success plots and metrics "
                     "into --out. " + VIDEO_BOXES)
     p.add_argument("--out", default="jvtrack-demo", help="output folder (default: jvtrack-demo)")
+    _add_box_format(p, "boxes.txt")
     _add_method(p)
     p.set_defaults(func=run_demo)
 
     p = subparsers.add_parser(
         "track", help="track a target in a video or image folder",
         description="Track from SOURCE (a video file, a folder of images, or an OTB/VOT "
-                    "sequence folder) and write the boxes in OTB text format (1-based) and an "
-                    "annotated video. " + VIDEO_BOXES + " (The ground truth is drawn when "
-                    "SOURCE is a sequence folder tracked from its own first box.)")
+                    "sequence folder) and write the boxes as text (x,y,w,h per frame in "
+                    "--box-format, 1-based OTB by default, after a header line that says which) "
+                    "and an annotated video. " + VIDEO_BOXES + " (The ground truth is drawn "
+                    "when SOURCE is a sequence folder tracked from its own first box.)")
     p.add_argument("source", help="video file, image folder or sequence folder")
-    p.add_argument("--box", help="first-frame box x,y,w,h (0-based px; negative values are fine, "
-                                 "as in --box -20,-20,30,30); default: the sequence's ground "
-                                 "truth")
+    p.add_argument("--box", help="first-frame box x,y,w,h in px, in --box-format (default otb: "
+                                 "1-based, so a row of groundtruth_rect.txt is the same box); "
+                                 "negative values are fine, as in --box -20,-20,30,30; "
+                                 "default: the sequence's ground truth")
     p.add_argument("--out", default="jvtrack-track", help="output folder")
+    _add_box_format(p, "--box and the box file")
     p.add_argument("--no-video", dest="video", action="store_false",
                    help="skip the annotated video")
     _add_method(p)
@@ -53,6 +77,7 @@ def register(subparsers) -> None:
                     "layouts): success/precision curves, AUC, precision@20, FPS.")
     p.add_argument("dirs", nargs="+", help="sequence folders or folders of sequence folders")
     p.add_argument("--out", default="jvtrack-eval", help="output folder")
+    _add_box_format(p, "the box files")
     _add_method(p)
     p.set_defaults(func=run_eval)
 
@@ -69,8 +94,83 @@ def register(subparsers) -> None:
 
 
 def _add_method(p):
+    """--method, and the concept tracker's --localizer and --weights."""
     p.add_argument("--method", choices=METHODS, default="color",
                    help="tracking method (default: color)")
+    p.add_argument("--localizer", choices=concept.LOCALIZERS,
+                   help="the concept tracker's localizer (--method concept only): correlation "
+                        "(the backbone's features correlated, as SiamFC) or regression (the "
+                        "network train-localizer trains); default: "
+                        f"{concept.TRACKER.default_config.localizer}")
+    p.add_argument("--weights", metavar="FILE",
+                   help="the regression localizer's weights (--method concept --localizer "
+                        "regression), e.g. OUT/localizer.npz of train-localizer; default: the "
+                        "shipped networks/weights/localizer.npz")
+
+
+def _add_box_format(p, what):
+    p.add_argument("--box-format", choices=tuple(BOX_FORMATS), default="otb",
+                   help=f"box convention of {what}: otb (the default; 1-based: the top-left "
+                        "pixel is 1,1, as in OTB's groundtruth_rect.txt) or zero (0-based: it "
+                        "is 0,0, as in jvtrack's Python API)")
+
+
+def tracker_options(args) -> dict:
+    """``method``, ``config`` and ``weights`` for :mod:`jvtrack.api` from ``--method``,
+    ``--localizer`` and ``--weights``; the concept tracker's networks are loaded here, and
+    what is loaded is said on stderr first.
+
+    Raises:
+      ValueError: ``--localizer`` or ``--weights`` for a method without a localizer,
+        ``--weights`` with the correlation localizer, or a weights file that cannot be used.
+    """
+    from jvtrack.networks.weights import backbone_file
+
+    if args.method != concept.TRACKER.name:
+        if args.localizer is not None or args.weights is not None:
+            flag = "--localizer" if args.localizer is not None else "--weights"
+            raise ValueError(f"{flag} chooses the concept tracker's localizer; --method "
+                             f"{args.method} has none (add --method concept)")
+        return dict(method=args.method)
+    config = concept.TRACKER.default_config
+    if args.localizer is not None:
+        config = dataclasses.replace(config, localizer=args.localizer)
+    if args.weights is not None and config.localizer != "regression":
+        raise ValueError(f"--weights {args.weights}: the regression localizer's weights; the "
+                         f"{config.localizer} localizer has none (add --localizer regression)")
+    localizer = concept.LOCALIZER_FILE if args.weights is None else Path(args.weights)
+    if not localizer.is_file():
+        raise ValueError(f"--weights {localizer}: file not found")
+    print(f"concept tracker ({config.localizer} localizer): loading the EfficientNet-Lite0 "
+          f"backbone ({backbone_file()}) and the localizer weights ({localizer})",
+          file=sys.stderr, flush=True)
+    try:
+        weights = concept.load_weights(localizer_path=localizer)
+    except ValueError as err:
+        raise ValueError(f"--weights {err}" if args.weights is not None else str(err)) from None
+    return dict(method=args.method, config=config, weights=weights)
+
+
+def user_box(text, box_format: str) -> np.ndarray:
+    """``--box`` text in ``box_format`` as a (4,) float64 0-based ``[x, y, w, h]``.
+
+    Raises:
+      SequenceError: not 4 finite numbers of positive size (naming ``--box``).
+    """
+    from jvtrack.sequences.checks import parse_box
+
+    box = parse_box(text, name="--box")
+    if BOX_FORMATS[box_format]:
+        box[:2] -= 1.0
+    return box
+
+
+def box_text(box, box_format: str) -> str:
+    """A 0-based (4,) box as ``x,y,w,h`` in ``box_format``."""
+    box = np.asarray(box, np.float64).copy()
+    if BOX_FORMATS[box_format]:
+        box[:2] += 1.0
+    return ",".join(np.format_float_positional(v, precision=2, trim="-") for v in box)
 
 
 def run_demo(args) -> int:
@@ -78,17 +178,21 @@ def run_demo(args) -> int:
     from jvtrack import api, evaluation, evaluation_report, sequences, synthetic, video
 
     out = outputs.check_folder(args.out, names=REPORT_FILES + ("demo.mp4", "boxes.txt"))
+    options = tracker_options(args)
     seq = synthetic.make_sequence()
     t, h, w = seq.frames.shape[:3]
     print(f"synthetic sequence: {t} frames of {w}x{h}")
-    _print_trackability(seq.frames, seq.boxes, args.method)
-    timed = api.track_timed(seq.frames, seq.boxes[0], method=args.method)
+    with progress.ticking(f"{args.method}: compiling and tracking"):
+        trackability = _trackability_line(seq.frames, seq.boxes, options)
+        timed = api.track_timed(seq.frames, seq.boxes[0], **options)
+    print(trackability)
     metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
     result = evaluation_report.SequenceResult("synthetic", timed.boxes, seq.boxes, metrics,
                                               timed.fps)
     evaluation_report.write_report(out, {args.method: [result]})
     video.write_annotated_video(out / "demo.mp4", seq.frames, timed.boxes, gt=seq.boxes)
-    sequences.write_boxes(out / "boxes.txt", timed.boxes)
+    sequences.write_boxes(out / "boxes.txt", timed.boxes,
+                          one_based=BOX_FORMATS[args.box_format])
     print(f"{args.method}: AUC {float(metrics.auc):.3f}  "
           f"precision@20 {float(metrics.precision20):.3f}  "
           f"{timed.fps:.0f} FPS tracking-only (compile {timed.compile_s:.1f} s)")
@@ -96,11 +200,12 @@ def run_demo(args) -> int:
     return 0
 
 
-def _print_trackability(frames, boxes, method) -> None:
-    """The first frame's track-ability, and the lowest along the ground truth: the score rates
-    one frame (how distinct the target is there), so it cannot foresee a later stretch where the
-    target is hard to tell from its surroundings. Every frame is scored in one jitted, vmapped
-    call of the tracker's ``trackability``."""
+def _trackability_line(frames, boxes, options) -> str:
+    """A line of the first frame's track-ability, and the lowest along the ground truth: the
+    score rates one frame (how distinct the target is there), so it cannot foresee a later
+    stretch where the target is hard to tell from its surroundings. Every frame is scored in one
+    jitted, vmapped call of the tracker's ``trackability`` (``options`` of
+    :func:`tracker_options`)."""
     import functools
 
     import jax
@@ -109,16 +214,16 @@ def _print_trackability(frames, boxes, method) -> None:
     from jvtrack.trackers import get_tracker
     from jvtrack.trackers.trackability import describe
 
-    tracker = get_tracker(method)
-    weights = tracker.load_weights() if tracker.load_weights is not None else None
-    score = functools.partial(tracker.trackability, config=tracker.default_config,
-                              params=tracker.default_params(), weights=weights)
+    tracker = get_tracker(options["method"])
+    score = functools.partial(tracker.trackability,
+                              config=options.get("config", tracker.default_config),
+                              params=tracker.default_params(), weights=options.get("weights"))
     every = jax.jit(jax.vmap(score, in_axes=(0, 0, None)))(
         frames, jnp.asarray(boxes, jnp.float32), jnp.asarray(frames.shape[1:3], jnp.int32))
     low = int(np.argmin(np.asarray(every.score)[1:])) + 1
     at = lambda t: describe(jax.tree.map(lambda a: a[t], every))
-    print(f"track-ability at init: {at(0)} (a prediction from frame 0 alone); lowest along the "
-          f"ground truth: {at(low)} at frame {low}")
+    return (f"track-ability at init: {at(0)} (a prediction from frame 0 alone); lowest along "
+            f"the ground truth: {at(low)} at frame {low}")
 
 
 def run_track(args) -> int:
@@ -126,20 +231,36 @@ def run_track(args) -> int:
     from jvtrack import api, sequences, video
 
     outputs.check_folder(args.out)
-    seq = sequences.load_sequence(args.source, box=args.box)
+    box = None if args.box is None else user_box(args.box, args.box_format)
+    source = Path(args.source)
+    if box is None and source.exists() and not sequences.is_sequence_folder(source):
+        what = "a video" if source.is_file() else "a folder without ground truth"
+        raise ValueError(f"{source}: {what} needs the first box: add --box x,y,w,h "
+                         f"({args.box_format}: {BOX_FORMAT_WORDS[args.box_format]})")
+    options = tracker_options(args)
+    seq = sequences.load_sequence(source, box=box)
     name = f"{seq.name}_{args.method}"
     written = (f"{name}.txt", f"{name}.mp4") if args.video else (f"{name}.txt",)
     out = outputs.check_folder(args.out, names=written)
     box = seq.boxes[0]
+    print(f"first box x,y,w,h: {box_text(box, args.box_format)} ({args.box_format}: "
+          f"{BOX_FORMAT_WORDS[args.box_format]})" + (" from the ground truth" if args.box is None
+                                                     else ""))
     first = next(sequences.iter_frames(seq))
-    print(f"track-ability at init: {api.trackability(first, box, method=args.method)}")
-    frames = progress.bar(sequences.iter_frames(seq), total=seq.num_frames,
-                          desc=f"tracking {seq.name} ({args.method})", unit="frame")
+    desc = f"tracking {seq.name} ({args.method})"
+    # A stream of two frames compiles what the whole stream runs (the same shapes), so the bar
+    # below counts tracked frames only and its time left is the tracking's.
+    with progress.ticking(f"{desc}: compiling"):
+        trackability = api.trackability(first, box, **options)
+        api.track(iter([first, first]), box, **options)
+    print(f"track-ability at init: {trackability}")
+    frames = progress.bar(sequences.iter_frames(seq), total=seq.num_frames, desc=desc,
+                          unit="frame")
     kept = []
     with frames:
-        boxes = api.track(_keep(frames, kept) if args.video else frames, box, method=args.method)
-    sequences.write_boxes(out / f"{name}.txt", boxes)
-    print(f"tracked {len(boxes)} frames; wrote {out / f'{name}.txt'}")
+        boxes = api.track(_keep(frames, kept) if args.video else frames, box, **options)
+    sequences.write_boxes(out / f"{name}.txt", boxes, one_based=BOX_FORMATS[args.box_format])
+    print(f"tracked {len(boxes)} frames; wrote {out / f'{name}.txt'} ({args.box_format} boxes)")
     if args.video:
         gt = seq.boxes if np.isfinite(seq.boxes[1:]).any() else None  # a folder's ground truth
         path = out / f"{name}.mp4"
@@ -160,18 +281,19 @@ def run_eval(args) -> int:
     from jvtrack import api, evaluation, evaluation_report, sequences
 
     outputs.check_folder(args.out)
+    options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
     names = [f"{seq.name}_{args.method}.txt" for seq in seqs]
     out = outputs.check_folder(args.out, names=REPORT_FILES + tuple(names))
     results = []
     for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"):
         frames = sequences.load_frames(seq)
-        timed = api.track_timed(frames, seq.boxes[0], method=args.method)
+        timed = api.track_timed(frames, seq.boxes[0], **options)
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
     for name, result in zip(names, results):
-        sequences.write_boxes(out / name, result.boxes)
+        sequences.write_boxes(out / name, result.boxes, one_based=BOX_FORMATS[args.box_format])
     evaluation_report.write_report(out, {args.method: results})
     print(evaluation_report.markdown_table({args.method: results}))
     print(f"wrote {out}")
@@ -205,13 +327,14 @@ def run_sweep(args) -> int:
     grid = parse_params(args.param)
     _, settings = sweeps.param_grid(get_tracker(args.method).default_params(), grid)
     out = outputs.check_folder(args.out, names=SWEEP_FILES)
+    options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
     loaded = [(seq.name, sequences.load_frames(seq), seq.boxes)
               for seq in progress.bar(seqs, desc="loading", unit="sequence")]
     frames = sum(len(boxes) for _, _, boxes in loaded)
     with progress.ticking(f"sweep: {len(settings)} settings x {len(loaded)} sequences "
                           f"({len(settings) * frames} frames), compiling and tracking"):
-        result = sweeps.sweep(loaded, grid, method=args.method)
+        result = sweeps.sweep(loaded, grid, **options)
     paths = sweeps.write_sweep(result, out)
     print(sweeps.markdown_table(result))
     print("wrote " + ", ".join(str(p) for p in paths.values()))

@@ -105,7 +105,7 @@ def test_demo_writes_report(tmp_path, run_cli):
 def test_track_video(tmp_path, small, video, run_cli, bars_at_once):
     box = ",".join(f"{v:.1f}" for v in small.boxes[0])
     out = tmp_path / "out"
-    ran = run_cli("track", video, "--box", box, "--out", out)
+    ran = run_cli("track", video, "--box", box, "--box-format", "zero", "--out", out)
     assert ran.status == 0, ran.err
     boxes = sequences.read_groundtruth(out / "clip_color.txt", one_based=True)
     assert boxes.shape == (24, 4)
@@ -115,6 +115,9 @@ def test_track_video(tmp_path, small, video, run_cli, bars_at_once):
     verdict = r"\((tracked|may be tracked|cannot be tracked)\)"
     assert re.search(r"track-ability at init: -?\d\.\d{3} " + verdict, ran.out)
     assert re.search(r"tracking clip \(color\): 100%.*24/24", ran.err)  # the bar has a total
+    # compiled before the bar starts, so the bar's time left is the tracking's
+    assert ran.err.index("tracking clip (color): compiling") < ran.err.index("tracking clip "
+                                                                            "(color): 100%")
     assert re.search(r"writing clip_color.mp4: 100%.*24/24", ran.err)
     red, green = legend_colors(out / "clip_color.mp4")  # a video has no truth: tracker only
     assert is_color(red, (0, 0, 255)) and not is_color(green, (0, 255, 0))
@@ -132,7 +135,30 @@ def test_track_box_with_negative_numbers(tmp_path, otb_folder, run_cli):
                   "--out", tmp_path)
     assert ran.status == 0, ran.err
     boxes = sequences.read_groundtruth(tmp_path / "img_color.txt", one_based=True)
-    np.testing.assert_array_equal(boxes[0], [-20, -20, 30, 30])
+    np.testing.assert_array_equal(boxes[0], [-21, -21, 30, 30])  # otb: 1-based
+    assert (tmp_path / "img_color.txt").read_text().splitlines()[1] == "-20,-20,30,30"
+
+
+@pytest.mark.parametrize("box_format, shift", [("otb", 0), ("zero", 1)])
+def test_box_format_one_convention(tmp_path, otb_folder, run_cli, box_format, shift):
+    """A ground-truth row copied into --box is the ground truth's box in the default (otb)
+    convention; --box-format zero reads it 0-based (1 px off), and the box file is written in
+    the convention it states in its header."""
+    gt_file = otb_folder / "Small" / "groundtruth_rect.txt"
+    row = next(line for line in gt_file.read_text().splitlines() if not line.startswith("#"))
+    ran = run_cli("track", otb_folder / "Small" / "img", "--box", row, "--box-format", box_format,
+                  "--no-video", "--out", tmp_path)
+    assert ran.status == 0, ran.err
+    assert f"({box_format}: " in ran.out  # the convention is said, with the box used
+    written = (tmp_path / "img_color.txt").read_text().splitlines()
+    assert written[0].startswith("#") and ("1-based" if box_format == "otb" else "0-based") in \
+        written[0]
+    assert np.allclose([float(v) for v in written[1].split(",")],
+                       [float(v) for v in row.split(",")])  # as given, in the given convention
+    truth = sequences.read_groundtruth(gt_file, one_based=True)[0]
+    first = sequences.read_groundtruth(tmp_path / "img_color.txt", one_based=True)[0]
+    np.testing.assert_allclose(first[:2], truth[:2] + shift, atol=1e-4)
+    np.testing.assert_allclose(first[2:], truth[2:], atol=1e-4)
 
 
 def test_track_errors_name_the_problem(tmp_path, run_cli):
@@ -142,6 +168,16 @@ def test_track_errors_name_the_problem(tmp_path, run_cli):
     broken.write_bytes(b"not a video")
     ran = run_cli("track", broken, "--box", "1,2,3,4", "--out", tmp_path / "o")
     assert_user_error(ran, "track", "broken.mp4")
+    assert not (tmp_path / "o").exists()
+
+
+def test_track_needs_a_box_names_the_flag(tmp_path, video, otb_folder, run_cli):
+    ran = run_cli("track", video, "--out", tmp_path / "o")
+    assert_user_error(ran, "track", str(video), "a video needs the first box", "--box")
+    ran = run_cli("track", otb_folder / "Small" / "img", "--out", tmp_path / "o")
+    assert_user_error(ran, "track", "a folder without ground truth", "--box")
+    ran = run_cli("track", video, "--box", "1,2,3", "--out", tmp_path / "o")
+    assert_user_error(ran, "track", "--box must be 4")
     assert not (tmp_path / "o").exists()
 
 
@@ -212,3 +248,71 @@ def test_sweep_rejects_bad_param(tmp_path, param, needles, run_cli):
     ran = run_cli("sweep", tmp_path / "nodata", "--param", param, "--out", tmp_path / "o")
     assert_user_error(ran, "sweep", *needles)
     assert not (tmp_path / "o").exists()
+
+
+def test_localizer_options_are_checked_before_the_work(tmp_path, otb_folder, run_cli):
+    ran = run_cli("eval", otb_folder, "--localizer", "regression", "--out", tmp_path / "o")
+    assert_user_error(ran, "eval", "--localizer", "--method color has none", "--method concept")
+    ran = run_cli("sweep", otb_folder, "--param", "a=0.5", "--weights", "w.npz",
+                  "--out", tmp_path / "o")
+    assert_user_error(ran, "sweep", "--weights", "--method concept")
+    ran = run_cli("track", otb_folder / "Small", "--method", "concept", "--weights", "w.npz",
+                  "--out", tmp_path / "o")
+    assert_user_error(ran, "track", "--weights w.npz", "correlation localizer",
+                      "--localizer regression")
+    ran = run_cli("track", otb_folder / "Small", "--method", "concept", "--localizer",
+                  "regression", "--weights", tmp_path / "missing.npz", "--out", tmp_path / "o")
+    assert_user_error(ran, "track", f"--weights {tmp_path / 'missing.npz'}", "not found")
+    assert not (tmp_path / "o").exists()
+
+
+def test_help_says_the_default_localizer(run_cli):
+    for command in ("track", "eval", "sweep"):
+        text = " ".join(run_cli(command, "--help").out.split())
+        assert "--localizer {correlation,regression}" in text
+        assert "default: correlation" in text and "--weights FILE" in text
+
+
+def test_localizer_and_weights_reach_the_concept_tracker(tmp_path, monkeypatch):
+    """--localizer regression --weights FILE: the tracker gets the regression config and the
+    file's weights; by default the correlation localizer and the shipped file."""
+    import argparse
+
+    import jax
+
+    from jvtrack.cli import tracking
+    from jvtrack.networks import localizer
+    from jvtrack.networks import weights as weight_files
+    from jvtrack.trackers import concept
+
+    shipped = weight_files.load_tree(concept.LOCALIZER_FILE, localizer.shapes())
+    changed = jax.tree.map(lambda a: np.asarray(a) * 0.5, shipped)
+    path = tmp_path / "localizer.npz"
+    weight_files.save_tree(path, changed)
+    args = argparse.Namespace(method="concept", localizer="regression", weights=str(path))
+    options = tracking.tracker_options(args)
+    assert options["config"] == concept.ConceptConfig(localizer="regression")
+    for got, want in zip(jax.tree.leaves(options["weights"].localizer), jax.tree.leaves(changed)):
+        np.testing.assert_array_equal(np.asarray(got), want)
+    # the default: the correlation localizer and the shipped file
+    options = tracking.tracker_options(argparse.Namespace(method="concept", localizer=None,
+                                                          weights=None))
+    assert options["config"].localizer == "correlation"
+    leaf = jax.tree.leaves(options["weights"].localizer)[0]
+    np.testing.assert_array_equal(np.asarray(leaf), np.asarray(jax.tree.leaves(shipped)[0]))
+
+
+def test_concept_tracker_says_what_it_loads(tmp_path, otb_folder, run_cli, monkeypatch):
+    from jvtrack.trackers import concept
+
+    def stop(**_):
+        raise ValueError("stopped after the message")
+
+    monkeypatch.setattr(concept, "load_weights", stop)
+    ran = run_cli("sweep", otb_folder, "--param", "update_rate=0.5", "--method", "concept",
+                  "--out", tmp_path / "o")
+    assert ran.status == 2
+    loading, error = ran.err.strip().splitlines()
+    assert "loading the EfficientNet-Lite0 backbone" in loading
+    assert "efficientnet-lite0" in loading and "localizer.npz" in loading
+    assert error.endswith("stopped after the message")

@@ -20,8 +20,9 @@ def test_write_boxes_round_trip(tmp_path, files):
     boxes[7] = np.nan
     path = tmp_path / "out" / "boxes.txt"
     write_boxes(path, boxes)
-    first = path.read_text().splitlines()[0].split(",")
-    assert first[0] == str(int(boxes[0, 0]) + 1)  # whole numbers without ".0", 1-based
+    header, first = path.read_text().splitlines()[:2]
+    assert header.startswith("#") and "1-based" in header  # the file says its convention
+    assert first.split(",")[0] == str(int(boxes[0, 0]) + 1)  # whole numbers without ".0"
     back = read_groundtruth(path, one_based=True)
     np.testing.assert_array_equal(back, boxes.astype(np.float64))  # exact, NaN row included
     # and a folder with it loads back the same boxes
@@ -52,3 +53,30 @@ def test_binary_ground_truth(tmp_path, files):
     (folder / "groundtruth_rect.txt").write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(SequenceError, match="groundtruth_rect.txt: ground-truth file is not text"):
         load_sequence(folder)
+
+
+def test_written_convention_is_stated_and_honoured(tmp_path):
+    boxes = np.array([[0, 0, 4, 5], [2.5, -1, 3, 3]], np.float32)
+    zero, otb = tmp_path / "zero.txt", tmp_path / "otb.txt"
+    write_boxes(zero, boxes, one_based=False)
+    write_boxes(otb, boxes)
+    assert zero.read_text().splitlines() == ["# x,y,w,h px, 0-based (the top-left pixel is 0,0)",
+                                             "0,0,4,5", "2.5,-1,3,3"]
+    assert otb.read_text().splitlines()[1:] == ["1,1,4,5", "3.5,0,3,3"]
+    # the header decides, whatever the caller's default for a file without one
+    for path in (zero, otb):
+        for one_based in (True, False):
+            np.testing.assert_array_equal(read_groundtruth(path, one_based=one_based), boxes)
+    # numpy reads the rows past the header (a comment), in the file's own convention
+    np.testing.assert_array_equal(np.loadtxt(zero, delimiter=","), boxes)
+    np.testing.assert_array_equal(np.loadtxt(otb, delimiter=",")[:, :2] - 1, boxes[:, :2])
+
+
+def test_comments_and_files_without_a_header(tmp_path):
+    path = tmp_path / "gt.txt"
+    path.write_text("# any comment\n3,5,8,6\n# 0-based, but after the first row: a comment\n"
+                    "4,5,8,6\n")
+    np.testing.assert_array_equal(read_groundtruth(path, one_based=True),
+                                  [[2, 4, 8, 6], [3, 4, 8, 6]])
+    np.testing.assert_array_equal(read_groundtruth(path, one_based=False),
+                                  [[3, 5, 8, 6], [4, 5, 8, 6]])
