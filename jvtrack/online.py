@@ -86,7 +86,7 @@ class Tracker:
         self._shape = frame.shape
         self._hw = jnp.asarray(frame.shape[:2], jnp.int32)
         self._carry = driver.init_state(self._tracker, frame, box, self._hw, **self._options)
-        self.output = jax.tree.map(np.asarray, self._carry.last)
+        self.output = jax.device_get(self._carry.last)
         self.frames = 1
 
     def update(self, frame: ArrayLike) -> tuple[bool, np.ndarray]:
@@ -105,7 +105,7 @@ class Tracker:
                              "another size")
         self._carry, _ = driver.track_chunk(self._tracker, self._carry, frame[None],
                                             jnp.int32(1), self._hw, **self._options)
-        self.output = jax.tree.map(np.asarray, self._carry.last)
+        self.output = jax.device_get(self._carry.last)
         self.frames += 1
         return not bool(self.output.lost), self.output.box
 
