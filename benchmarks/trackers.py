@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
 from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
 
-from jvtrack import api, evaluation, evaluation_report, sequences, sweeps  # noqa: E402
+from jvtrack import api, evaluation, evaluation_report, sequences  # noqa: E402
 from jvtrack.trackers import METHODS, driver, get_tracker  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
@@ -64,7 +64,7 @@ def vmapped_fps(method, seqs, frames):
     """Aggregate FPS of one ``driver.track_batch`` call: every sequence in one ``vmap``, all
     zero-padded to the longest and largest (second call, compiled)."""
     tracker = get_tracker(method)
-    batch, _, lengths, hws = sweeps.pad_batch(frames, [s.boxes for s in seqs])
+    batch, _, lengths, hws = driver.pad_batch(frames, [s.boxes for s in seqs])
     args = (
         tracker,
         jnp.asarray(batch),

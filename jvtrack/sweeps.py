@@ -1,45 +1,46 @@
-"""Hyper-parameter sweeps: a grid of numeric tracker parameters over sequences, vmapped.
+"""Hyper-parameter sweeps: a grid of numeric tracker parameters over sequences.
 
-A tracker's numeric parameters are a pytree of float arrays (``VoteParams``, ``ColorParams``).
-:func:`param_grid` stacks every combination of the given values into one pytree with a leading
-``(P,)`` axis; :func:`sweep` runs :func:`jvtrack.trackers.driver.track_batch` and the OPE
-metrics of :mod:`jvtrack.evaluation` under one ``jax.vmap`` over that axis, for a padded batch
-of sequences, in one compiled call. Sequences are grouped into padded batches of similar size
-(so a long small sequence does not pad a short large one into gigabytes); each group is one
-call, and the groups run in threads on all cores (as :func:`jvtrack.track_many`).
-:func:`write_sweep` writes the table (Markdown and JSON) and a plot of AUC per setting.
+A tracker's numeric parameters are a pytree of () float arrays (``VoteParams``, ``ColorParams``).
+:func:`param_grid` builds the params of every combination of the given values; :func:`sweep`
+tracks every sequence under every setting with :func:`jvtrack.track` itself, in threads on all
+cores (as :func:`jvtrack.track_many`), and scores each run with the OPE metrics of
+:mod:`jvtrack.evaluation` as ``jvtrack eval`` does. A setting's boxes are therefore exactly the
+boxes ``track`` gives with that setting, and its scores ``eval``'s. The params are traced
+arguments of the compiled step, so every setting shares one compile per frame shape.
+
+The grid is not a ``vmap`` over settings: on XLA:CPU a batched step is another program, whose
+reductions may be handed to other kernels (YNNPACK's fusions) that sum in another order, and
+whose ``lax.cond`` over padding frames becomes a select; the float differences grow, through
+tracking, into other boxes. :func:`write_sweep` writes the table (Markdown and JSON) and a plot
+of AUC per setting (decision record: "Sweeps: the unbatched step in threads").
 """
 from __future__ import annotations
 
 import concurrent.futures
-import functools
 import itertools
 import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jvtrack import evaluation, evaluation_report
 from jvtrack import sequences as sequences_io
-from jvtrack.api import Method, thread_count, tracker_options
-from jvtrack.trackers import driver
-
-BATCH_BYTES = 1 << 30  # most padded frame bytes in one call
-PAD_WASTE = 1.5  # a group's padded frames may be at most this many times its real frames
+from jvtrack.api import Method, thread_count, track, tracker_options
 
 
 class SweepResult(NamedTuple):
-    """AUC and precision of every setting on every sequence."""
+    """AUC, precision and boxes of every setting on every sequence."""
 
     method: str  # the tracker's name (Tracker.name)
     names: tuple[str, ...]  # (B,) sequence names
     settings: tuple[dict, ...]  # (P,) {parameter name: value} of each setting
     auc: np.ndarray  # (P, B) float64 OPE AUC
     precision20: np.ndarray  # (P, B) float64 precision at 20 px
+    # [p][b]: (T_b, 4) float32 boxes of setting p on sequence b, exactly jvtrack.track's
+    boxes: tuple[tuple[np.ndarray, ...], ...]
 
     @property
     def mean_auc(self) -> np.ndarray:
@@ -47,15 +48,17 @@ class SweepResult(NamedTuple):
         return self.auc.mean(axis=1)
 
 
-def param_grid(params: Any, grid: dict[str, Sequence[float]]) -> tuple[Any, tuple[dict, ...]]:
-    """Every combination of ``grid``'s values on top of ``params``, stacked.
+def param_grid(params: Any, grid: dict[str, Sequence[float]]) -> tuple[tuple[Any, ...],
+                                                                       tuple[dict, ...]]:
+    """Every combination of ``grid``'s values on top of ``params``.
 
     Args:
       params: a params NamedTuple of () float arrays (e.g. the tracker's defaults).
       grid: {field name: values}; the last name varies fastest.
     Returns:
-      ``(stacked, settings)``: the params pytree with a leading ``(P,)`` axis on every field,
-      ``P = prod(len(values))``, and the (P,) tuple of {name: value} dicts.
+      ``(each, settings)``: the (P,) tuple of params NamedTuples, ``P = prod(len(values))``,
+      each ``params`` with the setting's fields replaced (each value in its field's dtype),
+      and the (P,) tuple of {name: value} dicts.
     Raises:
       ValueError: an unknown field name or an empty value list.
     """
@@ -71,89 +74,20 @@ def param_grid(params: Any, grid: dict[str, Sequence[float]]) -> tuple[Any, tupl
     names = list(grid)
     combos = list(itertools.product(*(list(map(float, grid[n])) for n in names))) or [()]
     settings = tuple(dict(zip(names, c)) for c in combos)
-    stacked = {}
-    for field in fields:
-        default = jnp.asarray(getattr(params, field))
-        shape = (len(settings),) + default.shape
-        if field in grid:
-            column = [s[field] for s in settings]
-            stacked[field] = jnp.asarray(column, default.dtype).reshape(shape)
-        else:
-            stacked[field] = jnp.broadcast_to(default, shape)
-    return type(params)(**stacked), settings
-
-
-@functools.partial(jax.jit, static_argnames=("tracker", "config"))
-def sweep_batch(tracker, frames, boxes, gts, lengths, image_hws, *, config, params, weights=None):
-    """Track a padded batch under every setting and evaluate it, in one call.
-
-    Args:
-      tracker: a :class:`~jvtrack.trackers.driver.Tracker` (static).
-      frames: (B, T, H, W, 3) uint8, zero-padded.
-      boxes: (B, 4) float32 first-frame boxes.
-      gts: (B, T, 4) float32 ground truth, NaN rows on padding frames.
-      lengths: (B,) int32 real frame counts; image_hws: (B, 2) int32 real ``[h, w]``.
-      config: the tracker's static configuration.
-      params: the tracker's params pytree with a leading (P,) axis (vmapped).
-      weights: the tracker's weights pytree (or None), shared by every setting (not vmapped).
-    Returns:
-      :class:`jvtrack.evaluation.SequenceMetrics` with leading axes (P, B).
-    """
-    def one(p):
-        out = driver.track_batch(tracker, frames, boxes, lengths, image_hws, config=config,
-                                 params=p, weights=weights)
-        pred = jnp.concatenate([boxes[:, None, :], out.box], axis=1)
-        return evaluation.batch_metrics(pred, gts)
-
-    return jax.vmap(one)(params)
-
-
-def _groups(shapes: list[tuple[int, int, int]], budget: int) -> list[list[int]]:
-    """Indices of sequences (T, H, W) grouped into padded batches (greedy, largest first)."""
-    order = sorted(range(len(shapes)), key=lambda i: -np.prod(shapes[i]))
-    groups: list[list[int]] = []
-    for i in order:
-        for g in groups:
-            members = g + [i]
-            pad = np.max([shapes[j] for j in members], axis=0)
-            padded = len(members) * int(np.prod(pad))
-            real = sum(int(np.prod(shapes[j])) for j in members)
-            if padded * 3 <= budget and padded <= PAD_WASTE * real:
-                g.append(i)
-                break
-        else:
-            groups.append([i])
-    return groups
-
-
-def pad_batch(frame_list: Sequence[np.ndarray], box_list: Sequence[np.ndarray]
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Zero-pad sequences to one batch for :func:`jvtrack.trackers.driver.track_batch`.
-
-    Args:
-      frame_list: B arrays (T_i, H_i, W_i, 3) uint8; box_list: B ground-truth arrays (T_i, 4).
-    Returns:
-      ``(frames (B, T, H, W, 3) uint8, gts (B, T, 4) float32 NaN-padded, lengths (B,) int32,
-      image_hws (B, 2) int32)`` with T, H, W the largest of the batch.
-    """
-    t = max(f.shape[0] for f in frame_list)
-    h = max(f.shape[1] for f in frame_list)
-    w = max(f.shape[2] for f in frame_list)
-    frames = np.zeros((len(frame_list), t, h, w, 3), np.uint8)
-    gts = np.full((len(frame_list), t, 4), np.nan, np.float32)
-    for i, (f, b) in enumerate(zip(frame_list, box_list)):
-        frames[i, :f.shape[0], :f.shape[1], :f.shape[2]] = f
-        gts[i, :b.shape[0]] = b
-    lengths = np.array([f.shape[0] for f in frame_list], np.int32)
-    hws = np.array([f.shape[1:3] for f in frame_list], np.int32)
-    return frames, gts, lengths, hws
+    each = tuple(params._replace(**{
+        name: jnp.asarray(value, jnp.asarray(getattr(params, name)).dtype)
+        for name, value in setting.items()}) for setting in settings)
+    return each, settings
 
 
 def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarray]],
           grid: dict[str, Sequence[float]], *, method: Method = "color", config: Any = None,
-          params: Any = None, weights: Any = None, batch_bytes: int = BATCH_BYTES,
-          workers: int | None = None) -> SweepResult:
+          params: Any = None, weights: Any = None, workers: int | None = None) -> SweepResult:
     """AUC of every combination of parameter values on every sequence.
+
+    Each (setting, sequence) run is :func:`jvtrack.track` on the sequence's frames from its
+    first ground-truth box, with the setting's params: the boxes ``track`` gives, scored by
+    :func:`jvtrack.evaluation.sequence_metrics` against the ground truth (as ``jvtrack eval``).
 
     Args:
       seqs: :class:`jvtrack.sequences.Sequence` objects, or ``(name, frames, boxes)`` tuples
@@ -164,15 +98,14 @@ def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarr
         :class:`~jvtrack.trackers.driver.Tracker`, as for :func:`jvtrack.track`.
       config: static tracker configuration (default: the tracker's default).
       params: params the grid starts from (default: the tracker's defaults).
-      weights: the tracker's weights (default: its ``load_weights()``, or None), not swept.
-      batch_bytes: most padded frame bytes per compiled call.
-      workers: groups run at once in threads (default: the usable cores + 1; each holds its
-        padded frames, up to ``batch_bytes``).
+      weights: the tracker's weights (default: its ``load_weights()``, or None), loaded once
+        and shared by every run, not swept.
+      workers: runs at once in threads (default: the usable cores + 1), longest sequence first.
     Returns:
       :class:`SweepResult`.
     """
     tracker, options = tracker_options(method, config, params, weights)
-    stacked, settings = param_grid(options["params"], grid)
+    each, settings = param_grid(options["params"], grid)
     items = []
     for s in seqs:
         if isinstance(s, sequences_io.Sequence):
@@ -183,27 +116,29 @@ def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarr
     if not items:
         raise ValueError("sweep: no sequences given")
     for name, frames, boxes in items:
-        if (frames.ndim != 4 or frames.shape[-1] != 3 or frames.shape[0] != boxes.shape[0]
+        if (frames.ndim != 4 or frames.shape[-1] != 3 or boxes.shape != (frames.shape[0], 4)
                 or frames.shape[0] < 2):
             raise ValueError(f"sweep: sequence {name!r}: frames {frames.shape} and boxes "
                              f"{boxes.shape} do not match (need (T, H, W, 3) and (T, 4), T >= 2)")
     workers = thread_count(workers=workers)
+    runs = sorted(itertools.product(range(len(settings)), range(len(items))),
+                  key=lambda run: -items[run[1]][1].size)
 
-    def run(group):
-        frames, gts, lengths, hws = pad_batch([items[i][1] for i in group],
-                                              [items[i][2] for i in group])
-        metrics = sweep_batch(tracker, frames, jnp.asarray(gts[:, 0]), gts, lengths, hws,
-                              config=options["config"], params=stacked,
-                              weights=options["weights"])
-        return np.asarray(metrics.auc), np.asarray(metrics.precision20)
+    def tracked(run):
+        p, b = run
+        _, frames, gt = items[b]
+        return track(frames, gt[0], method=tracker, config=options["config"], params=each[p],
+                     weights=options["weights"])
 
+    with concurrent.futures.ThreadPoolExecutor(min(workers, len(runs))) as pool:
+        done = dict(zip(runs, pool.map(tracked, runs)))
     auc = np.zeros((len(settings), len(items)))
     prec = np.zeros_like(auc)
-    groups = _groups([f.shape[:3] for _, f, _ in items], batch_bytes)
-    with concurrent.futures.ThreadPoolExecutor(min(workers, len(groups))) as pool:
-        for group, (a, p) in zip(groups, pool.map(run, groups)):
-            auc[:, group], prec[:, group] = a, p
-    return SweepResult(tracker.name, tuple(n for n, _, _ in items), settings, auc, prec)
+    for (p, b), boxes in done.items():
+        metrics = evaluation.sequence_metrics(boxes, items[b][2])
+        auc[p, b], prec[p, b] = float(metrics.auc), float(metrics.precision20)
+    boxes = tuple(tuple(done[p, b] for b in range(len(items))) for p in range(len(settings)))
+    return SweepResult(tracker.name, tuple(n for n, _, _ in items), settings, auc, prec, boxes)
 
 
 def _setting_label(setting: dict) -> str:
@@ -264,6 +199,5 @@ __all__ = [
     "markdown_table",
     "param_grid",
     "sweep",
-    "sweep_batch",
     "write_sweep",
 ]

@@ -1,4 +1,5 @@
-"""Vmapped parameter sweeps give the numbers of the individual runs, for both trackers."""
+"""A sweep's setting gives exactly the boxes and scores of `jvtrack.track` with that setting, for
+every tracker; the grid, the threads and the written table."""
 
 import json
 from typing import NamedTuple
@@ -9,96 +10,102 @@ import matplotlib
 import numpy as np
 import pytest
 
-from jvtrack import evaluation, sweeps, synthetic
-from jvtrack.trackers import color, driver, get_tracker
+import jvtrack
+from jvtrack import evaluation, sequences, sweeps, synthetic
+from jvtrack.trackers import color, concept, driver, get_tracker
 
 
 @pytest.fixture(scope="module")
 def seqs():
-    """Two tiny sequences of different lengths (so the batch is padded)."""
-    a = synthetic.make_sequence(num_frames=10, height=96, width=128, seed=0)
-    b = synthetic.make_sequence(num_frames=10, height=96, width=128, seed=2)
-    return [("a", a.frames, a.boxes), ("b", b.frames[:7], b.boxes[:7])]
+    """Two tiny sequences of one shape (one compile per tracker), different content."""
+    a = synthetic.make_sequence(num_frames=8, height=96, width=128, seed=0)
+    b = synthetic.make_sequence(num_frames=8, height=96, width=128, seed=2)
+    return [("a", a.frames, a.boxes), ("b", b.frames, b.boxes)]
 
 
-def _individual(method, seqs, setting):
-    """Each sequence on its own (zero-padded to 10 frames with a valid length: one compile)."""
+# three settings each (a batch of three is where a vmapped step's float results moved away from
+# the unbatched step's); the concept tracker on its smallest backbone window, to stay quick
+CASES = {
+    "vote": (None, {"center_floor": [0.3, 0.5, 0.7]}),
+    "color": (None, {"count_prior": [0.005, 0.02, 0.05]}),
+    "concept": (concept.ConceptConfig(backbone_size=64), {"update_rate": [0.2, 0.5, 0.8]}),
+}
+
+
+@pytest.mark.parametrize("method", sorted(CASES))
+def test_sweep_gives_the_boxes_of_track(seqs, method):
+    config, grid = CASES[method]
     tracker = get_tracker(method)
-    params = tracker.default_params()._replace(**{k: jnp.float32(v) for k, v in setting.items()})
-    aucs = []
-    for _, frames, boxes in seqs:
-        n = frames.shape[0]
-        padded = np.zeros((10,) + frames.shape[1:], np.uint8)
-        padded[:n] = frames
-        hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        out = driver.track_sequence(
-            tracker,
-            padded,
-            boxes[0],
-            jnp.int32(n),
-            hw,
-            config=tracker.default_config,
-            params=params,
-        )
-        pred = np.concatenate([boxes[:1], np.asarray(out.box)[: n - 1]])
-        aucs.append(float(evaluation.sequence_metrics(pred, boxes).auc))
-    return aucs
+    result = sweeps.sweep(seqs, grid, method=method, config=config)
+    assert result.names == ("a", "b") and result.method == method
+    assert result.settings == tuple({k: v} for k, vs in grid.items() for v in vs)
+    assert result.auc.shape == result.precision20.shape == (3, 2)
+    for p, setting in enumerate(result.settings):
+        params = tracker.default_params(**setting)
+        for b, (_, frames, boxes) in enumerate(seqs):
+            want = jvtrack.track(frames, boxes[0], method=method, config=config, params=params)
+            np.testing.assert_array_equal(result.boxes[p][b], want)
+            metrics = evaluation.sequence_metrics(want, boxes)
+            assert result.auc[p, b] == float(metrics.auc)
+            assert result.precision20[p, b] == float(metrics.precision20)
+    # the settings are applied: they move the boxes
+    assert any(not np.array_equal(result.boxes[0][b], result.boxes[-1][b]) for b in range(2))
 
 
-@pytest.mark.parametrize(
-    "method,grid",
-    [
-        ("vote", {"theta_v": [0.2, 0.6], "conf_sigma": [0.1, 0.3]}),
-        ("color", {"a": [0.3, 0.7]}),
-    ],
-)
-def test_sweep_matches_individual_runs(seqs, method, grid):
-    result = sweeps.sweep(seqs, grid, method=method)
-    assert result.names == ("a", "b")
-    assert result.auc.shape == (np.prod([len(v) for v in grid.values()]), 2)
-    assert [tuple(s) for s in result.settings] == [tuple(grid)] * len(result.settings)
-    for p in (0, len(result.settings) - 1):  # first and last setting (the grid's corners)
-        np.testing.assert_allclose(
-            result.auc[p], _individual(method, seqs, result.settings[p]), atol=1e-6
-        )
-    assert np.all((result.auc >= 0) & (result.auc <= 1))
+def test_sweep_gives_the_boxes_of_track_on_girl(shared_data):
+    """The vote tracker on two 8-frame stretches of Girl, where a vmapped sweep's boxes were not
+    track's (from frame 1 on; jvtrack sweep scored Girl 0.491 at the defaults, eval 0.580)."""
+    seq = sequences.find_sequences([shared_data("tracking", "Girl")])[0]
+    frames, gt = sequences.load_frames(seq), np.asarray(seq.boxes, np.float32)
+    parts = [(f"Girl@{lo}", frames[lo:lo + 8], gt[lo:lo + 8]) for lo in (0, 200)]
+    grid = {"center_floor": [0.3, 0.5, 0.7]}
+    result = sweeps.sweep(parts, grid, method="vote")
+    for p, setting in enumerate(result.settings):
+        params = get_tracker("vote").default_params(**setting)
+        for b, (_, f, boxes) in enumerate(parts):
+            want = jvtrack.track(f, boxes[0], method="vote", params=params)
+            np.testing.assert_array_equal(result.boxes[p][b], want)
 
 
-def test_groups_in_threads(seqs):
-    """One group per sequence, run in two threads: the numbers of the single batch (the method
-    given by name there, as the Tracker object here)."""
+def test_threads_change_nothing(seqs):
+    """One run at a time and the default threads give the same boxes (the method given by name
+    there, as the Tracker object here)."""
     grid = {"a": [0.3, 0.7]}
     together = sweeps.sweep(seqs, grid, method="color")
-    apart = sweeps.sweep(seqs, grid, method=color.TRACKER, batch_bytes=1, workers=2)
+    apart = sweeps.sweep(seqs, grid, method=color.TRACKER, workers=1)
     assert apart.method == together.method == "color"
-    np.testing.assert_allclose(apart.auc, together.auc, atol=1e-6)
+    for p in range(2):
+        for b in range(2):
+            np.testing.assert_array_equal(apart.boxes[p][b], together.boxes[p][b])
+    np.testing.assert_array_equal(apart.auc, together.auc)
     with pytest.raises(ValueError, match="workers must be >= 1"):
         sweeps.sweep(seqs, grid, method="color", workers=0)
 
 
-def test_param_grid_and_errors():
+def test_param_grid_and_errors(seqs):
     base = get_tracker("vote").default_params()
-    stacked, settings = sweeps.param_grid(
+    each, settings = sweeps.param_grid(
         base, {"theta_u": [0.05, 0.1], "occlusion": [0.2, 0.3, 0.4]}
     )
-    assert len(settings) == 6 and settings[1] == {"theta_u": 0.05, "occlusion": 0.3}
-    assert stacked.theta_u.shape == (6,) and stacked.theta_v.shape == (6,)
-    np.testing.assert_allclose(np.asarray(stacked.occlusion), [0.2, 0.3, 0.4] * 2)
-    np.testing.assert_allclose(np.asarray(stacked.theta_v), float(base.theta_v))
+    assert len(each) == len(settings) == 6 and settings[1] == {"theta_u": 0.05, "occlusion": 0.3}
+    assert each[1] == base._replace(theta_u=jnp.float32(0.05), occlusion=jnp.float32(0.3))
+    for params, setting in zip(each, settings):
+        assert type(params) is type(base)
+        for field in base._fields:
+            value = getattr(params, field)
+            assert value.dtype == jnp.float32 and value.shape == ()
+            want = setting.get(field, getattr(base, field))
+            assert value == jnp.float32(want), field
+    assert sweeps.param_grid(base, {}) == ((base,), ({},))
     with pytest.raises(ValueError, match="unknown parameter 'nope'"):
         sweeps.param_grid(base, {"nope": [1.0]})
     with pytest.raises(ValueError, match="no values"):
         sweeps.param_grid(base, {"theta_u": []})
     with pytest.raises(ValueError, match="no sequences"):
         sweeps.sweep([], {}, method="vote")
-
-
-def test_groups_bound_padding():
-    groups = sweeps._groups(
-        [(500, 96, 128), (140, 240, 320), (120, 240, 360), (74, 288, 352)], 1 << 30
-    )
-    assert sorted(i for g in groups for i in g) == [0, 1, 2, 3]
-    assert [0] in groups  # the long small sequence is not padded to the large frames
+    name, frames, boxes = seqs[0]
+    with pytest.raises(ValueError, match="sequence 'a'.*do not match"):
+        sweeps.sweep([(name, frames, boxes[:-1])], {}, method="color")
 
 
 class ToyParams(NamedTuple):
@@ -139,6 +146,7 @@ def test_weights_are_loaded_once_and_not_swept(seqs):
             pred = boxes[0] + t * np.array([shift * 2.5, 0, 0, 0], np.float32)
             want = float(evaluation.sequence_metrics(pred, boxes).auc)
             assert result.auc[p, b] == pytest.approx(want, abs=1e-6)
+            np.testing.assert_allclose(result.boxes[p][b], pred, rtol=1e-6)
     assert len(set(result.auc[:, 0])) == 3  # the settings differ
 
 
@@ -149,6 +157,7 @@ def test_write_sweep(tmp_path, monkeypatch):
         ({"theta_v": 0.2}, {"theta_v": 0.4}),
         np.array([[0.5, 0.7], [0.6, 0.2]]),
         np.array([[0.9, 1.0], [0.8, 0.3]]),
+        ((np.zeros((3, 4), np.float32),) * 2,) * 2,
     )
 
     def no_backend_switch(*args, **kwargs):

@@ -57,9 +57,11 @@ def register(subparsers) -> None:
     p.set_defaults(func=run_eval)
 
     p = subparsers.add_parser(
-        "sweep", help="grid of hyper-parameters in one vmapped call",
-        description="Run every combination of the given parameter values over the sequences "
-                    "in one compiled, vmapped call; write a table and a plot of AUC per setting.")
+        "sweep", help="grid of hyper-parameters, scored as eval scores them",
+        description="Track the sequences under every combination of the given parameter values "
+                    "(each run gives exactly the boxes of `jvtrack track` with that setting, and "
+                    "eval's scores; the runs share one compile per frame size and run in "
+                    "threads); write a table and a plot of AUC per setting.")
     p.add_argument("dirs", nargs="+", help="sequence folders or folders of sequence folders")
     p.add_argument("--param", action="append", required=True, metavar="NAME=v1,v2,...",
                    help="a numeric parameter of the tracker and its values (repeatable)")

@@ -17,12 +17,13 @@ quality), ``lost`` () bool and ``status`` () int32 (:data:`TRACKED`, :data:`PART
 :data:`LOST`).
 
 Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
-:func:`track_batch` (``vmap`` over a padded batch, which sweeps vmap again over settings) and
+:func:`track_batch` (``vmap`` over a padded batch, :func:`pad_batch` pads one) and
 :func:`init_state` + :func:`track_chunk` (a stream of frames in fixed-size chunks, so decoding
 overlaps tracking and nothing recompiles); :func:`track_chunk_bytes` reads a chunk's frames from
 raw bytes at an offset, so the chunks of an array whose data is off a 64-byte boundary are read
 in place. For throughput over many sequences on a CPU,
-:func:`jvtrack.track_many` runs :func:`track_sequence` in threads instead of one vmapped batch:
+:func:`jvtrack.track_many` (and :func:`jvtrack.sweep`, over settings too) runs
+:func:`track_sequence` in threads instead of one vmapped batch:
 on XLA:CPU a vmapped step gives boxes that differ from the unbatched step's (float differences
 that tracking amplifies) and costs as much per sequence-frame as an unbatched one, where threads
 use every core and keep each sequence's one-by-one boxes (the thread count: decision record
@@ -37,6 +38,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 TRACKED, PARTIAL, LOST = 0, 1, 2  # ``out.status`` codes (PARTIAL: the color tracker's 4.2.5)
 
@@ -159,6 +161,28 @@ def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, 
         return track_sequence(tracker, f, b, n, hw, config=config, params=params, weights=weights)
 
     return jax.vmap(run)(frames, boxes, lengths, image_hws)
+
+
+def pad_batch(frame_list, box_list):
+    """Zero-pad sequences to one batch for :func:`track_batch`.
+
+    Args:
+      frame_list: B arrays (T_i, H_i, W_i, 3) uint8; box_list: B ground-truth arrays (T_i, 4).
+    Returns:
+      ``(frames (B, T, H, W, 3) uint8, gts (B, T, 4) float32 NaN-padded, lengths (B,) int32,
+      image_hws (B, 2) int32)`` numpy arrays, with T, H, W the largest of the batch.
+    """
+    t = max(f.shape[0] for f in frame_list)
+    h = max(f.shape[1] for f in frame_list)
+    w = max(f.shape[2] for f in frame_list)
+    frames = np.zeros((len(frame_list), t, h, w, 3), np.uint8)
+    gts = np.full((len(frame_list), t, 4), np.nan, np.float32)
+    for i, (f, b) in enumerate(zip(frame_list, box_list)):
+        frames[i, :f.shape[0], :f.shape[1], :f.shape[2]] = f
+        gts[i, :b.shape[0]] = b
+    lengths = np.array([f.shape[0] for f in frame_list], np.int32)
+    hws = np.array([f.shape[1:3] for f in frame_list], np.int32)
+    return frames, gts, lengths, hws
 
 
 @functools.partial(jax.jit, static_argnames=("tracker", "config"))

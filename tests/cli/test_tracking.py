@@ -200,6 +200,11 @@ def test_sweep_folder(tmp_path, otb_folder, run_cli, bars_at_once):
     assert (tmp_path / "sweep.png").exists()
     assert re.search(r"loading: 100%.*1/1 .*sequence", ran.err)
     assert "sweep: 2 settings x 1 sequences (48 frames)" in ran.err
+    # the default setting (a = 0.5) scores what eval scores
+    assert run_cli("eval", otb_folder, "--out", tmp_path / "eval").status == 0
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert table["auc"][1][0] == metrics["color"]["sequences"]["Small"]["auc"]
+    assert table["precision20"][1][0] == metrics["color"]["sequences"]["Small"]["precision20"]
 
 
 @pytest.mark.parametrize("param, needles", [
