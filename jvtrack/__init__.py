@@ -3,7 +3,7 @@
 ``jvtrack.track`` tracks one sequence (``jvtrack.track_outputs``: with the per-frame score,
 lost flag and status), ``jvtrack.Tracker`` one frame at a time (``init(frame, box)``, ``ok, box
 = update(frame)``), ``jvtrack.track_many`` several side by side, and ``jvtrack.sweep`` runs a
-grid of tracker parameters over sequences in one compiled call. Each takes ``method=`` as a name
+grid of tracker parameters over sequences, each setting as ``jvtrack.track`` runs it. Each takes ``method=`` as a name
 (``"color"``, ``"vote"``, ``"concept"``) or a :class:`jvtrack.trackers.driver.Tracker`.
 """
 from jvtrack.api import track, track_many, track_outputs
