@@ -2,12 +2,14 @@
 
 One module per job: :mod:`~jvtrack.sequences.layout` (OTB / UAV123 / VOT folders, plain image
 folders, videos), :mod:`~jvtrack.sequences.groundtruth` (ground-truth text files),
-:mod:`~jvtrack.sequences.checks` (boxes given or read) and :mod:`~jvtrack.sequences.decoding`
-(frames decoded in threads into aligned arrays). The names below are the public API;
+:mod:`~jvtrack.sequences.checks` (boxes given or read), :mod:`~jvtrack.sequences.decoding`
+(frames decoded in threads into aligned arrays) and :mod:`~jvtrack.sequences.gray` (gray
+versions of sequences). The names below are the public API;
 ``from jvtrack import sequences; sequences.load_sequence(...)`` is the usual way in.
 """
 from jvtrack.sequences.checks import check_first_box, parse_box
 from jvtrack.sequences.decoding import empty_frames, iter_frames, load_frames
+from jvtrack.sequences.gray import GRAY_SUFFIX, gray_frame, gray_version, original_name
 from jvtrack.sequences.groundtruth import read_groundtruth, write_boxes
 from jvtrack.sequences.layout import (
     IMAGE_SUFFIXES,
@@ -18,16 +20,20 @@ from jvtrack.sequences.layout import (
 from jvtrack.sequences.sequence import Sequence, SequenceError
 
 __all__ = [
+    "GRAY_SUFFIX",
     "IMAGE_SUFFIXES",
     "Sequence",
     "SequenceError",
     "check_first_box",
     "empty_frames",
     "find_sequences",
+    "gray_frame",
+    "gray_version",
     "is_sequence_folder",
     "iter_frames",
     "load_frames",
     "load_sequence",
+    "original_name",
     "parse_box",
     "read_groundtruth",
     "write_boxes",

@@ -12,6 +12,7 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
+from jvtrack.sequences.gray import gray_frame
 from jvtrack.sequences.sequence import Sequence, SequenceError
 
 
@@ -93,13 +94,15 @@ def iter_frames(seq: Sequence, *, threads: int = 4, prefetch: int = 32) -> Itera
       prefetch: frames decoded ahead of the consumer at most.
     Yields:
       (H, W, 3) uint8 RGB frames, ``seq.num_frames`` of them for image files and in-memory
-      frames (a video yields what it decodes).
+      frames (a video yields what it decodes); for a gray version (``seq.gray``) each passed
+      through :func:`jvtrack.sequences.gray_frame`.
     Raises:
       SequenceError: an image cannot be read, or its size differs from the first frame's.
     """
     if threads < 1 or prefetch < 1:
         raise ValueError(f"threads and prefetch must be >= 1; got {threads}, {prefetch}")
-    return _iter_frames(seq, threads, prefetch)
+    frames = _iter_frames(seq, threads, prefetch)
+    return map(gray_frame, frames) if seq.gray else frames
 
 
 def _iter_frames(seq: Sequence, threads: int, prefetch: int) -> Iterator[np.ndarray]:
@@ -139,12 +142,13 @@ def load_frames(seq: Sequence, *, threads: int = 4) -> np.ndarray:
       seq: a :class:`Sequence`.
       threads: decoding threads.
     Returns:
-      (T, H, W, 3) uint8 RGB with T = ``seq.num_frames``, 64-byte aligned (:func:`empty_frames`)
-      when decoded here.
+      (T, H, W, 3) uint8 RGB with T = ``seq.num_frames`` (gray for a gray version), 64-byte
+      aligned (:func:`empty_frames`) when decoded here; in-memory frames of a sequence that is
+      not a gray version are returned as they are.
     Raises:
       SequenceError: an unreadable image, or a video that yields fewer frames than counted.
     """
-    if seq.frames is not None:
+    if seq.frames is not None and not seq.gray:
         return np.asarray(seq.frames, np.uint8)
     out = None
     count = 0

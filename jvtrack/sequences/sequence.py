@@ -16,7 +16,8 @@ class Sequence(NamedTuple):
     """One sequence: where its frames are and its ground truth.
 
     Exactly one frame source is set: ``frame_paths`` (image files), ``video_path`` or
-    ``frames`` (held in memory, e.g. the synthetic sequence).
+    ``frames`` (held in memory, e.g. the synthetic sequence). ``gray`` marks a gray version
+    (:func:`jvtrack.sequences.gray_version`): its frames are made gray as they are decoded.
     """
 
     name: str
@@ -24,6 +25,7 @@ class Sequence(NamedTuple):
     video_path: str | None  # the video file, or None
     boxes: np.ndarray  # (T, 4) float64 ground truth [x, y, w, h], 0-based px; NaN = not annotated
     frames: np.ndarray | None = None  # (T, H, W, 3) uint8 RGB in memory, or None
+    gray: bool = False  # frames pass through RGB2GRAY and GRAY2RGB as they are decoded
 
     @property
     def num_frames(self) -> int:
