@@ -1,31 +1,34 @@
 """OTB's OPE, TRE and SRE (jvtrack.robustness) for jvtrack's and OpenCV's trackers, per
 sequence, over all sequences and per attribute group.
 
-    python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] \
-        [--methods color vote] [--opencv CSRT MIL KCF] [--protocols OPE TRE SRE] \
-        [--vote NAME[:KEY=VALUE,...]] [--color NAME:KEY=VALUE,...] [--json FILE]
-    python benchmarks/robustness.py --merge FILE [FILE...]
+    python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] [--gray add|only] \
+        [--part tuning|checking|all] [--methods color vote] [--opencv CSRT MIL KCF] \
+        [--protocols OPE TRE SRE] [--vote NAME[:KEY=VALUE,...]] [--color NAME:KEY=VALUE,...] \
+        [--json FILE]
+    python benchmarks/robustness.py --merge FILE [FILE...] [--common] [--json FILE]
 
-Default: the 19 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
-jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF (in opencv-contrib; see
-benchmarks/README.md), all three protocols. ``--vote`` adds the vote tracker with a variant's
-overrides (as in benchmarks/vote_scale.py, e.g. ``--vote fw6:filter_weight=6``),
-named ``vote:NAME``, and ``--color`` the color tracker with a variant's (``--color
-slow:size_rate=0.5``), named ``color:NAME`` (benchmarks/tracker_variants.py). Prints one line
-per sequence as it is done, then the mean AUC (each sequence weighs the same) per method and
-protocol over all sequences and per attribute group, and the wall time of each method. Stopped
+Default: the 28 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``, found
+by :mod:`jvtrack.shared_data`), jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF
+(in opencv-contrib; see benchmarks/README.md), all three protocols. ``--gray add`` also runs
+each sequence's gray version (``NAME:gray``, :func:`jvtrack.sequences.gray_version`), ``--gray
+only`` runs the gray versions alone; ``--part tuning`` or ``--part checking`` keeps one part of
+benchmarks/development_split.py (a gray version is in its original's part). ``--vote`` adds the
+vote tracker with a variant's overrides (as in benchmarks/vote_scale.py, e.g. ``--vote
+fw6:filter_weight=6``), named ``vote:NAME``, and ``--color`` the color tracker with a variant's
+(``--color slow:size_rate=0.5``), named ``color:NAME`` (benchmarks/tracker_variants.py). Prints
+one line per sequence as it is done, then the mean AUC (each sequence weighs the same) per
+method and protocol over all sequences, over the originals and the gray versions of each part,
+per attribute group (benchmarks/sequence_groups.py, each with its count of sequences), the
+five sequences of lowest AUC per method and protocol (of the originals and of the gray
+versions), and the wall time of each method. Stopped
 early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it prints the tables of the sequences done so
 far, marked partial. ``--merge`` tracks nothing: it prints the same tables from the ``--json``
-files of earlier runs, so a long run can be split into processes by method (e.g. one per core)
-and read as one; each method and protocol comes from one file.
-
-Attribute groups (a sequence may be in several):
-
-- ``scale``: sqrt(max / min ground-truth box area) >= 2 (the train README's "Scale" measure);
-- ``small``: the first box covers less than 0.5 % of the frame;
-- ``occlusion``: OCC in OTB's attribute lists (Biker, Girl) or "occlusion" in the train
-  README's attributes (Coke, Tiger1, Soccer, Skating1, vot14_car);
-- ``aerial``: the train README's aerial sequences (DTB70 and UAV123 footage).
+files of earlier runs (and, with ``--json``, writes them as one file), so a long run can be
+split into processes by method (e.g. one per core) and read as one; each method and protocol
+comes from one file, and ``--common`` keeps the sequences that every file holds (for runs
+stopped early). ``--json`` writes ``{"run": ..., "results": {"sequences": {NAME:
+{"groups": [...], "part": ..., METHOD: {PROTOCOL: metrics}}}, "means": {METHOD: {PROTOCOL:
+{SET: AUC}}}}}`` (benchmarks/run_record.py; SET as the tables' columns).
 
 jvtrack's runs are tracked as streams in threads (``jvtrack.robustness.track_runs``), so each
 frame size compiles once per method; OpenCV's run one after another in this process (one
@@ -43,38 +46,21 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import run_record  # noqa: E402
 import tracker_variants  # noqa: E402
+from development_split import PARTS, part_of  # noqa: E402
 from opencv_trackers import OPENCV_METHODS, opencv_constructor, track_opencv  # noqa: E402
+from sequence_groups import GROUPS, attribute_groups, mean_saturation  # noqa: E402
 from vote_scale import VARIANTS  # noqa: E402
 
-from jvtrack import evaluation, robustness, sequences  # noqa: E402
+from jvtrack import evaluation, robustness, sequences, shared_data  # noqa: E402
 from jvtrack.trackers import METHODS, color, vote  # noqa: E402
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-OCCLUSION = frozenset({"Biker", "Girl", "Coke", "Tiger1", "Soccer", "Skating1", "vot14_car"})
-AERIAL = frozenset({"dtb70_Surfing06", "uav123_wakeboard7", "uav123_boat1"})
-GROUPS = ("scale", "occlusion", "aerial", "small")
-
-
-def attribute_groups(seq, image_hw) -> set[str]:
-    """The groups of :data:`GROUPS` a sequence belongs to (see the module docstring)."""
-    b = seq.boxes
-    ok = np.asarray(evaluation.valid_boxes(b))
-    area = b[ok, 2] * b[ok, 3]
-    groups = set()
-    if np.sqrt(area.max() / area.min()) >= 2:
-        groups.add("scale")
-    if area[0] < 0.005 * image_hw[0] * image_hw[1]:
-        groups.add("small")
-    if seq.name in OCCLUSION:
-        groups.add("occlusion")
-    if seq.name in AERIAL:
-        groups.add("aerial")
-    return groups
+WORST = 5  # sequences listed per method and protocol, lowest AUC first
+NOT_METHODS = ("groups", "part")  # the keys of a --json sequence entry that are not methods
 
 
 def opencv_track(method):
@@ -93,64 +79,133 @@ def mean_auc(results, names) -> float:
     return float(evaluation.mean_metrics([results[n] for n in names]).auc)
 
 
+def name_sets(names, groups) -> dict[str, list[str]]:
+    """The tables' columns: ``"all"``, then ``"originals"`` / ``"gray versions"``, each whole and
+    per part (``"originals tuning"``, ...), where they hold a sequence, then each group of
+    :data:`GROUPS` (also where empty)."""
+    gray = [n for n in names if n.endswith(sequences.GRAY_SUFFIX)]
+    kinds = {"originals": [n for n in names if n not in gray], "gray versions": gray}
+    sets = {"all": list(names)}
+    for kind, members in kinds.items():
+        sets[kind] = members
+        for part in PARTS:
+            sets[f"{kind} {part}"] = [n for n in members if part_of(n) == part]
+    sets = {k: v for k, v in sets.items() if v}
+    sets.update({g: [n for n in names if g in groups[n]] for g in GROUPS})
+    return sets
+
+
+def means(done, groups, methods, protocols) -> dict:
+    """``{method: {protocol: {set: mean AUC}}}`` over :func:`name_sets` (None for an empty set)."""
+    sets = name_sets(list(done), groups)
+    first = next(iter(done.values()))
+    return {m: {p: {k: mean_auc({n: done[n][m][p] for n in v}, v) if v else None
+                    for k, v in sets.items()}
+                for p in protocols if p in first[m]}
+            for m in methods}
+
+
 def print_tables(done, groups, seconds, methods, protocols, partial):
     """The tables of ``done[sequence][method][protocol]`` (pooled metrics); a method's rows only
     for the protocols it has, ``seconds[method][protocol]`` where known."""
     names = list(done)
+    sets = name_sets(names, groups)
+    table = means(done, groups, methods, protocols)
     print()
     print(f"mean AUC over {len(names)} sequences{' (PARTIAL: stopped early)' if partial else ''}"
-          "; each sequence weighs the same, TRE/SRE frames pooled over runs per sequence")
-    members = {g: [n for n in names if g in groups[n]] for g in GROUPS}
+          "; each sequence weighs the same, TRE/SRE frames pooled over runs per sequence; "
+          "(n) = sequences in the set")
     w = max(8, *(len(m) + 1 for m in methods))  # method column width
-    head = f"{'method':<{w}}{'protocol':<10}{f'all ({len(names)})':>10}" + "".join(
-        f"{f'{g} ({len(members[g])})':>15}" for g in GROUPS) + f"{'seconds':>10}"
-    print(head)
-    print("-" * len(head))
-    for m in methods:
-        for p in (p for p in protocols if p in done[names[0]][m]):
-            per = {n: done[n][m][p] for n in names}
-            row = f"{m:<{w}}{p:<10}{mean_auc(per, names):>10.3f}" + "".join(
-                f"{mean_auc(per, members[g]):>15.3f}" if members[g] else f"{'-':>15}"
-                for g in GROUPS)
-            sec = seconds.get(m, {}).get(p)
-            print(row + (f"{sec:>10.0f}" if sec is not None else f"{'-':>10}"))
+    columns = [k for k in sets if k not in GROUPS], list(GROUPS)
+    for keys in columns:
+        head = f"{'method':<{w}}{'protocol':<10}" + "".join(
+            f"{f'{k} ({len(sets[k])})':>{max(12, len(k) + 6)}}" for k in keys)
+        if keys is columns[0]:
+            head += f"{'seconds':>10}"
+        print()
+        print(head)
+        print("-" * len(head))
+        for m in methods:
+            for p in table[m]:
+                row = f"{m:<{w}}{p:<10}" + "".join(
+                    f"{table[m][p][k]:>{max(12, len(k) + 6)}.3f}" if sets[k]
+                    else f"{'-':>{max(12, len(k) + 6)}}" for k in keys)
+                if keys is columns[0]:
+                    sec = seconds.get(m, {}).get(p)
+                    row += f"{sec:>10.0f}" if sec is not None else f"{'-':>10}"
+                print(row)
+    print()
     for g in GROUPS:
-        print(f"  {g}: {', '.join(members[g]) or '-'}")
+        print(f"  {g} ({len(sets[g])}): {', '.join(sets[g]) or '-'}")
+    print()
+    print(f"the {WORST} sequences of lowest AUC, of the originals and of the gray versions")
+    for m in methods:
+        for p in table[m]:
+            for kind in ("originals", "gray versions"):
+                worst = sorted(sets.get(kind, ()), key=lambda n: float(done[n][m][p].auc))
+                if worst:
+                    print(f"  {m} {p} {kind}: " + ", ".join(
+                        f"{n} {float(done[n][m][p].auc):.3f}" for n in worst[:WORST]))
+    n_w = max(19, *(len(n) + 1 for n in names))
     for p in protocols:
         have = [m for m in methods if p in done[names[0]][m]]
         print()
         print(f"{p} AUC per sequence")
-        print(f"{'sequence':<19}" + "".join(f"{m:>{w}}" for m in have))
+        print(f"{'sequence':<{n_w}}" + "".join(f"{m:>{w}}" for m in have))
         for n in names:
-            print(f"{n:<19}" + "".join(f"{float(done[n][m][p].auc):>{w}.3f}" for m in have))
+            print(f"{n:<{n_w}}" + "".join(f"{float(done[n][m][p].auc):>{w}.3f}" for m in have))
 
 
-def load_runs(paths):
+def results_json(done, groups, methods, protocols) -> dict:
+    """The ``results`` of a ``--json`` file (the module docstring)."""
+    per = {n: {"groups": sorted(groups[n]), "part": part_of(n),
+               **{m: {p: evaluation.metrics_to_dict(r[m][p]) for p in protocols if p in r[m]}
+                  for m in methods}}
+           for n, r in done.items()}
+    return {"sequences": per, "means": means(done, groups, methods, protocols)}
+
+
+def load_runs(paths, *, common: bool = False):
     """``(done, groups, methods, protocols)`` of earlier runs' ``--json`` files, merged.
 
-    The files must cover the same sequences; each (method, protocol) may come from one file only
-    (a method's OPE from one run and its TRE from another is fine). Raises ``ValueError`` naming
-    the file and the problem.
+    The files must cover the same sequences, or with ``common`` the sequences every file holds
+    are kept (those of runs stopped early; the others are named on stderr); each (method,
+    protocol) may come from one file only (a method's OPE from one run and its TRE from another
+    is fine). Raises ``ValueError`` naming the file and the problem.
     """
-    done, groups, source = {}, {}, {}
-    for index, path in enumerate(paths):
+    runs = []
+    for path in paths:
         try:
-            run = json.loads(Path(path).read_text())
+            data = json.loads(Path(path).read_text())
         except (OSError, json.JSONDecodeError) as error:
             raise ValueError(f"{path}: not a readable JSON file ({error})") from None
+        run = data.get("results", {}).get("sequences") if isinstance(data, dict) else None
         if not isinstance(run, dict) or not run:
-            raise ValueError(f"{path}: expected the per-sequence object that --json writes")
+            raise ValueError(f"{path}: expected the {{'run', 'results': {{'sequences'}}}} "
+                             "object that --json writes")
+        runs.append(run)
+    if common:
+        keep = set.intersection(*(set(run) for run in runs))
+        dropped = sorted(set().union(*runs) - keep)
+        if dropped:
+            print(f"--common: left out {len(dropped)} sequences not in every file: "
+                  f"{', '.join(dropped)}", file=sys.stderr)
+        runs = [{n: e for n, e in run.items() if n in keep} for run in runs]
+    done, groups, source = {}, {}, {}
+    for index, (path, run) in enumerate(zip(paths, runs)):
+        if not run:
+            raise ValueError(f"{path}: no sequence in common with the other files")
         if groups and set(run) != set(groups):
             raise ValueError(f"{path}: its sequences differ from {paths[0]}'s: only in this "
                              f"file {sorted(set(run) - set(groups))}, missing "
                              f"{sorted(set(groups) - set(run))}")
         for name, entry in run.items():
             if not isinstance(entry, dict) or not all(
-                    isinstance(v, dict) for k, v in entry.items() if k != "groups"):
+                    isinstance(v, dict) for k, v in entry.items() if k not in NOT_METHODS):
                 raise ValueError(f"{path}: {name}: expected {{method: {{protocol: metrics}}}}")
             groups[name] = set(entry.get("groups", ()))
             for method, by_protocol in entry.items():
-                if method == "groups":
+                if method in NOT_METHODS:
                     continue
                 for protocol, values in by_protocol.items():
                     if protocol not in robustness.PROTOCOLS:
@@ -178,8 +233,13 @@ def load_runs(paths):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sequences", nargs="+", metavar="DIR",
-                        default=[str(DATA / "tracking"), str(DATA / "train")])
+                        help="sequence folders, or folders of them (default: the shared data's "
+                             "tracking and train)")
     parser.add_argument("--names", nargs="+", metavar="NAME", help="only these sequences")
+    parser.add_argument("--gray", choices=("add", "only"),
+                        help="also (add) or only (only) the gray versions, NAME:gray")
+    parser.add_argument("--part", choices=(*PARTS, "all"), default="all",
+                        help="one part of benchmarks/development_split.py (default: all)")
     parser.add_argument("--methods", nargs="*", default=["color", "vote"], choices=METHODS)
     parser.add_argument("--opencv", nargs="*", default=["CSRT", "MIL", "KCF"],
                         choices=OPENCV_METHODS)
@@ -194,23 +254,37 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
     parser.add_argument("--merge", nargs="+", metavar="FILE",
                         help="track nothing: print the tables of earlier runs' --json files, "
-                             "their methods side by side")
+                             "their methods side by side (and write them as one to --json)")
+    parser.add_argument("--common", action="store_true",
+                        help="with --merge: keep the sequences every file holds (runs stopped "
+                             "early), naming the others")
     args = parser.parse_args(argv)
+    record = run_record.start()
     if args.merge:
         try:
-            done, groups, methods, protocols = load_runs(args.merge)
+            done, groups, methods, protocols = load_runs(args.merge, common=args.common)
         except ValueError as error:
             parser.error(str(error))
         print_tables(done, groups, {}, methods, protocols, partial=False)
+        if args.json:
+            run_record.write(args.json, {**record, "merged": list(args.merge)},
+                             results_json(done, groups, methods, protocols))
         return 0
 
     for m in args.opencv:  # before any work: say what to install when a tracker is missing
         opencv_constructor(m)
     cv2.setNumThreads(1)
     try:
-        seqs = sequences.find_sequences(args.sequences, names=args.names or None)
-    except sequences.SequenceError as error:
+        folders = args.sequences or [shared_data.path("tracking"), shared_data.path("train")]
+        seqs = sequences.find_sequences(folders, names=args.names or None)
+        if args.part != "all":
+            seqs = [s for s in seqs if part_of(s.name) == args.part]
+    except (sequences.SequenceError, FileNotFoundError, KeyError) as error:
         parser.error(str(error))
+    if args.gray == "only":
+        seqs = [sequences.gray_version(s) for s in seqs]
+    elif args.gray == "add":  # each original beside its gray version: a partial run has pairs
+        seqs = [v for s in seqs for v in (s, sequences.gray_version(s))]
     options = {f"{tracker.name}:{name}": dict(zip(("config", "params"),
                                                   tracker_variants.setup(overrides, tracker)))
                for tracker, chosen in ((vote.TRACKER, args.vote), (color.TRACKER, args.color))
@@ -241,7 +315,8 @@ def main(argv=None) -> int:
                     seconds[m][p] += time.perf_counter() - start
                     result[m][p] = pooled
             done[seq.name] = result
-            groups[seq.name] = attribute_groups(seq, frames.shape[1:3])
+            groups[seq.name] = attribute_groups(seq.name, seq.boxes, frames.shape[1:3],
+                                                mean_saturation(frames))
             print(f"{seq.name}: " + "; ".join(
                 f"{m} " + " ".join(f"{p} {float(result[m][p].auc):.3f}" for p in args.protocols)
                 for m in methods), flush=True)
@@ -252,11 +327,8 @@ def main(argv=None) -> int:
         return 1
     print_tables(done, groups, seconds, methods, args.protocols, partial)
     if args.json:
-        out = {n: {"groups": sorted(groups[n]),
-                   **{m: {p: evaluation.metrics_to_dict(r[m][p]) for p in args.protocols}
-                      for m in methods}}
-               for n, r in done.items()}
-        Path(args.json).write_text(json.dumps(out, indent=1))
+        run_record.write(args.json, {**record, "partial": partial, "seconds": seconds},
+                         results_json(done, groups, methods, args.protocols))
     return 0
 
 
