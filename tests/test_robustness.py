@@ -185,3 +185,49 @@ def test_track_runs_streams_each_segment_from_its_start(small, monkeypatch):
                                                       np.array([[500.0, 0, 5, 5]])))
     with pytest.raises(ValueError, match="uint8"):
         robustness.track_runs(frames.astype(np.float32), runs)
+
+
+def _absent(gt, rows):
+    gt = np.array(gt, np.float64)
+    gt[rows] = np.nan  # the target is absent there
+    return gt
+
+
+def test_ope_and_sre_start_at_the_first_frame_with_a_box(small):
+    frames, gt = small
+    gt = _absent(gt, [0, 1, 2, 20, 21])
+    perfect = _oracle(10**6)
+    for protocol, count in (("OPE", 1), ("SRE", 12)):
+        runs, _, pooled = robustness.evaluate(
+            protocol, frames, gt, track=lambda f, r: perfect(f, r, gt))
+        np.testing.assert_array_equal(runs.starts, [3] * count)
+        assert int(pooled.num_frames) == (40 - 3 - 2) * count  # absent frames left out
+        np.testing.assert_allclose(pooled.auc, 20 / 21, rtol=1e-6)
+    np.testing.assert_array_equal(robustness.protocol_runs("SRE", gt).boxes,
+                                  robustness.sre_boxes(gt[3]))
+    with pytest.raises(ValueError, match="OPE needs a frame with valid ground truth"):
+        robustness.protocol_runs("OPE", _absent(gt, slice(None)))
+
+
+@pytest.mark.parametrize("method", ["color", "vote", "concept"])
+def test_trackers_run_and_are_scored_around_absent_targets(small, method):
+    """jvtrack's trackers (robustness.track_runs, as evaluate runs them) on a ground truth with
+    absent frames, the first ones included: the run starts at the first box and has a box in
+    every frame, absent frames are not scored, and the score is the OPE of those boxes."""
+    frames, gt = small
+    gt = _absent(gt, [0, 1, 20, 21, 22])
+    tracked = []
+
+    def track(f, runs):
+        tracked.extend(robustness.track_runs(f, runs, method=method, workers=1))
+        return tracked
+
+    runs, _, pooled = robustness.evaluate("OPE", frames, gt, track=track)
+    np.testing.assert_array_equal(runs.starts, [2])
+    (boxes,) = tracked
+    assert boxes.shape == (38, 4) and np.isfinite(boxes).all()
+    np.testing.assert_allclose(boxes[0], gt[2], rtol=1e-6)
+    assert int(pooled.num_frames) == 40 - 2 - 3 and 0 <= float(pooled.auc) <= 1
+    direct = sequence_metrics(boxes, gt[2:])
+    np.testing.assert_allclose(pooled.auc, direct.auc, rtol=1e-6)
+    assert int(direct.num_frames) == int(pooled.num_frames)

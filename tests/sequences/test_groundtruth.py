@@ -52,3 +52,11 @@ def test_binary_ground_truth(tmp_path, files):
     (folder / "groundtruth_rect.txt").write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(SequenceError, match="groundtruth_rect.txt: ground-truth file is not text"):
         load_sequence(folder)
+
+
+def test_a_first_row_without_a_box_is_an_error(tmp_path, files):
+    """A tracker starts from frame 1's box, so a ground truth whose first row is NaN (target
+    absent) is refused on load, naming the file; later NaN rows load as NaN."""
+    rows = ["NaN,NaN,NaN,NaN"] + files.ROWS[1:]
+    with pytest.raises(SequenceError, match=r"groundtruth_rect.txt: first box \[nan"):
+        load_sequence(files.otb_folder(tmp_path, rows, 5))

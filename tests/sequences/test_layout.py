@@ -171,3 +171,14 @@ def test_shared_sequences(shared_data):
     assert Path(by_name["Football1"].frame_paths[-1]).name == "0074.jpg"
     first = next(iter_frames(by_name["Girl"]))
     assert first.shape == (96, 128, 3) and first.dtype == np.uint8
+
+
+def test_shared_train_sequences_with_absent_targets(shared_data):
+    """The train README's 132 NaN rows (target absent) load as NaN rows, the first box valid."""
+    seqs = find_sequences([shared_data("train")])
+    absent = {s.name: int(np.isnan(s.boxes).all(axis=1).sum()) for s in seqs}
+    assert {n: k for n, k in absent.items() if k} == {
+        "tld_pedestrian2": 72, "uav123_group3_2": 35, "uav123_car14": 25}
+    for s in seqs:
+        assert np.isfinite(s.boxes[0]).all()
+        assert (np.isnan(s.boxes).all(axis=1) | np.isfinite(s.boxes).all(axis=1)).all()
