@@ -79,6 +79,15 @@ def mean_auc(results, names) -> float:
     return float(evaluation.mean_metrics([results[n] for n in names]).auc)
 
 
+def split_part(name: str) -> str | None:
+    """The part of benchmarks/development_split.py a sequence is in; None for one outside it
+    (a sequence of ``--sequences`` other than the shared ones)."""
+    try:
+        return part_of(name)
+    except KeyError:
+        return None
+
+
 def name_sets(names, groups) -> dict[str, list[str]]:
     """The tables' columns: ``"all"``, then ``"originals"`` / ``"gray versions"``, each whole and
     per part (``"originals tuning"``, ...), where they hold a sequence, then each group of
@@ -89,7 +98,7 @@ def name_sets(names, groups) -> dict[str, list[str]]:
     for kind, members in kinds.items():
         sets[kind] = members
         for part in PARTS:
-            sets[f"{kind} {part}"] = [n for n in members if part_of(n) == part]
+            sets[f"{kind} {part}"] = [n for n in members if split_part(n) == part]
     sets = {k: v for k, v in sets.items() if v}
     sets.update({g: [n for n in names if g in groups[n]] for g in GROUPS})
     return sets
@@ -158,7 +167,7 @@ def print_tables(done, groups, seconds, methods, protocols, partial):
 
 def results_json(done, groups, methods, protocols) -> dict:
     """The ``results`` of a ``--json`` file (the module docstring)."""
-    per = {n: {"groups": sorted(groups[n]), "part": part_of(n),
+    per = {n: {"groups": sorted(groups[n]), "part": split_part(n),
                **{m: {p: evaluation.metrics_to_dict(r[m][p]) for p in protocols if p in r[m]}
                   for m in methods}}
            for n, r in done.items()}
@@ -278,8 +287,8 @@ def main(argv=None) -> int:
         folders = args.sequences or [shared_data.path("tracking"), shared_data.path("train")]
         seqs = sequences.find_sequences(folders, names=args.names or None)
         if args.part != "all":
-            seqs = [s for s in seqs if part_of(s.name) == args.part]
-    except (sequences.SequenceError, FileNotFoundError, KeyError) as error:
+            seqs = [s for s in seqs if split_part(s.name) == args.part]
+    except (sequences.SequenceError, FileNotFoundError) as error:
         parser.error(str(error))
     if args.gray == "only":
         seqs = [sequences.gray_version(s) for s in seqs]
