@@ -80,3 +80,11 @@ def test_comments_and_files_without_a_header(tmp_path):
                                   [[2, 4, 8, 6], [3, 4, 8, 6]])
     np.testing.assert_array_equal(read_groundtruth(path, one_based=False),
                                   [[3, 5, 8, 6], [4, 5, 8, 6]])
+
+
+def test_a_first_row_without_a_box_is_an_error(tmp_path, files):
+    """A tracker starts from frame 1's box, so a ground truth whose first row is NaN (target
+    absent) is refused on load, naming the file; later NaN rows load as NaN."""
+    rows = ["NaN,NaN,NaN,NaN"] + files.ROWS[1:]
+    with pytest.raises(SequenceError, match=r"groundtruth_rect.txt: first box \[nan"):
+        load_sequence(files.otb_folder(tmp_path, rows, 5))
