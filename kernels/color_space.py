@@ -39,11 +39,19 @@ def rgb_to_hsv(rgb):
     return jnp.stack(_hsv_planes(rgb[..., 0], rgb[..., 1], rgb[..., 2]), axis=-1)
 
 
-def _flat_bin(h, s, v, bins):
+def flat_bin_index(a, b, c, bins):
+    """Flat histogram bin of three planes in [0, 1], each quantized uniformly into ``bins[k]``
+    levels (1 falls into the last level; values outside [0, 1] are clipped).
+
+    Args:
+      a, b, c: (...) float planes (the same shape); bins: (3,) static ints.
+    Returns:
+      (...) int32 ``(ia * bins[1] + ib) * bins[2] + ic`` in [0, prod(bins)).
+    """
     def level(x, n):
         return jnp.clip(jnp.floor(x * jnp.float32(n)), 0, n - 1).astype(jnp.int32)
 
-    return (level(h, bins[0]) * bins[1] + level(s, bins[1])) * bins[2] + level(v, bins[2])
+    return (level(a, bins[0]) * bins[1] + level(b, bins[1])) * bins[2] + level(c, bins[2])
 
 
 def hsv_bin_index(hsv, *, bins=(12, 12, 5)):
@@ -59,7 +67,7 @@ def hsv_bin_index(hsv, *, bins=(12, 12, 5)):
       (...) int32 flat index ``(ih * bins[1] + is) * bins[2] + iv`` in [0, prod(bins)).
     """
     hsv = jnp.asarray(hsv, jnp.float32)
-    return _flat_bin(hsv[..., 0], hsv[..., 1], hsv[..., 2], bins)
+    return flat_bin_index(hsv[..., 0], hsv[..., 1], hsv[..., 2], bins)
 
 
 def rgb_bin_index(rgb, *, bins=(12, 12, 5), channel_axis=-1):
@@ -80,4 +88,4 @@ def rgb_bin_index(rgb, *, bins=(12, 12, 5), channel_axis=-1):
         raise ValueError(
             f"rgb_bin_index: axis {channel_axis} must hold 3 channels, got {rgb.shape}"
         )
-    return _flat_bin(*_hsv_planes(rgb[0], rgb[1], rgb[2]), bins)
+    return flat_bin_index(*_hsv_planes(rgb[0], rgb[1], rgb[2]), bins)

@@ -63,6 +63,29 @@ def from_score(score) -> Trackability:
     return Trackability(score, verdict.astype(jnp.int32))
 
 
+def prefers_gradients(color_score, gradient_score):
+    """() bool: a tracker reads intensity and gradient descriptors
+    (:mod:`jvtrack.kernels.intensity_gradient`) instead of colors.
+
+    The reading of 5.3 (Table 5.1): "color is not a very good descriptor for many sequences
+    [...] if the track-ability score is less than 0.2, the algorithm does not track the object.
+    For such sequences, one needs to use more complicated descriptors". So: when the color
+    descriptors' first-frame score says "cannot be tracked" (at most ``THRESHOLDS[1]``, eq. 4.4)
+    and the intensity and gradient descriptors' score is higher. On gray footage (saturation 0,
+    hue undefined) color is intensity alone and loses; where color separates the target, it is
+    kept.
+
+    Args:
+      color_score, gradient_score: () float :func:`score` of the two descriptors on the same
+        first-frame window.
+    Returns:
+      () bool.
+    """
+    color_score = jnp.asarray(color_score, jnp.float32)
+    return (color_score <= THRESHOLDS[1]) & (jnp.asarray(gradient_score, jnp.float32)
+                                              > color_score)
+
+
 def describe(result: Trackability) -> TrackabilityCheck:
     """The score of a computed :class:`Trackability` as a float and its verdict in words
     (:data:`VERDICTS`)."""

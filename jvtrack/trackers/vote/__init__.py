@@ -37,7 +37,7 @@ import jax.numpy as jnp
 
 from jvtrack.kernels import boxes, correlation_filter, hough
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker
-from jvtrack.trackers.trackability import Trackability, from_score
+from jvtrack.trackers.trackability import Trackability, from_score, prefers_gradients
 from jvtrack.trackers.vote import appearance, model, search, voting, window
 from jvtrack.trackers.vote.config import DEFAULT, PAPER, VoteConfig, VoteParams, default_params
 
@@ -56,6 +56,8 @@ class VoteState(NamedTuple):
     count: jax.Array  # () int32 valid rows of ``history``
     trackability: jax.Array  # () float32 track-ability score at initialization
     lost: jax.Array  # () bool the target was occluded / lost in the last frame
+    # () bool the descriptors are intensity and gradients, not HSV (chosen on the first frame)
+    gray: jax.Array
     # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
     appearance: correlation_filter.Filter
 
@@ -89,12 +91,20 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     box = jnp.asarray(box, jnp.float32)
     rgb, inside = window.crop(frame, box, image_hw, config)
     feats = appearance.features(rgb, config)
-    bins = model.descriptors(rgb, config)
     center, size = window.center(config), jnp.full((2,), config.box_px, jnp.float32)
-    counts = model.learn(bins, inside, center, size, config)
+
+    def first_model(gray):
+        bins = model.descriptors(rgb, gray, config)
+        counts = model.learn(bins, inside, center, size, config)
+        table = model.partition(counts.target, counts.background, config, params)
+        return bins, counts, table, model.trackability_score(table, bins, inside, config, params)
+
+    # HSV, or intensity and gradients where colors cannot be tracked and these do better
+    color_score = first_model(False)[3]
+    gray = prefers_gradients(color_score, first_model(True)[3])
+    bins, counts, table, score = first_model(gray)
     history = jnp.tile(jnp.concatenate([boxes.center(box), box[2:]])[None], (config.history, 1))
     filt = appearance.train(feats, inside, center, size, config, params)
-    table = model.partition(counts.target, counts.background, config, params)
     maps = model.pixel_maps(table, counts.codebook, bins, inside, config, params)
     ref = hough.peak(voting.scores(maps, config, params)).score
     core, contrast = search.core(search.confidence(maps, inside, center, config, params), inside,
@@ -109,8 +119,9 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         contrast=jnp.maximum(contrast, 1e-3),
         history=history,
         count=jnp.int32(1),
-        trackability=model.trackability_score(table, bins, inside, config, params),
+        trackability=score,
         lost=jnp.bool_(False),
+        gray=gray,
         appearance=filt,
     )
 
@@ -145,7 +156,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     table = model.partition(state.target, state.background, config, params)
     rgb, inside = window.crop(frame, state.box, image_hw, config)
     feats = appearance.features(rgb, config)
-    bins = model.descriptors(rgb, config)
+    bins = model.descriptors(rgb, state.gray, config)
     maps = model.pixel_maps(table, state.codebook, bins, inside, config, params)
     motion = search.motion(state.history, state.count, state.box, config, params)
     predicted = window.center(config) + motion.mean[:2]
@@ -200,6 +211,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         count=jnp.minimum(state.count + 1, config.history),
         trackability=state.trackability,
         lost=updated.lost,
+        gray=state.gray,
         appearance=filt,
     )
     status = jnp.where(updated.lost, LOST, TRACKED).astype(jnp.int32)

@@ -3,7 +3,13 @@
 
 The readings chosen where the text is open:
 
-- Descriptors: the HSV of each window pixel on a fine ``(base * 2**depth)^3`` grid. The model
+- Descriptors: the HSV of each window pixel on a fine ``(base * 2**depth)^3`` grid, or, when
+  the first frame's colors cannot be tracked and intensity and gradients do better
+  (:func:`jvtrack.trackers.trackability.prefers_gradients`: 5.3's "one needs to use more
+  complicated descriptors"; chapter 5's cells take any descriptor), its intensity, gradient
+  orientation and magnitude on the same grid (:mod:`jvtrack.kernels.intensity_gradient`). The
+  choice is made once, at the first frame, and kept (decision record: "Vote and color trackers:
+  intensity and gradient descriptors where colors cannot be tracked"). The model
   keeps target and background descriptor counts per fine bin; the non-uniform cells (5.1, 5.2)
   are rebuilt from them every frame (:func:`partition`, :mod:`jvtrack.trackers.vote.cells`).
   Target = inside the box, background = the rest of the window (inside the image).
@@ -33,6 +39,7 @@ import numpy as np
 
 from jvtrack.kernels.color_space import rgb_bin_index
 from jvtrack.kernels.histogram import weighted_histogram
+from jvtrack.kernels.intensity_gradient import gradient_bin_index
 from jvtrack.kernels.materialize import materialize
 from jvtrack.trackers import trackability
 from jvtrack.trackers.vote import cells, window
@@ -66,11 +73,18 @@ class Update(NamedTuple):
     rate: jax.Array  # () float32 learning factor Lambda ** k (0 when lost)
 
 
-def descriptors(rgb, config: VoteConfig):
-    """(N, N) int32 fine HSV bin of each pixel of a (3, N, N) float32 RGB window in [0, 255]."""
+def descriptors(rgb, gray, config: VoteConfig):
+    """(N, N) int32 fine bin of each pixel of a (3, N, N) float32 RGB window in [0, 255]: its
+    HSV, or its intensity, gradient orientation and magnitude when () bool ``gray``."""
     g = cells.fine_levels(base=config.base, depth=config.depth)
+
+    def read(x, gray):
+        return jax.lax.cond(gray,
+                            lambda x: gradient_bin_index(x, bins=(g, g, g), channel_axis=0),
+                            lambda x: rgb_bin_index(x, bins=(g, g, g), channel_axis=0), x)
+
     # read by several gathers and scatters: computed once (jvtrack.kernels.materialize)
-    return materialize(lambda x: rgb_bin_index(x, bins=(g, g, g), channel_axis=0), rgb)
+    return materialize(read, rgb, jnp.asarray(gray, bool))
 
 
 def entry_centers(config: VoteConfig) -> np.ndarray:
