@@ -34,13 +34,10 @@ VERSIONS = ("orig", "gray")
 
 
 def gray_version(frames: np.ndarray) -> np.ndarray:
-    """(T, H, W, 3) uint8 RGB -> the same frames through cv2's RGB -> GRAY -> RGB."""
-    import cv2
+    """(T, H, W, 3) uint8 RGB -> each frame through ``jvtrack.sequences.gray_frame``."""
+    from jvtrack import sequences
 
-    out = np.empty_like(frames)
-    for i, frame in enumerate(frames):
-        out[i] = cv2.cvtColor(cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
-    return out
+    return np.stack([sequences.gray_frame(frame) for frame in frames])
 
 
 def _sequences(names, frames):
