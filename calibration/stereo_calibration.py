@@ -170,12 +170,82 @@ def calibrate(object_points, corners_left, corners_right, image_size, *, maxiter
     return refine(x0, object_points, corners_left, corners_right, degenerate, maxiter=maxiter)
 
 
-def calibrate_views(object_points, corners_left, corners_right, image_size, *, maxiter=100):
+SAME_IMAGE_PX = 1e-3  # corners of a pair this close everywhere: one image given twice
+MAX_DEPTH_ERROR = 0.1  # largest relative depth error of a board corner (see check_rig)
+ROTATION_TOL = 1e-6  # |R^T R - I| and the test rig.rig_from_dict applies when reading R
+
+
+def check_views(corners_left, corners_right, *, names=None):
+    """Refuse pairs that are one image given for both cameras (ValueError naming them).
+
+    corners_left, corners_right: (V, N, 2) float64 px; names: optional V pair names for the
+    message. A pair is the same image twice when every corner agrees within ``SAME_IMAGE_PX``
+    = 1e-3 px: ``chessboard.detect`` refines corners with cv2.cornerSubPix until a step is
+    below 1e-3 px, so two exposures (two cameras, or one camera moved) never agree that
+    closely, while one image detected twice agrees exactly.
+    """
+    gap = np.max(np.abs(np.asarray(corners_left) - np.asarray(corners_right)), axis=(1, 2))
+    same = np.flatnonzero(gap < SAME_IMAGE_PX)
+    if same.size:
+        which = [str(names[i]) if names is not None else f"pair {i + 1}" for i in same]
+        raise ValueError(
+            f"the left and right images are the same in {same.size} of {len(gap)} pairs "
+            f"({', '.join(which)}): the board sits at the same pixels in both; give each "
+            "camera's own images"
+        )
+
+
+def check_rig(result, object_points):
+    """Refuse a result that is not a stereo rig (ValueError saying why).
+
+    result: StereoCalibration with numpy leaves; object_points: (N, 3) board units.
+
+    - R must be a rotation: finite, ``max |R^T R - I| <= ROTATION_TOL`` = 1e-6 and det R > 0,
+      the test ``rig.rig_from_dict`` applies when ``jvtrack stereo track`` reads the file, so
+      that what is written can be used.
+    - The baseline must measure depth at the distance the board was shown. A point at depth Z
+      seen with disparity d = f |T| / Z (f: the left camera's mean focal length, px) has the
+      relative depth error sigma_Z / Z = sigma_d / d (differentiate Z = f |T| / d), where
+      sigma_d = rms: the disparity is the difference of one coordinate in two images, each of
+      variance rms^2 / 2 (rms is per point over both axes, as cv2.stereoCalibrate's). With Z
+      the median distance of the board's center from the left camera over the views, a rig
+      whose error ``rms Z / (f |T|)`` exceeds ``MAX_DEPTH_ERROR`` = 0.1 cannot place the board it
+      was calibrated on to a tenth of its distance: the cameras coincide to the measurement's
+      precision (the same camera twice, or cameras side by side far from the scene), and R, T
+      are dominated by noise. The reading uses |T|, not its part across the line of sight.
+    """
+    r, t = np.asarray(result.R, np.float64), np.asarray(result.T, np.float64)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(t))):
+        raise ValueError("stereo calibration failed: R or T is not finite")
+    off = float(np.max(np.abs(r.T @ r - np.eye(3))))
+    if off > ROTATION_TOL or np.linalg.det(r) <= 0:
+        raise ValueError(f"stereo calibration failed: R is not a rotation (max |R^T R - I| "
+                         f"{off:.3g}, det {np.linalg.det(r):.4f})")
+    with jax.enable_x64(True):
+        rl = np.asarray(rotation.rodrigues_to_matrix(jnp.asarray(result.rvecs, jnp.float64)))
+    center = np.mean(np.asarray(object_points, np.float64), axis=0)
+    depth = float(np.median(np.linalg.norm(rl @ center + result.tvecs, axis=-1)))
+    focal = float(np.mean(result.intrinsics_left[:2]))
+    baseline = float(np.linalg.norm(t))
+    shift = focal * baseline / depth  # the disparity d, px
+    error = float(result.rms) / shift if shift > 0 else np.inf
+    if not error <= MAX_DEPTH_ERROR:
+        raise ValueError(
+            f"degenerate stereo pair: the baseline |T| = {baseline:.3g} is too short for boards "
+            f"{depth:.3g} away (the board shifts {shift:.3g} px between the "
+            f"cameras at RMS {float(result.rms):.3g} px: depth error {error:.3g} of the distance,"
+            f" more than {MAX_DEPTH_ERROR}): are the two image sets from two cameras apart?"
+        )
+
+
+def calibrate_views(object_points, corners_left, corners_right, image_size, *, names=None,
+                    maxiter=100):
     """Host-level entry point: float64 on, input checks, exceptions for bad input.
 
-    Arguments as ``calibrate`` (array-like). Returns StereoCalibration with numpy leaves.
-    Raises ValueError for mismatched left/right views, fewer than 3 views, degenerate boards
-    or a non-finite result.
+    Arguments as ``calibrate`` (array-like); names: optional V pair names used in messages.
+    Returns StereoCalibration with numpy leaves. Raises ValueError for mismatched left/right
+    views, fewer than 3 views, one image given for both cameras (``check_views``), degenerate
+    boards, a non-finite result, or a result that is not a stereo rig (``check_rig``).
     """
     corners_left = np.asarray(corners_left, dtype=np.float64)
     corners_right = np.asarray(corners_right, dtype=np.float64)
@@ -185,6 +255,7 @@ def calibrate_views(object_points, corners_left, corners_right, image_size, *, m
             f"stereo calibration needs at least {mono.MIN_VIEWS} views with the board found in "
             f"both images, got {corners_left.shape[0] if corners_left.ndim == 3 else 0}"
         )
+    check_views(corners_left, corners_right, names=names)
     with jax.enable_x64(True):
         result = calibrate(
             jnp.asarray(object_points, dtype=jnp.float64), jnp.asarray(corners_left),
@@ -195,4 +266,5 @@ def calibrate_views(object_points, corners_left, corners_right, image_size, *, m
         raise ValueError("degenerate views: all boards are nearly parallel in one camera")
     if not np.isfinite(result.rms):
         raise ValueError("stereo calibration failed: non-finite reprojection error")
+    check_rig(result, object_points)
     return result

@@ -18,7 +18,10 @@ Output fields are a contract (relied on by users and tests):
 
 Bad input raises ValueError with the problem (the jvtrack CLI prints it and exits with 2);
 the output paths are checked before the images are read. Images where the board is not found
-are reported (how many, and which), with a warning when they are most of them.
+are reported (how many, and which), with a warning on stderr. Degenerate stereo calibrations
+are refused (``stereo_calibration.check_views`` and ``check_rig``): one image given for both
+cameras, a baseline too short to measure depth at the boards' distance, an R that is not a
+rotation.
 """
 
 import json
@@ -108,12 +111,13 @@ def _detect(paths, board, side=""):
 
 def _report_rejected(what, total, kept, failed, board):
     """Print how many views were used and which were rejected (the board not found in them);
-    warn on stderr when most were."""
+    warn on stderr when any was: a wrong --board often still matches most views (8x6 finds
+    part of a 9x6 board in most images), so the only sign of it is a view or two rejected."""
     names = ", ".join(Path(f).name for f in failed)
     print(f"{what}: {kept} of {total} views used"
           + (f"; rejected {total - kept}, the {board.cols}x{board.rows} board not found in: "
              f"{names}" if total > kept else ""))
-    if total - kept > total / 2:
+    if total > kept:
         print(f"jvtrack calibrate: warning: the {board.cols}x{board.rows} board was not found in "
               f"{total - kept} of {total} views; check --board (inner corners COLSxROWS, one less "
               "than the squares per row and column)", file=sys.stderr)
@@ -206,7 +210,9 @@ def run_stereo(args) -> int:
     cl, cr, pairs, failed, size = _pairs(args.left, args.right, board)
     enable_compilation_cache()
     with progress.ticking(f"calibrating the pair ({len(pairs)} views, Levenberg-Marquardt)"):
-        result = stereo_calibration.calibrate_views(board.object_points(), cl, cr, size)
+        result = stereo_calibration.calibrate_views(
+            board.object_points(), cl, cr, size,
+            names=[f"{Path(a).name} / {Path(b).name}" for a, b in pairs])
     kl, dl = _to_opencv(result.intrinsics_left)
     kr, dr = _to_opencv(result.intrinsics_right)
     with jax.enable_x64(True):

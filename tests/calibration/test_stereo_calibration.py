@@ -87,3 +87,60 @@ def test_mismatched_and_too_few_views_raise():
         stereo_calibration.calibrate_views(obj, np.zeros((4, 54, 2)), np.zeros((3, 54, 2)), SIZE)
     with pytest.raises(ValueError, match="at least 3 views"):
         stereo_calibration.calibrate_views(obj, np.zeros((2, 54, 2)), np.zeros((2, 54, 2)), SIZE)
+
+
+def _synthetic_pairs(t_true, *, noise, seed=0):
+    """13 views of BOARD by a synthetic pair with the left -> right translation t_true (board
+    units) and Gaussian corner noise (px): (corners_left, corners_right) (13, 54, 2)."""
+    rng = np.random.default_rng(seed)
+    k = np.array([[540.0, 0, 331.0], [0, 530.0, 246.0], [0, 0, 1]])
+    obj = BOARD.object_points()
+    cl, cr = [], []
+    for _ in range(13):
+        rvec = np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(-0.3, 0.3)]
+        tvec = (-cv2.Rodrigues(rvec)[0] @ obj.mean(0)
+                + np.r_[rng.uniform(-1, 1, 2) + [1.6, 0], rng.uniform(9, 13)])
+        rr, tr = cv2.composeRT(rvec, tvec, np.array([0.01, -0.03, 0.02]), t_true)[:2]
+        cl.append(cv2.projectPoints(obj, rvec, tvec, k, np.zeros(5))[0][:, 0])
+        cr.append(cv2.projectPoints(obj, rr, tr, k, np.zeros(5))[0][:, 0])
+    cl, cr = np.stack(cl), np.stack(cr)
+    return cl + rng.normal(0, noise, cl.shape), cr + rng.normal(0, noise, cr.shape)
+
+
+def test_same_images_for_both_cameras_are_refused(shared_pairs):
+    cl, cr = shared_pairs
+    obj = BOARD.object_points()
+    with pytest.raises(ValueError, match=r"same in 13 of 13 pairs \(pair 1, pair 2"):
+        stereo_calibration.calibrate_views(obj, cl, cl, SIZE)
+    # one pair of the real set swapped for its left image: that pair is named
+    mixed = cr.copy()
+    mixed[4] = cl[4]
+    with pytest.raises(ValueError, match=r"same in 1 of 13 pairs \(l05 / l05\)"):
+        stereo_calibration.calibrate_views(obj, cl, mixed, SIZE,
+                                           names=[f"l{i + 1:02d} / l{i + 1:02d}"
+                                                  for i in range(13)])
+
+
+def test_short_baseline_is_refused_the_same_views_apart_are_not():
+    """0.3 px corner noise per axis (RMS about 0.42 px per point), boards 9-13 units away,
+    f = 535 px: a baseline of 0.01 units gives a disparity of about 0.5 px, a depth error of
+    about 0.8 of the distance (refused); 3.3 units give about 0.003 (accepted)."""
+    obj = BOARD.object_points()
+    apart = stereo_calibration.calibrate_views(
+        obj, *_synthetic_pairs(np.array([-3.3, 0.05, 0.1]), noise=0.3), SIZE)
+    assert abs(np.linalg.norm(apart.T) - 3.3) < 0.05
+    with pytest.raises(ValueError, match=r"degenerate stereo pair: the baseline \|T\| = 0\.01"):
+        stereo_calibration.calibrate_views(
+            obj, *_synthetic_pairs(np.array([-0.01, 0.0, 0.0]), noise=0.3), SIZE)
+
+
+def test_a_rotation_that_is_not_one_is_refused(shared_pairs):
+    cl, cr = shared_pairs
+    obj = BOARD.object_points()
+    ours = stereo_calibration.calibrate_views(obj, cl, cr, SIZE)
+    stereo_calibration.check_rig(ours, obj)  # the real pair passes
+    for r in (ours.R @ np.diag([1.0, 1.0, -1.0]), 1.001 * ours.R, np.full((3, 3), np.nan)):
+        with pytest.raises(ValueError, match="not a rotation|not finite"):
+            stereo_calibration.check_rig(ours._replace(R=r), obj)
+    with pytest.raises(ValueError, match="baseline"):
+        stereo_calibration.check_rig(ours._replace(T=np.zeros(3)), obj)

@@ -171,3 +171,24 @@ def test_stereo_plot_names_views_by_file():
                                      [[0.4, 0.5], [0.3, 0.6]], 0.45)
     labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert labels == ["left01\nright01", "left02\nright02"]
+
+
+def test_stereo_same_images_for_both_cameras_is_refused(tmp_path, run_cli, shared_views):
+    left = shared_views("left")
+    out = tmp_path / "stereo.json"
+    ran = run_cli("calibrate", "stereo", "--left", *left, "--right", *left, "--out", out)
+    _user_error(ran, "the left and right images are the same in 13 of 13 pairs",
+                "left01.jpg / left01.jpg")
+    assert not out.exists() and "baseline" not in ran.out
+
+
+def test_stereo_board_size_that_loses_a_view_is_warned_about(tmp_path, run_cli, shared_views):
+    """--board 8x6 on the 9x6 board: cv2 finds an 8x6 part of it in most images but not in
+    left01.jpg; that one rejected view is the sign of the wrong size."""
+    left, right = shared_views("left")[:4], shared_views("right")[:4]
+    ran = run_cli("calibrate", "stereo", "--left", *left, "--right", *right, "--board", "8x6",
+                  "--out", tmp_path / "stereo.json")
+    assert ran.status == 0, ran.err
+    assert ("stereo (pairs with the board in both images): 3 of 4 views used; rejected 1, the "
+            "8x6 board not found in: left01.jpg") in ran.out
+    assert "warning: the 8x6 board was not found in 1 of 4 views; check --board" in ran.err
