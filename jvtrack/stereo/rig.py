@@ -20,6 +20,7 @@ from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
 
+import jax
 import numpy as np
 
 from jvtrack.calibration import camera
@@ -80,7 +81,8 @@ def rig_to_dict(rig: StereoRig, *, rms=(0.0, 0.0, 0.0)) -> dict:
     """The calibrate-stereo JSON layout of a rig; rms = (stereo, left, right) px."""
     cams = {}
     for side, intr, r in zip(("left", "right"), rig.intrinsics, rms[1:]):
-        k, dist = camera.to_opencv(np.asarray(intr))
+        with jax.enable_x64(True):  # K as given (jax rounds to float32 without x64)
+            k, dist = camera.to_opencv(np.asarray(intr, np.float64))
         cams[side] = {"K": np.asarray(k).tolist(), "dist": np.asarray(dist).tolist(), "rms": r}
     out = {"rms": rms[0], **cams, "R": rig.R.tolist(), "T": rig.T.tolist()}
     if rig.image_size is not None:

@@ -29,3 +29,16 @@ def test_rig_file_and_its_geometry(tmp_path):
         rig.load_rig(path)
     with pytest.raises(FileNotFoundError):
         rig.load_rig(tmp_path / "none.json")
+
+
+def test_rig_file_round_trips_exactly(tmp_path):
+    """K is written in float64 (the built rig's values are not float32 numbers)."""
+    left, right, intr = rig.default_rig_geometry()
+    built = rig.rig_from_poses(left, right, intr)
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(rig.rig_to_dict(built)))
+    back = rig.load_rig(path)
+    np.testing.assert_array_equal(back.intrinsics, built.intrinsics)
+    np.testing.assert_array_equal(back.R, built.R)
+    np.testing.assert_array_equal(back.T, built.T)
+    assert rig.fingerprint(back) == rig.fingerprint(built)
