@@ -4,8 +4,11 @@ Contracts (relied on by users and tests):
 
 - ``stereo demo --out DIR [--frames N]`` writes ``metrics.json`` (at least ``frames,
   tracked_fraction, tip_rmse_mm, led_rmse_mm, pairs_per_second``), ``trajectory.csv``,
-  ``tip_path.png``, ``errors.png``, ``stereo.mp4`` (both cameras side by side, detections
-  drawn), ``table.json`` and ``pivot.json``.
+  ``tip_path.png``, ``errors.png``, ``stereo.mp4`` (both cameras side by side, every pair,
+  detections drawn), ``table.json`` and ``pivot.json``, and the inputs it tracked:
+  ``left.avi``, ``right.avi`` (lossless HuffYUV) and ``stereo.json`` (the rig, as ``calibrate
+  stereo`` writes it); it prints the ``stereo track`` command that tracks them again and
+  writes DIR/tracked.csv, equal to trajectory.csv (``stereo_demo.track_command``).
 - ``stereo register --calib stereo.json --left L.png --right R.png --out table.json``.
 - ``stereo track --calib stereo.json [--table table.json] --left L --right R --out traj.csv
   [--serve HOST:PORT] [--token T] [--smooth none|mean|kalman] [--tip-offset D | --pivot
@@ -21,7 +24,7 @@ import sys
 from jvtrack.cli import outputs, progress
 
 DEMO_FILES = ("metrics.json", "trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4",
-              "table.json", "pivot.json")
+              "table.json", "pivot.json", "left.avi", "right.avi", "stereo.json")
 
 
 def register(subparsers) -> None:
@@ -35,7 +38,14 @@ def register(subparsers) -> None:
     d = sub.add_parser("demo", help="simulate the rig, track, and report (mm)",
                        description="Render the simulated rig (registration images, a pivot "
                                    "recording and a tracing path with hidden LEDs), track it "
-                                   "and write metrics, trajectory, plots and a video.")
+                                   "and write metrics, trajectory.csv, plots and stereo.mp4 "
+                                   "(every pair, detections drawn). Also writes what it "
+                                   "tracked: left.avi and right.avi (lossless, so large: "
+                                   "hundreds of MB at 240 pairs; lossy mp4 would move the "
+                                   "LEDs' centers), stereo.json (the rig, as 'calibrate "
+                                   "stereo' writes it), table.json and pivot.json, and prints "
+                                   "the 'stereo track' command that reproduces trajectory.csv "
+                                   "from them.")
     d.add_argument("--out", default="jvtrack-stereo-demo", help="output folder")
     d.add_argument("--frames", type=int, default=240, help="pairs of the tracing path (240)")
     d.add_argument("--seed", type=int, default=0, help="noise seed")
@@ -101,6 +111,7 @@ def run_demo(args) -> int:
           f"{m['hidden_failed']} failed, {m['hidden_recovered']} recovered, "
           f"{m['wrong_tip_ok_frames']} wrong tips reported ok")
     print(f"wrote {', '.join(DEMO_FILES)} in {out}")
+    print(f"to track the same inputs from the files: {stereo_demo.track_command(out)}")
     return 0
 
 

@@ -7,21 +7,39 @@ render a pivot recording and calibrate the tip (``pivot``); render the tracing p
 with three hidden-LED events (``simulate``); track it with ``pipeline.track_sequence`` (frames
 in memory; pairs per second from the median of timed repeats after compilation); compare with
 the truth; smooth (text's mean, Kalman) and measure each one's delay; write metrics.json,
-trajectory.csv, table.json, pivot.json, two plots and a side-by-side video. mm throughout.
+trajectory.csv, table.json, pivot.json, two plots and a side-by-side video of every pair, and
+the tracked inputs (left.avi, right.avi, stereo.json) for ``track_command``. mm throughout.
 """
 
 from __future__ import annotations
 
 import json
+import shlex
 import time
 from pathlib import Path
 
 import numpy as np
 
 from jvtrack.server import schema
-from jvtrack.stereo import figures, pipeline, pivot, reasons, simulate, smoothing, table, track
+from jvtrack.stereo import (
+    figures,
+    pipeline,
+    pivot,
+    reasons,
+    rig,
+    simulate,
+    smoothing,
+    sources,
+    table,
+    track,
+)
 
 WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth is wrong
+FPS = 30.0  # the simulated cameras' pair rate
+# the tracked frames: lossless HuffYUV in AVI (mp4v, the lossy codec OpenCV writes to .mp4,
+# moves the LEDs' centers; see track_command)
+INPUT_FOURCC = "HFYU"
+INPUT_VIDEOS = ("left.avi", "right.avi")
 
 
 def _rows(pose, t, smoothed):
@@ -54,13 +72,30 @@ def track_timed(lefts, rights, geom, *, repeats=3):
     return pose, first_s, pps
 
 
-def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=None) -> dict:
+def track_command(out, *, jvtrack="jvtrack") -> str:
+    """The ``jvtrack stereo track`` command line that tracks the demo's inputs in ``out``
+    (left.avi, right.avi, stereo.json, with its table.json and pivot.json) as the demo did and
+    writes ``out``/tracked.csv: trajectory.csv again (``--smooth mean``: the demo's smoothing;
+    ``--fps``: t = pair / fps, as the demo's t). The videos are lossless, so the frames read
+    back are the frames the demo tracked; with lossy mp4v the compression moves the LEDs'
+    centers and the tips by about as much as the tracker's own error
+    (docs/decisions/34-stereo-demo-inputs.md)."""
+    out = Path(out)
+    args = [jvtrack, "stereo", "track", "--calib", out / "stereo.json", "--table",
+            out / "table.json", "--pivot", out / "pivot.json", "--left", out / INPUT_VIDEOS[0],
+            "--right", out / INPUT_VIDEOS[1], "--smooth", "mean", "--fps", f"{FPS:g}", "--out",
+            out / "tracked.csv"]
+    return " ".join(shlex.quote(str(a)) for a in args)
+
+
+def run_demo(out, *, frames=240, seed=0, log=print, progress=None) -> dict:
     """Run the simulated system and write its outputs into ``out``; returns the metrics."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=seed)
-    fps = 30.0
+    fps = FPS
+    (out / "stereo.json").write_text(json.dumps(rig.rig_to_dict(scene.rig), indent=2) + "\n")
 
     reg_l, reg_r = renderer.registration_pair()
     reg = table.register(scene.rig, reg_l, reg_r, layout=scene.layout)
@@ -88,6 +123,8 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     hidden = simulate.default_hidden(frames)
     truth = simulate.truth(scene, rot, tip, hidden=hidden)
     lefts, rights = renderer.sequence(rot, tip, hidden, progress=progress)
+    for name, video in zip(INPUT_VIDEOS, (lefts, rights)):
+        sources.write_video(out / name, video, fps=fps, fourcc=INPUT_FOURCC)
     geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left,
                                   tip_holder=np.asarray(cal.tip_holder))
     pose, compile_s, pps = track_timed(lefts, rights, geom)
@@ -138,8 +175,7 @@ def run_demo(out, *, frames=240, seed=0, video_frames=150, log=print, progress=N
     figures.plot_tip_path(out / "tip_path.png", pose.tip, truth.tip, ok, smoothed=mean_tip,
                          label=f"mean of {smoothing.TEXT_N + 1}")
     figures.plot_errors(out / "errors.png", tip_err, led_err, ok, hidden_any)
-    n = min(video_frames, frames)
-    figures.write_pairs_video(out / "stereo.mp4", lefts[:n], rights[:n], pose.uv, ok,
-                             truth_uv=truth.uv, fps=fps)
+    figures.write_pairs_video(out / "stereo.mp4", lefts, rights, pose.uv, ok, truth_uv=truth.uv,
+                              fps=fps)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     return metrics

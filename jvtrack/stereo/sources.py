@@ -103,13 +103,21 @@ class StereoSource:
         self.right.close()
 
 
-def write_video(path, frames, *, fps=30.0):
-    """Write (T, H, W, 3) uint8 RGB frames (or an iterable) as an mp4v video."""
-    writer = None
-    for f in frames:
-        if writer is None:
-            h, w = f.shape[:2]
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-        writer.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_RGB2BGR))
-    if writer is not None:
-        writer.release()
+def write_video(path, frames, *, fps=30.0, fourcc="mp4v"):
+    """Write (T, H, W, 3) uint8 RGB frames (or an iterable) as a video with the codec
+    ``fourcc`` (cv2.VideoWriter's; "mp4v": MPEG-4 part 2, lossy). Returns the number of frames
+    written; OSError when the writer cannot be opened."""
+    writer, count = None, 0
+    try:
+        for f in frames:
+            if writer is None:
+                h, w = f.shape[:2]
+                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, (w, h))
+                if not writer.isOpened():
+                    raise OSError(f"{path}: cannot open a {fourcc!r} video writer")
+            writer.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_RGB2BGR))
+            count += 1
+    finally:
+        if writer is not None:
+            writer.release()
+    return count

@@ -3,6 +3,7 @@ stereo_demo): the file contracts and one-line errors. Here, not in tests/cli, fo
 session fixtures (tests/stereo/conftest.py)."""
 import csv
 import json
+import shlex
 import socket
 
 import cv2
@@ -127,7 +128,7 @@ def test_busy_port(files, capsys, tmp_path):
         assert "not found" in msg
 
 
-def test_demo_contract(tmp_path, capsys):
+def test_demo_contract(tmp_path, capsys, scene):
     out = tmp_path / "demo"
     assert main(argv=["stereo", "demo", "--out", str(out), "--frames", "20"]) == 0
     m = json.loads((out / "metrics.json").read_text())
@@ -136,10 +137,24 @@ def test_demo_contract(tmp_path, capsys):
     assert m["frames"] == 20 and m["tracked_fraction"] == 1.0
     assert m["tip_rmse_mm"] < 0.6 and m["wrong_tip_ok_frames"] == 0
     for name in ("trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4", "table.json",
-                 "pivot.json"):
+                 "pivot.json", "left.avi", "right.avi", "stereo.json"):
         assert (out / name).stat().st_size > 0
-    cap = cv2.VideoCapture(str(out / "stereo.mp4"))
-    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 20
-    assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 1280  # both cameras at half size
-    cap.release()
-    assert "20 pairs" in capsys.readouterr().out
+    for name, frames in (("stereo.mp4", 20), ("left.avi", 20), ("right.avi", 20)):
+        cap = cv2.VideoCapture(str(out / name))
+        assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == frames, name
+        assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 1280  # stereo.mp4: two half frames
+        cap.release()
+    stereo = rig.load_rig(out / "stereo.json")  # the file 'calibrate stereo' writes
+    assert rig.fingerprint(stereo) == rig.fingerprint(scene.rig)
+    printed = capsys.readouterr().out
+    assert "20 pairs" in printed
+    # the printed 'stereo track' command, run on the written inputs, gives trajectory.csv
+    command, = [line.split(": ", 1)[1] for line in printed.splitlines()
+                if line.startswith("to track the same inputs from the files: ")]
+    argv = shlex.split(command)
+    assert argv[:3] == ["jvtrack", "stereo", "track"]
+    assert main(argv=argv[1:]) == 0
+    rows = csv.DictReader((out / "trajectory.csv").read_text().splitlines())
+    ok = sum(row["ok"] == "1" for row in rows)
+    assert f"tracked {ok} of 20 pairs" in capsys.readouterr().out
+    assert (out / "tracked.csv").read_text() == (out / "trajectory.csv").read_text()
