@@ -187,10 +187,11 @@ def check_views(corners_left, corners_right, *, names=None):
     gap = np.max(np.abs(np.asarray(corners_left) - np.asarray(corners_right)), axis=(1, 2))
     same = np.flatnonzero(gap < SAME_IMAGE_PX)
     if same.size:
-        which = [str(names[i]) if names is not None else f"pair {i + 1}" for i in same]
+        which = [str(names[i]) if names is not None else f"pair {i + 1}" for i in same[:3]]
+        more = f" and {same.size - 3} more" if same.size > 3 else ""
         raise ValueError(
             f"the left and right images are the same in {same.size} of {len(gap)} pairs "
-            f"({', '.join(which)}): the board sits at the same pixels in both; give each "
+            f"({', '.join(which)}{more}): the board sits at the same pixels in both; give each "
             "camera's own images"
         )
 
