@@ -6,7 +6,7 @@ Contracts (relied on by users and tests):
   tracked_fraction, tip_rmse_mm, led_rmse_mm, pairs_per_second``), ``trajectory.csv``,
   ``tip_path.png``, ``errors.png``, ``stereo.mp4`` (both cameras side by side, every pair,
   detections drawn), ``table.json`` and ``pivot.json``, and the inputs it tracked:
-  ``left.avi``, ``right.avi`` (lossless HuffYUV) and ``stereo.json`` (the rig, as ``calibrate
+  ``left.mp4``, ``right.mp4`` (FFV1, lossless) and ``stereo.json`` (the rig, as ``calibrate
   stereo`` writes it); it prints the ``stereo track`` command that tracks them again and
   writes DIR/tracked.csv, equal to trajectory.csv (``stereo_demo.track_command``).
 - ``stereo register --calib stereo.json --left L.png --right R.png --out table.json``.
@@ -24,7 +24,7 @@ import sys
 from jvtrack.cli import outputs, progress
 
 DEMO_FILES = ("metrics.json", "trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4",
-              "table.json", "pivot.json", "left.avi", "right.avi", "stereo.json")
+              "table.json", "pivot.json", "left.mp4", "right.mp4", "stereo.json")
 
 
 def register(subparsers) -> None:
@@ -40,9 +40,10 @@ def register(subparsers) -> None:
                                    "recording and a tracing path with hidden LEDs), track it "
                                    "and write metrics, trajectory.csv, plots and stereo.mp4 "
                                    "(every pair, detections drawn). Also writes what it "
-                                   "tracked: left.avi and right.avi (lossless, so large: "
-                                   "hundreds of MB at 240 pairs; lossy mp4 would move the "
-                                   "LEDs' centers), stereo.json (the rig, as 'calibrate "
+                                   "tracked: left.mp4 and right.mp4 (FFV1, lossless, so "
+                                   "large: hundreds of MB at 240 pairs; OpenCV's lossy mp4v "
+                                   "would move the LEDs' centers; ffmpeg and VLC play FFV1, "
+                                   "browsers do not), stereo.json (the rig, as 'calibrate "
                                    "stereo' writes it), table.json and pivot.json, and prints "
                                    "the 'stereo track' command that reproduces trajectory.csv "
                                    "from them.")

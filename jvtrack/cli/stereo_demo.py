@@ -8,7 +8,7 @@ with three hidden-LED events (``simulate``); track it with ``pipeline.track_sequ
 in memory; pairs per second from the median of timed repeats after compilation); compare with
 the truth; smooth (text's mean, Kalman) and measure each one's delay; write metrics.json,
 trajectory.csv, table.json, pivot.json, two plots and a side-by-side video of every pair, and
-the tracked inputs (left.avi, right.avi, stereo.json) for ``track_command``. mm throughout.
+the tracked inputs (left.mp4, right.mp4, stereo.json) for ``track_command``. mm throughout.
 """
 
 from __future__ import annotations
@@ -36,10 +36,10 @@ from jvtrack.stereo import (
 
 WRONG_TIP_MM = 2.0  # an ok pair whose tip is farther than this from the truth is wrong
 FPS = 30.0  # the simulated cameras' pair rate
-# the tracked frames: lossless HuffYUV in AVI (mp4v, the lossy codec OpenCV writes to .mp4,
-# moves the LEDs' centers; see track_command)
-INPUT_FOURCC = "HFYU"
-INPUT_VIDEOS = ("left.avi", "right.avi")
+# the tracked frames: FFV1 (lossless) in MP4; mp4v, OpenCV's default for .mp4, is lossy and
+# moves the LEDs' centers (see track_command)
+INPUT_FOURCC = "FFV1"
+INPUT_VIDEOS = ("left.mp4", "right.mp4")
 
 
 def _rows(pose, t, smoothed):
@@ -74,12 +74,12 @@ def track_timed(lefts, rights, geom, *, repeats=3):
 
 def track_command(out, *, jvtrack="jvtrack") -> str:
     """The ``jvtrack stereo track`` command line that tracks the demo's inputs in ``out``
-    (left.avi, right.avi, stereo.json, with its table.json and pivot.json) as the demo did and
+    (left.mp4, right.mp4, stereo.json, with its table.json and pivot.json) as the demo did and
     writes ``out``/tracked.csv: trajectory.csv again (``--smooth mean``: the demo's smoothing;
-    ``--fps``: t = pair / fps, as the demo's t). The videos are lossless, so the frames read
-    back are the frames the demo tracked; with lossy mp4v the compression moves the LEDs'
-    centers and the tips by about as much as the tracker's own error
-    (docs/decisions/34-stereo-demo-inputs.md)."""
+    ``--fps``: t = pair / fps, as the demo's t). The videos are FFV1, lossless, so the frames
+    cv2.VideoCapture reads back are the frames the demo tracked; with lossy mp4v the
+    compression moves the LEDs' centers and the tips by about as much as the tracker's own
+    error (docs/decisions/34-stereo-demo-inputs.md)."""
     out = Path(out)
     args = [jvtrack, "stereo", "track", "--calib", out / "stereo.json", "--table",
             out / "table.json", "--pivot", out / "pivot.json", "--left", out / INPUT_VIDEOS[0],

@@ -137,9 +137,9 @@ def test_demo_contract(tmp_path, capsys, scene):
     assert m["frames"] == 20 and m["tracked_fraction"] == 1.0
     assert m["tip_rmse_mm"] < 0.6 and m["wrong_tip_ok_frames"] == 0
     for name in ("trajectory.csv", "tip_path.png", "errors.png", "stereo.mp4", "table.json",
-                 "pivot.json", "left.avi", "right.avi", "stereo.json"):
+                 "pivot.json", "left.mp4", "right.mp4", "stereo.json"):
         assert (out / name).stat().st_size > 0
-    for name, frames in (("stereo.mp4", 20), ("left.avi", 20), ("right.avi", 20)):
+    for name, frames in (("stereo.mp4", 20), ("left.mp4", 20), ("right.mp4", 20)):
         cap = cv2.VideoCapture(str(out / name))
         assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == frames, name
         assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 1280  # stereo.mp4: two half frames
