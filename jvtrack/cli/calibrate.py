@@ -109,18 +109,19 @@ def _detect(paths, board, side=""):
         return chessboard.detect(images, board)
 
 
-def _report_rejected(what, total, kept, failed, board):
+def _report_rejected(what, total, kept, failed, board, command):
     """Print how many views were used and which were rejected (the board not found in them);
     warn on stderr when any was: a wrong --board often still matches most views (8x6 finds
-    part of a 9x6 board in most images), so the only sign of it is a view or two rejected."""
+    part of a 9x6 board in most images), so the only sign of it is a view or two rejected.
+    ``command``: the subcommand the warning names (``mono`` or ``stereo``)."""
     names = ", ".join(Path(f).name for f in failed)
     print(f"{what}: {kept} of {total} views used"
           + (f"; rejected {total - kept}, the {board.cols}x{board.rows} board not found in: "
              f"{names}" if total > kept else ""))
     if total > kept:
-        print(f"jvtrack calibrate: warning: the {board.cols}x{board.rows} board was not found in "
-              f"{total - kept} of {total} views; check --board (inner corners COLSxROWS, one less "
-              "than the squares per row and column)", file=sys.stderr)
+        print(f"jvtrack calibrate {command}: warning: the {board.cols}x{board.rows} board was not "
+              f"found in {total - kept} of {total} views; check --board (inner corners COLSxROWS, "
+              "one less than the squares per row and column)", file=sys.stderr)
 
 
 def run_mono(args) -> int:
@@ -136,7 +137,7 @@ def run_mono(args) -> int:
     det = _detect(args.images, board)
     if len(det.found) < mono.MIN_VIEWS:
         raise _too_few("calibrate mono", len(det.found), det.failed)
-    _report_rejected("mono", len(args.images), len(det.found), det.failed, board)
+    _report_rejected("mono", len(args.images), len(det.found), det.failed, board, "mono")
     with progress.ticking(f"calibrating ({len(det.found)} views, Levenberg-Marquardt)"):
         result = mono.calibrate_views(
             board.object_points(), det.corners, det.image_size, names=det.found
@@ -187,7 +188,7 @@ def _pairs(left, right, board):
     if len(keep) < 3:
         raise _too_few("calibrate stereo (pairs with the board in both images)", len(keep), failed)
     _report_rejected("stereo (pairs with the board in both images)", len(left), len(keep), failed,
-                     board)
+                     board, "stereo")
     cl = np.stack([det_l.corners[index_l[a]] for a, _ in keep])
     cr = np.stack([det_r.corners[index_r[b]] for _, b in keep])
     return cl, cr, keep, failed, det_l.image_size

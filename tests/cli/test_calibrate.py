@@ -154,7 +154,8 @@ def test_rejected_views_are_counted_named_and_warned_about(tmp_path, run_cli, ba
     assert ran.status == 0, ran.err
     assert "mono: 3 of 7 views used; rejected 4, the 9x6 board not found in: blank0.png, " \
            "blank1.png, blank2.png, blank3.png" in ran.out
-    assert "warning: the 9x6 board was not found in 4 of 7 views; check --board" in ran.err
+    assert ("jvtrack calibrate mono: warning: the 9x6 board was not found in 4 of 7 views; "
+            "check --board") in ran.err
     assert re.search(r"finding the 9x6 board: 100%.*7/7 .*image", ran.err)
     assert len(json.loads(out.read_text())["failed"]) == 4
 
