@@ -1,4 +1,5 @@
-"""OPE AUC of the color and vote trackers on the shared sequences and on their gray versions.
+"""OPE AUC of the vote (and color) trackers on the shared sequences and on their gray versions,
+before and after a change (decision record 36).
 
     python benchmarks/gray_footage.py save DIR [--methods color vote] [--names A B] [--frames N]
     python benchmarks/gray_footage.py compare BEFORE AFTER
@@ -178,7 +179,7 @@ def main(argv=None) -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("save")
     p.add_argument("out", type=Path)
-    p.add_argument("--methods", nargs="+", default=["color", "vote"])
+    p.add_argument("--methods", nargs="+", default=["vote", "color"])
     p.add_argument("--names", nargs="+")
     p.add_argument("--frames", type=int, default=0, help="first N frames only (0: all)")
     p.add_argument("--versions", nargs="+", default=list(VERSIONS), choices=VERSIONS)
@@ -189,7 +190,7 @@ def main(argv=None) -> None:
     p.add_argument("--before", required=True, help="Python of the 'before' side")
     p.add_argument("--after", default=sys.executable, help="Python of the 'after' side")
     p.add_argument("--sequence", default="tracking/Girl", help="below ../shared/data")
-    p.add_argument("--methods", nargs="+", default=["color", "vote"])
+    p.add_argument("--methods", nargs="+", default=["vote", "color"])
     p.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     if args.command == "save":
