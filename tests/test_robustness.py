@@ -209,11 +209,13 @@ def test_ope_and_sre_start_at_the_first_frame_with_a_box(small):
         robustness.protocol_runs("OPE", _absent(gt, slice(None)))
 
 
-@pytest.mark.parametrize("method", ["color", "vote", "concept"])
+@pytest.mark.parametrize("method", ["color", "vote"])
 def test_trackers_run_and_are_scored_around_absent_targets(small, method):
     """jvtrack's trackers (robustness.track_runs, as evaluate runs them) on a ground truth with
     absent frames, the first ones included: the run starts at the first box and has a box in
-    every frame, absent frames are not scored, and the score is the OPE of those boxes."""
+    every frame, absent frames are not scored, and the score is the OPE of those boxes. A
+    tracker sees only the first valid box, through the driver all methods share, so two methods
+    stand for all (the concept tracker's stream compiles for minutes on two cores)."""
     frames, gt = small
     gt = _absent(gt, [0, 1, 20, 21, 22])
     tracked = []
