@@ -57,23 +57,23 @@ def _probe_folder(folder: Path, option: str, target: Path) -> None:
         os.remove(probe)
 
 
+def _open_probe(path: Path, mode: str, option: str, what: str) -> None:
+    """Open ``path`` in ``mode`` and close it (nothing written); a ValueError naming ``option``
+    and what could not be done (``what``) if the system refuses."""
+    try:
+        with open(path, mode):
+            pass
+    except OSError as e:
+        raise ValueError(f"{option} {path}: cannot {what} ({e.strerror or e})") from None
+
+
 def _probe_file(path: Path, option: str) -> None:
     """Open an existing ``path`` for appending (nothing is written), or create and remove it."""
     if path.exists():
-        try:
-            with open(path, "ab"):
-                pass
-        except OSError as e:
-            raise ValueError(f"{option} {path}: cannot overwrite this file "
-                             f"({e.strerror or e})") from None
+        _open_probe(path, "ab", option, "overwrite this file")
         return
     with _made_folders(path.parent, option, path):
-        try:
-            with open(path, "xb"):
-                pass
-        except OSError as e:
-            raise ValueError(f"{option} {path}: cannot write this file "
-                             f"({e.strerror or e})") from None
+        _open_probe(path, "xb", option, "write this file")
         os.remove(path)
 
 
