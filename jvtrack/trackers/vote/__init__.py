@@ -99,10 +99,12 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         table = model.partition(counts.target, counts.background, config, params)
         return bins, counts, table, model.trackability_score(table, bins, inside, config, params)
 
-    # HSV, or intensity and gradients where colors cannot be tracked and these do better
-    color_score = first_model(False)[3]
-    gray = prefers_gradients(color_score, first_model(True)[3])
-    bins, counts, table, score = first_model(gray)
+    # HSV, or intensity and gradients where colors cannot be tracked and these do better:
+    # both first models are built once, and the chosen one is selected
+    colored, gradients = first_model(False), first_model(True)
+    gray = prefers_gradients(colored[3], gradients[3])
+    bins, counts, table, score = jax.tree.map(lambda g, c: jnp.where(gray, g, c), gradients,
+                                              colored)
     history = jnp.tile(jnp.concatenate([boxes.center(box), box[2:]])[None], (config.history, 1))
     filt = appearance.train(feats, inside, center, size, config, params)
     maps = model.pixel_maps(table, counts.codebook, bins, inside, config, params)

@@ -8,7 +8,7 @@ The readings chosen where the text is open:
   (:func:`jvtrack.trackers.trackability.prefers_gradients`: 5.3's "one needs to use more
   complicated descriptors"; chapter 5's cells take any descriptor), its intensity, gradient
   orientation and magnitude on the same grid (:mod:`jvtrack.kernels.intensity_gradient`). The
-  choice is made once, at the first frame, and kept (decision record: "Vote and color trackers:
+  choice is made once, at the first frame, and kept (decision record: "Vote tracker:
   intensity and gradient descriptors where colors cannot be tracked"). The model
   keeps target and background descriptor counts per fine bin; the non-uniform cells (5.1, 5.2)
   are rebuilt from them every frame (:func:`partition`, :mod:`jvtrack.trackers.vote.cells`).
