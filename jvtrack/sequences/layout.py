@@ -1,15 +1,25 @@
 """Sequence layouts: find a sequence's frames and ground truth in a folder or a video file.
 
-Layouts recognized by :func:`load_sequence`:
+Layouts recognized by :func:`load_sequence` (whole benchmarks, their roots, several targets in
+one folder and attributes: :mod:`jvtrack.sequences.datasets`):
 
 - OTB / UAV123: ``groundtruth_rect.txt`` beside ``img/`` (images sorted by name). The file is
-  1-based: 1 is subtracted from x and y.
+  1-based: 1 is subtracted from x and y. The attributes come from ``cfg.json``'s
+  ``attributes`` or an ``attrs.txt`` (``SV, DEF, ...``) when the folder has one.
+- LaSOT: ``groundtruth.txt`` beside ``img/`` and ``full_occlusion.txt`` / ``out_of_view.txt``
+  (one line of comma-separated 0/1 per frame, kept as ``frame_tags``). Read as 1-based, as
+  OTB: LaSOT's annotations and its toolkit follow OTB's MATLAB conventions.
 - VOT: ``groundtruth.txt`` beside ``imgs/``, ``images/`` or ``color/`` (or the images in the
   folder itself, as in the official VOT2013-2016 packages). VOT coordinates are taken as
   0-based and nothing is subtracted: the VOT toolkit (C region code behind trax) rasterizes
   regions onto pixel indices starting at (0, 0) (the check behind this reading: decision record
   "VOT ground truth is 0-based"). 8-value rows (polygons) become their axis-aligned bounds,
-  4-value rows are ``x, y, w, h``.
+  4-value rows are ``x, y, w, h``. Per-frame tag files (VOT's ``occlusion.tag`` and the like,
+  GOT-10k's ``absence.label``, ``cut_by_image.label``, ``cover.label``: one number per line)
+  become ``frame_tags``.
+- GOT-10k: a VOT-style folder (images in it, ``groundtruth.txt``, 0-based as the toolkit reads
+  it) with ``meta_info.ini``, whose ``object_class`` becomes the tag ``class:<name>``. A test
+  sequence (``GOT-10k_Test_*``) publishes only its first box: the later rows are NaN.
 - A plain folder of images, or a video file (frames decoded with ``cv2.VideoCapture``): a first
   box must be given; the ground truth is then that box in row 0 and NaN elsewhere.
 
@@ -25,7 +35,9 @@ one's choice): ``boxes`` is then that box in row 0 and NaN elsewhere.
 """
 from __future__ import annotations
 
+import configparser
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -40,6 +52,13 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 OTB_GROUNDTRUTH = "groundtruth_rect.txt"
 VOT_GROUNDTRUTH = "groundtruth.txt"
 VOT_IMAGE_DIRS = ("imgs", "images", "color")
+LASOT_TAG_FILES = ("full_occlusion.txt", "out_of_view.txt")
+TAG_SUFFIXES = (".tag", ".label")  # VOT's and GOT-10k's per-frame tag files
+GOT10K_TEST = re.compile(r"GOT-10k_Test_\d+")
+# OTB-100's sequences whose ground truth covers part of the images, as the benchmark's own
+# sequence list gives them (1-based, inclusive), used when the folder has no cfg.json
+OTB_FRAME_RANGES = {"David": (300, 770), "Diving": (1, 215), "Football1": (1, 74),
+                    "Freeman3": (1, 460), "Freeman4": (1, 283)}
 
 
 def _image_files(folder: Path) -> list[Path]:
@@ -47,7 +66,7 @@ def _image_files(folder: Path) -> list[Path]:
                   if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
 
 
-def _frame_range(folder: Path) -> tuple[Path, int, int] | None:
+def stored_frame_range(folder: Path) -> tuple[Path, int, int] | None:
     """The 1-based inclusive frame range ``(file, first, last)`` stored in the folder, if any."""
     cfg = folder / "cfg.json"
     if cfg.is_file():
@@ -120,43 +139,143 @@ def _image_dir(folder: Path) -> Path:
     return folder
 
 
-def _load_folder(folder: Path, box) -> Sequence:
-    otb, vot = folder / OTB_GROUNDTRUTH, folder / VOT_GROUNDTRUTH
-    if box is not None:  # plain images, or an annotated folder tracked from a user box
-        gt_file, image_dir, one_based = None, _image_dir(folder), False
-    elif otb.is_file():
-        gt_file, image_dir, one_based = otb, folder / "img", True
-    elif vot.is_file():
-        gt_file, image_dir, one_based = vot, _image_dir(folder), False
-    else:
-        raise SequenceError(
-            f"{folder}: no ground truth ({OTB_GROUNDTRUTH} or {VOT_GROUNDTRUTH}); "
-            "a plain folder of images needs a first box (box=[x, y, w, h])"
-        )
+def _is_lasot(folder: Path) -> bool:
+    return (folder / VOT_GROUNDTRUTH).is_file() and (folder / "img").is_dir() and any(
+        (folder / name).is_file() for name in LASOT_TAG_FILES)
+
+
+def _tag_values(path: Path, num_frames: int) -> np.ndarray:
+    """(T,) float64 per-frame values of a tag file (one number per line, or one line of comma-
+    separated numbers); a shorter file (VOT writes tag files up to the last tagged frame) is
+    padded with 0."""
+    fields = [f for f in re.split(r"[,\s]+", path.read_text().strip()) if f]
+    try:
+        values = np.asarray([float(f) for f in fields], np.float64)
+    except ValueError:
+        raise SequenceError(f"{path}: expected one number per frame") from None
+    if len(values) > num_frames:
+        raise SequenceError(f"{path}: {len(values)} values for {num_frames} frames")
+    return np.pad(values, (0, num_frames - len(values)))
+
+
+def _frame_tags(folder: Path, num_frames: int) -> dict[str, np.ndarray] | None:
+    files = [folder / name for name in LASOT_TAG_FILES if (folder / name).is_file()]
+    files += sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in TAG_SUFFIXES)
+    if not files:
+        return None
+    return {p.name.split(".")[0]: _tag_values(p, num_frames) for p in files}
+
+
+def otb_tags(folder: Path) -> tuple[str, ...]:
+    """OTB attributes from ``cfg.json`` (``attributes``) or ``attrs.txt`` (``SV, DEF, ...``)."""
+    cfg, attrs = folder / "cfg.json", folder / "attrs.txt"
+    if cfg.is_file():
+        listed = json.loads(cfg.read_text()).get("attributes", [])
+        if listed:
+            return tuple(str(a) for a in listed)
+    if attrs.is_file():
+        return tuple(a for a in SEPARATORS.split(attrs.read_text().strip()) if a)
+    return ()
+
+
+def _got10k_tags(folder: Path) -> tuple[str, ...]:
+    meta = folder / "meta_info.ini"
+    if not meta.is_file():
+        return ()
+    parser = configparser.ConfigParser()
+    try:
+        parser.read_string(meta.read_text())
+    except configparser.Error as err:
+        raise SequenceError(f"{meta}: not an ini file ({err})") from None
+    for section in parser.sections():
+        if parser.has_option(section, "object_class"):
+            return (f"class:{parser.get(section, 'object_class').strip()}",)
+    return ()
+
+
+def annotated_sequence(name: str, gt_file: Path, image_dir: Path, *, one_based: bool,
+                       frame_range=None, first_box_only: bool = False, tags=(),
+                       tag_folder: Path | None = None) -> Sequence:
+    """A sequence from its ground-truth file and image folder (the layouts' common part).
+
+    Args:
+      name: the sequence's name.
+      gt_file: its ground truth (:func:`read_groundtruth`).
+      image_dir: its images, sorted by name.
+      one_based: the file's convention (OTB, UAV123, LaSOT: True; VOT, GOT-10k: False).
+      frame_range: ``(file, first, last)``, 1-based inclusive, or None (every image).
+      first_box_only: the file holds the first box only (GOT-10k's test split): the later
+        rows are NaN.
+      tags: the sequence's attributes.
+      tag_folder: where its per-frame tag files are (None: none are read).
+    Raises:
+      SequenceError: no images, rows and images that do not match, a bad first box.
+    """
     if not image_dir.is_dir():
         raise SequenceError(f"{image_dir}: image folder not found (needed beside {gt_file})")
     images = _image_files(image_dir)
     if not images:
         raise SequenceError(f"{image_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
-    if gt_file is None:
+    boxes = read_groundtruth(gt_file, one_based=one_based)
+    if frame_range is None and len(images) != len(boxes) and gt_file.parent.name in (
+            OTB_FRAME_RANGES) and gt_file.name == OTB_GROUNDTRUTH:
+        frame_range = (gt_file, *OTB_FRAME_RANGES[gt_file.parent.name])
+    if frame_range is not None:
+        images = _select_frames(images, image_dir, frame_range)
+    if first_box_only:
+        boxes = np.concatenate([boxes[:1], np.full((len(images) - 1, 4), np.nan)])
+    if len(images) != len(boxes):
+        how = (f"{frame_range[0].name} gives {len(images)} frames "
+               f"({frame_range[1]}..{frame_range[2]})" if frame_range is not None
+               else f"{len(images)} images in {image_dir}")
+        raise SequenceError(f"{gt_file}: {len(boxes)} ground-truth rows but {how}")
+    check_first_box(boxes[0], read_image(images[0]).shape[:2], gt_file)
+    frame_tags = None if tag_folder is None else _frame_tags(tag_folder, len(images))
+    return Sequence(name, tuple(map(str, images)), None, boxes, tags=tuple(tags),
+                    frame_tags=frame_tags)
+
+
+def _load_folder(folder: Path, box) -> Sequence:
+    if box is not None:  # plain images, or an annotated folder tracked from a user box
+        image_dir = _image_dir(folder)
+        if not image_dir.is_dir():
+            raise SequenceError(f"{image_dir}: image folder not found")
+        images = _image_files(image_dir)
+        if not images:
+            raise SequenceError(f"{image_dir}: no images ({', '.join(IMAGE_SUFFIXES)})")
         first_box = parse_box(box)
         check_first_box(first_box, read_image(images[0]).shape[:2], images[0])
         return Sequence(folder.name, tuple(map(str, images)), None,
                         _user_boxes(first_box, len(images)))
-    boxes = read_groundtruth(gt_file, one_based=one_based)
-    frame_range = _frame_range(folder)
-    if frame_range is not None:
-        images = _select_frames(images, image_dir, frame_range)
-        if len(images) != len(boxes):
-            raise SequenceError(
-                f"{gt_file}: {len(boxes)} ground-truth rows but {frame_range[0].name} gives "
-                f"{len(images)} frames ({frame_range[1]}..{frame_range[2]})"
-            )
-    elif len(images) != len(boxes):
-        raise SequenceError(f"{gt_file}: {len(boxes)} ground-truth rows but {len(images)} images "
-                            f"in {image_dir}")
-    check_first_box(boxes[0], read_image(images[0]).shape[:2], gt_file)
-    return Sequence(folder.name, tuple(map(str, images)), None, boxes)
+    otb, vot = folder / OTB_GROUNDTRUTH, folder / VOT_GROUNDTRUTH
+    if otb.is_file():
+        return annotated_sequence(folder.name, otb, folder / "img", one_based=True,
+                                  frame_range=stored_frame_range(folder), tags=otb_tags(folder))
+    if _is_lasot(folder):
+        return annotated_sequence(folder.name, vot, folder / "img", one_based=True,
+                                  tags=(f"class:{folder.parent.name}",), tag_folder=folder)
+    if vot.is_file():
+        return annotated_sequence(folder.name, vot, _image_dir(folder), one_based=False,
+                                  frame_range=stored_frame_range(folder),
+                                  first_box_only=bool(GOT10K_TEST.fullmatch(folder.name)),
+                                  tags=_got10k_tags(folder), tag_folder=folder)
+    numbered = otb_target_files(folder)
+    if numbered:
+        raise SequenceError(
+            f"{folder}: {len(numbered)} targets ({', '.join(p.name for p in numbered)}): "
+            "find_sequences loads each as its own sequence")
+    raise SequenceError(
+        f"{folder}: no ground truth ({OTB_GROUNDTRUTH} or {VOT_GROUNDTRUTH}); "
+        "a plain folder of images needs a first box (box=[x, y, w, h])"
+    )
+
+
+def otb_target_files(folder: Path) -> list[Path]:
+    """OTB's ground truth of several targets in one folder (Jogging's ``groundtruth_rect.1.txt``
+    and ``groundtruth_rect.2.txt``), empty files left out, sorted by target number."""
+    found = [p for p in folder.glob("groundtruth_rect.*.txt")
+             if p.name.split(".")[1].isdigit() and p.stat().st_size > 0]
+    return sorted(found, key=lambda p: int(p.name.split(".")[1]))
 
 
 def load_sequence(path, *, box=None) -> Sequence:
@@ -177,47 +296,3 @@ def load_sequence(path, *, box=None) -> Sequence:
     if path.is_file():
         return _load_video(path, box)
     return _load_folder(path, box)
-
-
-def is_sequence_folder(path) -> bool:
-    """Whether ``path`` is a folder with ground truth (OTB/UAV123 or VOT)."""
-    path = Path(path)
-    return (path / OTB_GROUNDTRUTH).is_file() or (path / VOT_GROUNDTRUTH).is_file()
-
-
-def find_sequences(paths, *, names=None) -> list[Sequence]:
-    """Annotated sequences under the given paths.
-
-    Args:
-      paths: one path or several; each is a sequence folder or a folder of sequence folders
-        (its annotated subfolders, sorted by name).
-      names: None (all), or the sequence names to keep.
-    Returns:
-      the :class:`Sequence` of each, in order.
-    Raises:
-      SequenceError: a path is missing or holds no annotated sequence, a sequence is bad, or a
-        name in ``names`` is not among them.
-    """
-    if isinstance(paths, (str, Path)):
-        paths = [paths]
-    found = []
-    for path in map(Path, paths):
-        if not path.is_dir():
-            raise SequenceError(f"{path}: not a folder")
-        if is_sequence_folder(path):
-            found.append(load_sequence(path))
-            continue
-        subs = sorted((p for p in path.iterdir() if p.is_dir() and is_sequence_folder(p)),
-                      key=lambda p: p.name)
-        if not subs:
-            raise SequenceError(
-                f"{path}: no sequence found ({OTB_GROUNDTRUTH} or {VOT_GROUNDTRUTH} in it or in "
-                "its subfolders)"
-            )
-        found.extend(load_sequence(p) for p in subs)
-    if names is None:
-        return found
-    missing = set(names) - {seq.name for seq in found}
-    if missing:
-        raise SequenceError(f"no sequence named {', '.join(sorted(missing))}")
-    return [seq for seq in found if seq.name in set(names)]
