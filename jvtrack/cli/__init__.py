@@ -16,9 +16,9 @@ import re
 import sys
 
 import jvtrack
-from jvtrack.cli import ba, calibrate, stereo_commands, tracking, train
+from jvtrack.cli import ba, calibrate, stereo_commands, tracking, train, trax
 
-GROUPS = (tracking, calibrate, ba, stereo_commands, train)
+GROUPS = (tracking, trax, calibrate, ba, stereo_commands, train)
 
 # Options whose value is a list of numbers that may start with "-" (--box -20,-20,30,30): before
 # Python 3.13 argparse takes such a value for an option unless it is one plain number.

@@ -49,7 +49,7 @@ def register(subparsers) -> None:
                     "into --out. " + VIDEO_BOXES)
     p.add_argument("--out", default="jvtrack-demo", help="output folder (default: jvtrack-demo)")
     _add_box_format(p, "boxes.txt")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_demo)
 
     p = subparsers.add_parser(
@@ -68,7 +68,7 @@ def register(subparsers) -> None:
     _add_box_format(p, "--box and the box file")
     p.add_argument("--no-video", dest="video", action="store_false",
                    help="skip the annotated video")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_track)
 
     p = subparsers.add_parser(
@@ -78,7 +78,7 @@ def register(subparsers) -> None:
     p.add_argument("dirs", nargs="+", help="sequence folders or folders of sequence folders")
     p.add_argument("--out", default="jvtrack-eval", help="output folder")
     _add_box_format(p, "the box files")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_eval)
 
     p = subparsers.add_parser(
@@ -91,11 +91,11 @@ def register(subparsers) -> None:
     p.add_argument("--param", action="append", required=True, metavar="NAME=v1,v2,...",
                    help="a numeric parameter of the tracker and its values (repeatable)")
     p.add_argument("--out", default="jvtrack-sweep", help="output folder")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_sweep)
 
 
-def _add_method(p):
+def add_method(p):
     """--method, and the concept tracker's --localizer and --weights."""
     p.add_argument("--method", choices=METHODS, default="color",
                    help="tracking method (default: color)")
