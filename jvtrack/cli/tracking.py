@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jvtrack.cli import outputs, progress
+from jvtrack.integrations import result_files
 from jvtrack.trackers import METHODS, concept
 
 # --box-format: one_based of each convention, and how the help and the output name it
@@ -74,10 +75,16 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "eval", help="OTB one-pass evaluation over sequence folders",
         description="Evaluate on one sequence folder or a folder of them (OTB, UAV123, VOT "
-                    "layouts): success/precision curves, AUC, precision@20, FPS.")
+                    "layouts): success/precision curves, AUC, precision@20, FPS. --format "
+                    "writes the boxes as a benchmark toolkit reads them (docs/toolkits.md).")
     p.add_argument("dirs", nargs="+", help="sequence folders or folders of sequence folders")
     p.add_argument("--out", default="jvtrack-eval", help="output folder")
-    _add_box_format(p, "the box files")
+    p.add_argument("--format", choices=("jvtrack",) + result_files.FORMATS, default="jvtrack",
+                   help="box files: jvtrack (the default: <name>_<method>.txt with a header "
+                        "line), otb (got10k's ExperimentOTB layout, with per-frame times), "
+                        "got10k (<seq>/<seq>_001.txt), vot (baseline/<seq>/<seq>_001.txt, "
+                        "always 0-based) or pysot (pysot-toolkit's results and dataset JSON)")
+    _add_box_format(p, "the box files (not --format vot: VOT's are 0-based)", default=None)
     add_method(p)
     p.set_defaults(func=run_eval)
 
@@ -110,11 +117,18 @@ def add_method(p):
                         "shipped networks/weights/localizer.npz")
 
 
-def _add_box_format(p, what):
-    p.add_argument("--box-format", choices=tuple(BOX_FORMATS), default="otb",
+def _add_box_format(p, what, *, default="otb"):
+    """--box-format; ``default=None`` lets a handler tell a given value from the default
+    (:func:`box_format`)."""
+    p.add_argument("--box-format", choices=tuple(BOX_FORMATS), default=default,
                    help=f"box convention of {what}: otb (the default; 1-based: the top-left "
                         "pixel is 1,1, as in OTB's groundtruth_rect.txt) or zero (0-based: it "
                         "is 0,0, as in jvtrack's Python API)")
+
+
+def box_format(args) -> str:
+    """``--box-format``, ``otb`` when not given."""
+    return "otb" if args.box_format is None else args.box_format
 
 
 def tracker_options(args) -> dict:
@@ -282,11 +296,19 @@ def run_eval(args) -> int:
     """Handler of ``eval``."""
     from jvtrack import api, evaluation, evaluation_report, sequences
 
+    if args.format == "vot" and args.box_format is not None:
+        raise ValueError(f"--box-format {args.box_format}: --format vot writes VOT's 0-based "
+                         "regions; drop --box-format")
     outputs.check_folder(args.out)
     options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
-    names = [f"{seq.name}_{args.method}.txt" for seq in seqs]
-    out = outputs.check_folder(args.out, names=REPORT_FILES + tuple(names))
+    tracker = f"jvtrack-{args.method}"
+    if args.format == "jvtrack":
+        names = tuple(f"{seq.name}_{args.method}.txt" for seq in seqs)
+    else:
+        names = sum((result_files.result_paths(args.format, tracker, seq.name) for seq in seqs),
+                    result_files.shared_paths(args.format))
+    out = outputs.check_folder(args.out, names=REPORT_FILES + names)
     results = []
     for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"):
         frames = sequences.load_frames(seq)
@@ -294,11 +316,20 @@ def run_eval(args) -> int:
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
-    for name, result in zip(names, results):
-        sequences.write_boxes(out / name, result.boxes, one_based=BOX_FORMATS[args.box_format])
+    one_based = BOX_FORMATS[box_format(args)]
+    if args.format == "jvtrack":
+        for name, result in zip(names, results):
+            sequences.write_boxes(out / name, result.boxes, one_based=one_based)
+    else:
+        result_files.write_results(
+            out, args.format, tracker,
+            [result_files.Result(seq.name, r.boxes, seq.boxes, 1.0 / max(r.fps, 1e-9),
+                                 seq.frame_paths) for seq, r in zip(seqs, results)],
+            one_based=one_based)
     evaluation_report.write_report(out, {args.method: results})
     print(evaluation_report.markdown_table({args.method: results}))
-    print(f"wrote {out}")
+    written = f" ({args.format} layout under {out / tracker})" if args.format != "jvtrack" else ""
+    print(f"wrote {out}{written}")
     return 0
 
 
