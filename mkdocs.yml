@@ -56,6 +56,7 @@ nav:
   - Guide:
       - Tracking from Python: tracking.md
       - Command line: cli.md
+      - Benchmark toolkits: toolkits.md
       - Calibration and bundle adjustment: calibration.md
       - The concept tracker: concept-tracker.md
       - Robustness protocols: robustness.md
