@@ -1,4 +1,5 @@
-"""Annotated videos: frames with the tracked box (and the ground truth) drawn on them.
+"""Videos in and out: annotated videos (frames with the tracked box, and the ground truth,
+drawn on them) and live sources read newest-frame-first (:class:`LiveFrames`).
 
 MP4 is written with ``cv2.VideoWriter`` (fourcc ``mp4v``), frame by frame; GIF with OpenCV's
 animation encoder (``cv2.imwriteanimation``, OpenCV >= 4.11; checked with 5.1 here), which holds
@@ -7,7 +8,9 @@ top-left corner names the boxes: "tracker" in red, "ground truth" in green.
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+import threading
+import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import cv2
@@ -116,4 +119,99 @@ def write_annotated_video(path, frames: Iterable[np.ndarray], boxes, *, gt=None,
     return count
 
 
-__all__ = ["write_annotated_video"]
+class LiveFrames:
+    """Frames of a live source, read in a background thread; the consumer gets the newest.
+
+    ``source``: a camera index (int), a stream URL (``rtsp://``, ``http://``, ...) or a video
+    file read as a stream: paced at the file's frame rate (as a camera delivers), so a slower
+    consumer misses frames as it would a camera's. The first frame is read when the source is
+    opened (:attr:`first`, so a tracker can be set up and compiled on it); the thread starts
+    reading the others when iteration starts. One frame is held: a frame read while the one
+    before it is still unclaimed replaces it and counts in :attr:`dropped`, so memory stays one
+    frame whatever the speeds. Iterating yields ``(index, frame)`` after the first: the frame's
+    index in the source (0-based, counting every frame read) and (H, W, 3) uint8 RGB, in
+    increasing index order, until the source ends (a camera or URL: stops delivering).
+
+    Raises OSError when the source cannot be opened (no such camera, or one in use; an
+    unreachable URL; an unreadable file) or gives no frame.
+    """
+
+    def __init__(self, source: int | str, *, pace: bool | None = None):
+        self.source = source
+        self._cap = cv2.VideoCapture(source)
+        ok, bgr = self._cap.read() if self._cap.isOpened() else (False, None)
+        if not ok:
+            opened = self._cap.isOpened()
+            self._cap.release()
+            what = f"camera {source}" if isinstance(source, int) else str(source)
+            hint = " (no such camera, or it is in use)" if isinstance(source, int) else ""
+            problem = "gives no frame" if opened else f"cannot open the video source{hint}"
+            raise OSError(f"{what}: {problem}")
+        self.first = (0, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))  # (index, (H, W, 3) uint8 RGB)
+        fps = self._cap.get(cv2.CAP_PROP_FPS)
+        self.fps = fps if fps and fps > 0 else None  # frames per second the source states
+        is_file = isinstance(source, str) and Path(source).is_file()
+        self._pace = (is_file if pace is None else pace) and self.fps is not None
+        self.read_count = 1  # frames read from the source, the first included
+        self.dropped = 0  # frames replaced before they were claimed
+        self._slot = None  # (index, frame) not yet claimed, or None
+        self._done = False
+        self._error = None
+        self._stop = threading.Event()
+        self._ready = threading.Condition()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+
+    def _read(self) -> None:
+        start = time.perf_counter()
+        try:
+            while not self._stop.is_set():
+                ok, bgr = self._cap.read()
+                if not ok:
+                    break
+                if self._pace:  # a file stands in for a camera: one frame per 1 / fps
+                    delay = start + self.read_count / self.fps - time.perf_counter()
+                    if delay > 0:
+                        time.sleep(delay)
+                rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                with self._ready:
+                    if self._slot is not None:
+                        self.dropped += 1
+                    self._slot = (self.read_count, rgb)
+                    self.read_count += 1
+                    self._ready.notify()
+        except Exception as error:  # handed to the consumer
+            self._error = error
+        finally:
+            with self._ready:
+                self._done = True
+                self._ready.notify()
+
+    def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
+        if not self._thread.is_alive() and not self._done:
+            self._thread.start()
+        while True:
+            with self._ready:
+                self._ready.wait_for(lambda: self._slot is not None or self._done)
+                item, self._slot = self._slot, None
+                if item is None:
+                    if self._error is not None:
+                        raise OSError(f"{self.source}: cannot read the video source: "
+                                      f"{self._error}")
+                    return
+            yield item
+
+    def close(self) -> None:
+        """Stop reading and release the source."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        self._cap.release()
+
+    def __enter__(self) -> LiveFrames:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+__all__ = ["LiveFrames", "write_annotated_video"]

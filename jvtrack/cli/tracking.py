@@ -69,6 +69,15 @@ def register(subparsers) -> None:
     _add_box_format(p, "--box and the box file")
     p.add_argument("--no-video", dest="video", action="store_false",
                    help="skip the annotated video")
+    p.add_argument("--live", action="store_true",
+                   help="read a video file as a live stream (paced at its frame rate; frames "
+                        "arriving while the tracker is busy are dropped and counted); a camera "
+                        "index (0, 1, ...) or a URL (rtsp://, http://) is always live. Live "
+                        "tracking writes <name>_<method>.txt row by row (frame,x,y,w,h,score,"
+                        "lost) and no video")
+    p.add_argument("--show", action="store_true",
+                   help="live: show the frames and the box in a window (needs a display and "
+                        "an OpenCV with GUI support; q or Esc stops)")
     add_method(p)
     p.set_defaults(func=run_track)
 
@@ -247,6 +256,12 @@ def run_track(args) -> int:
     from jvtrack import api, sequences, video
 
     outputs.check_folder(args.out)
+    source = live_source(args.source, live=args.live)
+    if source is not None:
+        return run_live(args, source)
+    if args.show:
+        raise ValueError("--show shows a live source: add --live (or give a camera index or "
+                         "a URL)")
     box = None if args.box is None else user_box(args.box, args.box_format)
     source = Path(args.source)
     if box is None and source.exists() and not sequences.is_sequence_folder(source):
@@ -284,6 +299,111 @@ def run_track(args) -> int:
             video.write_annotated_video(path, annotated, boxes, gt=gt)
         print(f"wrote {path}")
     return 0
+
+
+LIVE_COLUMNS = "frame,x,y,w,h,score,lost"  # a live box file's columns (frame: 0-based index)
+QUIT_KEYS = (ord("q"), 27)  # --show: q or Esc stops
+
+
+def live_source(text: str, *, live: bool) -> int | str | None:
+    """The live source ``track`` reads, or None for a file or folder tracked as a sequence:
+    a camera index (digits that name no file), a URL (``scheme://...``), or with ``--live``
+    the path as given."""
+    if text.isdigit() and not Path(text).exists():
+        return int(text)
+    if "://" in text or live:
+        return text
+    return None
+
+
+def run_live(args, source) -> int:
+    """``track`` on a live source (:class:`jvtrack.video.LiveFrames`): the box of each frame
+    claimed from the source is written (and flushed) as it comes; frames that arrive while the
+    tracker is busy are dropped and counted. Every frame claimed is tracked in order by one
+    :class:`jvtrack.Tracker`, compiled on the first frame before the loop."""
+    from jvtrack import online, video
+
+    if args.box is None:
+        raise ValueError(f"a live source needs the first box: add --box x,y,w,h "
+                         f"({args.box_format}: {BOX_FORMAT_WORDS[args.box_format]})")
+    box = user_box(args.box, args.box_format)
+    if isinstance(source, int):
+        name = f"camera{source}"
+    else:
+        name = Path(source.split("://", 1)[-1].split("?", 1)[0]).stem or "stream"
+    path = outputs.check_folder(args.out, names=(f"{name}_{args.method}.txt",)) / (
+        f"{name}_{args.method}.txt")
+    window = _open_window(f"jvtrack {name}") if args.show else None
+    options = tracker_options(args)
+    one_based = BOX_FORMATS[args.box_format]
+    with video.LiveFrames(source) as frames:
+        tracker = online.Tracker(**options)
+        index, frame = frames.first
+        try:
+            tracker.init(frame, box)
+        except ValueError as err:
+            raise ValueError(f"--box {args.box}: {err}") from None
+        with progress.ticking(f"tracking {name} ({args.method}): compiling"):
+            warm = online.Tracker(**options)  # the same compiled step, its state thrown away
+            warm.init(frame, box)
+            warm.update(frame)
+        stream = iter(frames)  # the reading starts here, after the compile
+        tracked = 0
+        with open(path, "w") as rows:
+            rows.write(f"# {LIVE_COLUMNS}; {BOX_FORMAT_WORDS[args.box_format]} px\n")
+            while True:
+                rows.write(_live_row(index, tracker, one_based) + "\n")
+                rows.flush()
+                tracked += 1
+                if window is not None and _show(window, frame, tracker.box):
+                    break
+                item = next(stream, None)
+                if item is None:
+                    break
+                index, frame = item
+                tracker.update(frame)
+        print(f"tracked {tracked} of {frames.read_count} frames read ({frames.dropped} dropped "
+              f"while tracking was busy); wrote {path} ({args.box_format} boxes)")
+    if window is not None:
+        import cv2
+
+        cv2.destroyWindow(window)
+    return 0
+
+
+def _live_row(index: int, tracker, one_based: bool) -> str:
+    box = np.asarray(tracker.box, np.float64) + (np.array([1.0, 1, 0, 0]) if one_based else 0)
+    values = ",".join(np.format_float_positional(v, precision=4, trim="-") for v in box)
+    return f"{index},{values},{tracker.score:.4f},{int(tracker.lost)}"
+
+
+def _open_window(title: str) -> str:
+    """A cv2 window for ``--show``; ValueError naming ``--show`` where none can be opened."""
+    import os
+
+    import cv2
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise ValueError("--show: no display (DISPLAY is not set); drop --show")
+    try:
+        cv2.namedWindow(title)
+    except cv2.error as err:
+        reason = str(err).strip().splitlines()[-1]
+        raise ValueError(f"--show: OpenCV cannot open a window ({reason}); drop --show, or "
+                         "install an OpenCV with GUI support") from None
+    return title
+
+
+def _show(window: str, frame, box) -> bool:
+    """Draw ``box`` on ``frame`` in ``window``; True when q or Esc was pressed."""
+    import cv2
+
+    bgr = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
+    x, y, w, h = (int(round(float(v))) for v in box)
+    cv2.rectangle(bgr, (x, y), (x + w - 1, y + h - 1), (0, 0, 255), 2)
+    cv2.imshow(window, bgr)
+    return (cv2.waitKey(1) & 0xFF) in QUIT_KEYS
 
 
 def _keep(frames, kept):
