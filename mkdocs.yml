@@ -57,6 +57,7 @@ nav:
       - Tracking from Python: tracking.md
       - Command line: cli.md
       - Benchmark datasets: datasets.md
+      - Benchmark toolkits: toolkits.md
       - Calibration and bundle adjustment: calibration.md
       - The concept tracker: concept-tracker.md
       - Robustness protocols: robustness.md

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from jvtrack.cli import outputs, progress
+from jvtrack.integrations import result_files
 from jvtrack.trackers import METHODS, concept
 
 # --box-format: one_based of each convention, and how the help and the output name it
@@ -49,7 +50,7 @@ def register(subparsers) -> None:
                     "into --out. " + VIDEO_BOXES)
     p.add_argument("--out", default="jvtrack-demo", help="output folder (default: jvtrack-demo)")
     _add_box_format(p, "boxes.txt")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_demo)
 
     p = subparsers.add_parser(
@@ -68,17 +69,32 @@ def register(subparsers) -> None:
     _add_box_format(p, "--box and the box file")
     p.add_argument("--no-video", dest="video", action="store_false",
                    help="skip the annotated video")
-    _add_method(p)
+    p.add_argument("--live", action="store_true",
+                   help="read a video file as a live stream (paced at its frame rate; frames "
+                        "arriving while the tracker is busy are dropped and counted); a camera "
+                        "index (0, 1, ...) or a URL (rtsp://, http://) is always live. Live "
+                        "tracking writes <name>_<method>.txt row by row (frame,x,y,w,h,score,"
+                        "lost) and no video")
+    p.add_argument("--show", action="store_true",
+                   help="live: show the frames and the box in a window (needs a display and "
+                        "an OpenCV with GUI support; q or Esc stops)")
+    add_method(p)
     p.set_defaults(func=run_track)
 
     p = subparsers.add_parser(
         "eval", help="OTB one-pass evaluation over sequence folders",
         description="Evaluate on one sequence folder or a folder of them (OTB, UAV123, VOT "
-                    "layouts): success/precision curves, AUC, precision@20, FPS.")
+                    "layouts): success/precision curves, AUC, precision@20, FPS. --format "
+                    "writes the boxes as a benchmark toolkit reads them (docs/toolkits.md).")
     p.add_argument("dirs", nargs="+", help="sequence folders or folders of sequence folders")
     p.add_argument("--out", default="jvtrack-eval", help="output folder")
-    _add_box_format(p, "the box files")
-    _add_method(p)
+    p.add_argument("--format", choices=("jvtrack",) + result_files.FORMATS, default="jvtrack",
+                   help="box files: jvtrack (the default: <name>_<method>.txt with a header "
+                        "line), otb (got10k's ExperimentOTB layout, with per-frame times), "
+                        "got10k (<seq>/<seq>_001.txt), vot (baseline/<seq>/<seq>_001.txt, "
+                        "always 0-based) or pysot (pysot-toolkit's results and dataset JSON)")
+    _add_box_format(p, "the box files (not --format vot: VOT's are 0-based)", default=None)
+    add_method(p)
     p.set_defaults(func=run_eval)
 
     p = subparsers.add_parser(
@@ -91,11 +107,11 @@ def register(subparsers) -> None:
     p.add_argument("--param", action="append", required=True, metavar="NAME=v1,v2,...",
                    help="a numeric parameter of the tracker and its values (repeatable)")
     p.add_argument("--out", default="jvtrack-sweep", help="output folder")
-    _add_method(p)
+    add_method(p)
     p.set_defaults(func=run_sweep)
 
 
-def _add_method(p):
+def add_method(p):
     """--method, and the concept tracker's --localizer and --weights."""
     p.add_argument("--method", choices=METHODS, default="color",
                    help="tracking method (default: color)")
@@ -110,11 +126,18 @@ def _add_method(p):
                         "shipped networks/weights/localizer.npz")
 
 
-def _add_box_format(p, what):
-    p.add_argument("--box-format", choices=tuple(BOX_FORMATS), default="otb",
+def _add_box_format(p, what, *, default="otb"):
+    """--box-format; ``default=None`` lets a handler tell a given value from the default
+    (:func:`box_format`)."""
+    p.add_argument("--box-format", choices=tuple(BOX_FORMATS), default=default,
                    help=f"box convention of {what}: otb (the default; 1-based: the top-left "
                         "pixel is 1,1, as in OTB's groundtruth_rect.txt) or zero (0-based: it "
                         "is 0,0, as in jvtrack's Python API)")
+
+
+def box_format(args) -> str:
+    """``--box-format``, ``otb`` when not given."""
+    return "otb" if args.box_format is None else args.box_format
 
 
 def tracker_options(args) -> dict:
@@ -233,6 +256,12 @@ def run_track(args) -> int:
     from jvtrack import api, sequences, video
 
     outputs.check_folder(args.out)
+    source = live_source(args.source, live=args.live)
+    if source is not None:
+        return run_live(args, source)
+    if args.show:
+        raise ValueError("--show shows a live source: add --live (or give a camera index or "
+                         "a URL)")
     box = None if args.box is None else user_box(args.box, args.box_format)
     source = Path(args.source)
     if box is None and source.exists() and not sequences.is_sequence_folder(source):
@@ -272,6 +301,111 @@ def run_track(args) -> int:
     return 0
 
 
+LIVE_COLUMNS = "frame,x,y,w,h,score,lost"  # a live box file's columns (frame: 0-based index)
+QUIT_KEYS = (ord("q"), 27)  # --show: q or Esc stops
+
+
+def live_source(text: str, *, live: bool) -> int | str | None:
+    """The live source ``track`` reads, or None for a file or folder tracked as a sequence:
+    a camera index (digits that name no file), a URL (``scheme://...``), or with ``--live``
+    the path as given."""
+    if text.isdigit() and not Path(text).exists():
+        return int(text)
+    if "://" in text or live:
+        return text
+    return None
+
+
+def run_live(args, source) -> int:
+    """``track`` on a live source (:class:`jvtrack.video.LiveFrames`): the box of each frame
+    claimed from the source is written (and flushed) as it comes; frames that arrive while the
+    tracker is busy are dropped and counted. Every frame claimed is tracked in order by one
+    :class:`jvtrack.Tracker`, compiled on the first frame before the loop."""
+    from jvtrack import online, video
+
+    if args.box is None:
+        raise ValueError(f"a live source needs the first box: add --box x,y,w,h "
+                         f"({args.box_format}: {BOX_FORMAT_WORDS[args.box_format]})")
+    box = user_box(args.box, args.box_format)
+    if isinstance(source, int):
+        name = f"camera{source}"
+    else:
+        name = Path(source.split("://", 1)[-1].split("?", 1)[0]).stem or "stream"
+    path = outputs.check_folder(args.out, names=(f"{name}_{args.method}.txt",)) / (
+        f"{name}_{args.method}.txt")
+    window = _open_window(f"jvtrack {name}") if args.show else None
+    options = tracker_options(args)
+    one_based = BOX_FORMATS[args.box_format]
+    with video.LiveFrames(source) as frames:
+        tracker = online.Tracker(**options)
+        index, frame = frames.first
+        try:
+            tracker.init(frame, box)
+        except ValueError as err:
+            raise ValueError(f"--box {args.box}: {err}") from None
+        with progress.ticking(f"tracking {name} ({args.method}): compiling"):
+            warm = online.Tracker(**options)  # the same compiled step, its state thrown away
+            warm.init(frame, box)
+            warm.update(frame)
+        stream = iter(frames)  # the reading starts here, after the compile
+        tracked = 0
+        with open(path, "w") as rows:
+            rows.write(f"# {LIVE_COLUMNS}; {BOX_FORMAT_WORDS[args.box_format]} px\n")
+            while True:
+                rows.write(_live_row(index, tracker, one_based) + "\n")
+                rows.flush()
+                tracked += 1
+                if window is not None and _show(window, frame, tracker.box):
+                    break
+                item = next(stream, None)
+                if item is None:
+                    break
+                index, frame = item
+                tracker.update(frame)
+        print(f"tracked {tracked} of {frames.read_count} frames read ({frames.dropped} dropped "
+              f"while tracking was busy); wrote {path} ({args.box_format} boxes)")
+    if window is not None:
+        import cv2
+
+        cv2.destroyWindow(window)
+    return 0
+
+
+def _live_row(index: int, tracker, one_based: bool) -> str:
+    box = np.asarray(tracker.box, np.float64) + (np.array([1.0, 1, 0, 0]) if one_based else 0)
+    values = ",".join(np.format_float_positional(v, precision=4, trim="-") for v in box)
+    return f"{index},{values},{tracker.score:.4f},{int(tracker.lost)}"
+
+
+def _open_window(title: str) -> str:
+    """A cv2 window for ``--show``; ValueError naming ``--show`` where none can be opened."""
+    import os
+
+    import cv2
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise ValueError("--show: no display (DISPLAY is not set); drop --show")
+    try:
+        cv2.namedWindow(title)
+    except cv2.error as err:
+        reason = str(err).strip().splitlines()[-1]
+        raise ValueError(f"--show: OpenCV cannot open a window ({reason}); drop --show, or "
+                         "install an OpenCV with GUI support") from None
+    return title
+
+
+def _show(window: str, frame, box) -> bool:
+    """Draw ``box`` on ``frame`` in ``window``; True when q or Esc was pressed."""
+    import cv2
+
+    bgr = cv2.cvtColor(frame, cv2.COLOR_RGB2BGR)
+    x, y, w, h = (int(round(float(v))) for v in box)
+    cv2.rectangle(bgr, (x, y), (x + w - 1, y + h - 1), (0, 0, 255), 2)
+    cv2.imshow(window, bgr)
+    return (cv2.waitKey(1) & 0xFF) in QUIT_KEYS
+
+
 def _keep(frames, kept):
     for f in frames:
         kept.append(f)
@@ -282,11 +416,19 @@ def run_eval(args) -> int:
     """Handler of ``eval``."""
     from jvtrack import api, evaluation, evaluation_report, sequences
 
+    if args.format == "vot" and args.box_format is not None:
+        raise ValueError(f"--box-format {args.box_format}: --format vot writes VOT's 0-based "
+                         "regions; drop --box-format")
     outputs.check_folder(args.out)
     options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
-    names = [f"{seq.name}_{args.method}.txt" for seq in seqs]
-    out = outputs.check_folder(args.out, names=REPORT_FILES + tuple(names))
+    tracker = f"jvtrack-{args.method}"
+    if args.format == "jvtrack":
+        names = tuple(f"{seq.name}_{args.method}.txt" for seq in seqs)
+    else:
+        names = sum((result_files.result_paths(args.format, tracker, seq.name) for seq in seqs),
+                    result_files.shared_paths(args.format))
+    out = outputs.check_folder(args.out, names=REPORT_FILES + names)
     results = []
     for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"):
         frames = sequences.load_frames(seq)
@@ -294,11 +436,20 @@ def run_eval(args) -> int:
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
-    for name, result in zip(names, results):
-        sequences.write_boxes(out / name, result.boxes, one_based=BOX_FORMATS[args.box_format])
+    one_based = BOX_FORMATS[box_format(args)]
+    if args.format == "jvtrack":
+        for name, result in zip(names, results):
+            sequences.write_boxes(out / name, result.boxes, one_based=one_based)
+    else:
+        result_files.write_results(
+            out, args.format, tracker,
+            [result_files.Result(seq.name, r.boxes, seq.boxes, 1.0 / max(r.fps, 1e-9),
+                                 seq.frame_paths) for seq, r in zip(seqs, results)],
+            one_based=one_based)
     evaluation_report.write_report(out, {args.method: results})
     print(evaluation_report.markdown_table({args.method: results}))
-    print(f"wrote {out}")
+    written = f" ({args.format} layout under {out / tracker})" if args.format != "jvtrack" else ""
+    print(f"wrote {out}{written}")
     return 0
 
 
