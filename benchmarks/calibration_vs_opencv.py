@@ -10,10 +10,10 @@ later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
 ``mono.calibrate`` and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with
 XLA's defaults. With ``--options``, also the LM alone for the left camera and for the stereo
 pair under each of jaxopt's LevenbergMarquardt options tried (compile, solve, steps, cost):
-the one ``least_squares.solve`` uses (matrix-free ``J^T J`` products, J^T J recovered from S +
-P of them by ``least_squares.views_normal_solve``, Cholesky), ``jax.jacfwd``'s materialized
-Jacobian with Cholesky, a materialized Jacobian written from per-view blocks with Cholesky,
-and the matrix-free products with conjugate gradients.
+the one ``least_squares.solve`` uses (the materialized Jacobian of residuals whose JVP is the
+per-view block Jacobian, ``least_squares.view_blocks``; Cholesky), the materialized
+``jax.jacfwd`` Jacobian of the plainly vmapped residuals (Cholesky), and jaxopt's matrix-free
+``J^T J`` products of the block residuals with conjugate gradients.
 """
 
 import sys
@@ -52,54 +52,44 @@ def _cg(matvec, b, ridge, init=None):
     return linear_solve.solve_cg(matvec, b, ridge=ridge, init=init, maxiter=500, tol=1e-12)
 
 
-def _blocks_jacobian(module):
-    """The dense Jacobian of ``module.residuals`` (mono or stereo_calibration) written from
-    per-view blocks (``jax.jacfwd`` of one view's residuals in its 15 or 30 unknowns), rows in
-    the order of ``residuals``."""
-    def jacobian(x, *data):
-        views = module._by_view(x, *data)
-        j_shared, j_views = jax.vmap(jax.jacfwd(module._view_residuals, argnums=(0, 1)),
-                                     module._VIEWS)(*views)
-        v, k, s = j_shared.shape
-        own = j_views[:, :, None, :] * jnp.eye(v, dtype=j_views.dtype)[:, None, :, None]
-        jac = jnp.concatenate([j_shared.reshape(v * k, s), own.reshape(v * k, -1)], axis=1)
-        if module is stereo_calibration:  # rows by view [left, right] -> left views, right views
-            jac = jnp.swapaxes(jac.reshape(v, 2, -1, jac.shape[-1]), 0, 1).reshape(jac.shape)
-        return jac
-    return jacobian
+def _plain_residuals(module):
+    """``module.residuals`` (mono or stereo_calibration) without ``view_blocks``: its one-view
+    residuals vmapped over the views, rows in the same order, differentiated by plain autodiff."""
+    stereo = module is stereo_calibration
+    shared = stereo_calibration._N_CAMERA if stereo else 9
+    axes = (None, 0, None, 0, 0) if stereo else (None, 0, None, 0)
+
+    def residuals(x, *data):
+        r = jax.vmap(module._view_residuals, axes)(x[:shared], x[shared:].reshape(-1, 6), *data)
+        if stereo:  # rows by view [left, right] -> left views, right views
+            r = jnp.swapaxes(r.reshape(r.shape[0], 2, -1), 0, 1)
+        return r.ravel()
+    return residuals
 
 
-def _print_lm_options(name, module, shared_size, x0, args):
+def _print_lm_options(name, module, x0, args):
     """The LM alone from the closed-form start x0 under each jaxopt option (module docstring),
     the stopping rule and tolerances of ``least_squares.solve`` for all."""
-    def jaxopt_lm(**options):
-        solver = jaxopt.LevenbergMarquardt(
-            residual_fun=module.residuals, stop_criterion="madsen-nielsen", gtol=1e-10,
-            xtol=1e-12, tol=0.0, maxiter=100, damping_parameter=least_squares.DAMPING,
-            implicit_diff=True, implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False,
-            **options)
-        if options.get("jac_fun"):  # jaxopt 0.8.5 installs a given jac_fun only without
-            solver._jac_fun = options["jac_fun"]  # materialize_jac, where it is not used
-
+    def run_with(residuals):
         def run(x, *a):
-            params, state = solver.run(x, *a)
-            return params, state.iter_num, state.value
-        return run
-
-    def wrapper(views):
-        def run(x, *a):
-            out = least_squares.solve(module.residuals, x, *a, views=views)
+            out = least_squares.solve(residuals, x, *a)
             return out.params, out.iterations, out.cost
         return run
 
-    variants = (("matrix-free J^T J, views_normal_solve (S + P products), Cholesky "
-                 "(least_squares.solve)", wrapper((shared_size, 6))),
-                ("materialized jax.jacfwd Jacobian, Cholesky", wrapper(None)),
-                ("materialized per-view-block Jacobian, Cholesky",
-                 jaxopt_lm(materialize_jac=True, jac_fun=_blocks_jacobian(module),
-                           solver="cholesky")),
-                ("matrix-free J^T J, conjugate gradients",
-                 jaxopt_lm(materialize_jac=False, solver=_cg)))
+    def matrix_free_cg(x, *a):
+        solver = jaxopt.LevenbergMarquardt(
+            residual_fun=module.residuals, materialize_jac=False, solver=_cg,
+            stop_criterion="madsen-nielsen", gtol=1e-10, xtol=1e-12, tol=0.0, maxiter=100,
+            damping_parameter=least_squares.DAMPING, implicit_diff=True,
+            implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False)
+        params, state = solver.run(x, *a)
+        return params, state.iter_num, state.value
+
+    variants = (("materialized block Jacobian (least_squares.view_blocks), Cholesky "
+                 "(least_squares.solve)", run_with(module.residuals)),
+                ("materialized jax.jacfwd Jacobian of the plain residuals, Cholesky",
+                 run_with(_plain_residuals(module))),
+                ("matrix-free J^T J products, conjugate gradients", matrix_free_cg))
     for option, run in variants:
         start = time.perf_counter()
         compiled = jax.jit(run).lower(x0, *args).compile()
@@ -186,7 +176,7 @@ def main(data_dir, options=False):
             if side == "left" and options:
                 intrinsics0, rvecs0, tvecs0, _ = jax.jit(mono.initial_estimate)(jobj, corners,
                                                                                jsize)
-                _print_lm_options("mono left", mono, 9, mono.pack(intrinsics0, rvecs0, tvecs0),
+                _print_lm_options("mono left", mono, mono.pack(intrinsics0, rvecs0, tvecs0),
                                   (jobj, corners))
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
@@ -239,7 +229,7 @@ def main(data_dir, options=False):
     with jax.enable_x64(True):
         if options:
             x0, _ = jax.jit(stereo_calibration.initial_parameters)(jobj, cl, cr, jsize)
-            _print_lm_options("stereo", stereo_calibration, 24, x0, (jobj, cl, cr))
+            _print_lm_options("stereo", stereo_calibration, x0, (jobj, cl, cr))
         _print_compiles(jobj, cl, cr, jsize)
 
 

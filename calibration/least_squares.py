@@ -1,23 +1,26 @@
-"""Least squares for calibration: jaxopt's Levenberg-Marquardt behind one thin wrapper, the
-covariance at its optimum, and homogeneous linear least squares.
+"""Least squares for calibration: jaxopt's Levenberg-Marquardt behind one thin wrapper, residuals
+by views whose Jacobian is built from per-view blocks, the covariance at an optimum, and
+homogeneous linear least squares.
 
 ``solve`` holds ``jaxopt.LevenbergMarquardt`` (the solver of mono and stereo calibration) and
-sets every option it uses explicitly: the damped normal equations ``(J^T J + mu I) dx = -J^T r``
-(initial ``mu = 1e-6 max diag(J^T J)``), Madsen and Nielsen's stopping rule (``max |J^T r| <=
-gradient_tolerance`` or ``||dx|| <= parameter_tolerance * (||x|| - parameter_tolerance)``, as
-jaxopt writes it), ``maxiter``, and implicit differentiation with a dense Hessian solve
-(``lm.implicit_solve``). The linear solve: for residuals in views (``views``: S shared
-parameters, P per view), the Jacobian is not materialized and ``views_normal_solve`` recovers
-``J^T J`` from S + P of jaxopt's products ``v -> J^T J v`` and factors it by Cholesky;
-otherwise the dense Jacobian of ``jax.jacfwd`` and Cholesky. The arrays go to ``run(x0,
-*args)`` positionally: jaxopt's implicit differentiation (``custom_root``, reverse mode only)
-reaches the arrays of ``args`` and nothing captured in a closure. The wrapper's contract
-(residual function, positional arrays, the views' layout, tolerances in; parameters, cost,
-``J^T J``, steps and a convergence flag out) is narrow enough for another LM (optimistix) to
-stand behind it.
+sets every option it uses explicitly: a materialized Jacobian (``materialize_jac=True``, jaxopt's
+``jax.jacfwd``) and the damped normal equations ``(J^T J + mu I) dx = -J^T r`` solved by
+Cholesky (initial ``mu = 1e-6 max diag(J^T J)``), Madsen and Nielsen's stopping rule (``max
+|J^T r| <= gradient_tolerance`` or ``||dx|| <= parameter_tolerance * (||x|| -
+parameter_tolerance)``, as jaxopt writes it), ``maxiter``, and implicit differentiation with a
+dense Hessian solve (``lm.implicit_solve``). Residuals in views (S shared parameters, P per view,
+each residual depending on the shared ones and one view's) go through :func:`view_blocks`, whose
+JVP is the per-view block Jacobian: ``jax.jacfwd`` then differentiates each view in its S + P
+unknowns instead of pushing all S + V P tangents through every residual. The arrays go to
+``run(x0, *args)`` positionally: jaxopt's implicit differentiation (``custom_root``, reverse mode
+only) reaches the arrays of ``args`` and nothing captured in a closure. The wrapper's contract
+(residual function, positional arrays, tolerances in; parameters, cost, ``J^T J``, steps and a
+convergence flag out) is narrow enough for another LM (optimistix) to stand behind it.
 
 The decision record "Calibration on jaxopt's Levenberg-Marquardt" keeps the measured options
-(``python benchmarks/calibration_vs_opencv.py --options`` prints them).
+(``python benchmarks/calibration_vs_opencv.py --options`` prints them): the materialized
+block Jacobian compiles in about half the time of jaxopt's matrix-free products and solves as
+fast.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import jaxopt
+from jax.custom_derivatives import SymbolicZero
 
 from jvtrack.calibration import lm
 
@@ -44,24 +48,20 @@ class Solution(NamedTuple):
     converged: jax.Array  # () bool, the stopping rule was met within maxiter, cost finite
 
 
-def solve(residual_fn: Callable[..., jax.Array], x0: jax.Array, *args,
-          views: tuple[int, int] | None = None, maxiter: int = 100,
+def solve(residual_fn: Callable[..., jax.Array], x0: jax.Array, *args, maxiter: int = 100,
           gradient_tolerance: float = 1e-10, parameter_tolerance: float = 1e-12) -> Solution:
     """Minimize ``0.5 * ||residual_fn(x, *args)||^2`` by jaxopt's LM (module docstring).
 
-    residual_fn: pure ``(x (n,), *args) -> (m,)``; x0: (n,) start (float64 for calibration);
-    args: the arrays residual_fn needs, positionally (gradients reach them); views: None, or
-    (S, P) when x is [S shared parameters, then P per view] and each residual depends on the
-    shared ones and one view's (``views_normal_solve``); maxiter, tolerances: static Python
+    residual_fn: pure ``(x (n,), *args) -> (m,)`` (for residuals in views, built on
+    :func:`view_blocks`); x0: (n,) start (float64 for calibration); args: the arrays
+    residual_fn needs, positionally (gradients reach them); maxiter, tolerances: static Python
     numbers (jaxopt keeps them as solver fields: changing them recompiles).
     """
-    structured = views is not None
     # built outside the trace: its __post_init__ makes arrays (the damping caps) that would
     # otherwise be tracers of the enclosing jit, captured by its own jitted update
     with jax.ensure_compile_time_eval():
         solver = jaxopt.LevenbergMarquardt(
-            residual_fun=residual_fn, materialize_jac=not structured,
-            solver=views_normal_solve(*views) if structured else "cholesky",
+            residual_fun=residual_fn, materialize_jac=True, solver="cholesky",
             stop_criterion="madsen-nielsen", gtol=gradient_tolerance, xtol=parameter_tolerance,
             tol=0.0, maxiter=maxiter, damping_parameter=DAMPING, geodesic=False,
             implicit_diff=True, implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False)
@@ -73,59 +73,57 @@ def solve(residual_fn: Callable[..., jax.Array], x0: jax.Array, *args,
               <= parameter_tolerance * (jnp.linalg.norm(params) - parameter_tolerance)))
     residual = residual_fn(params, *args)  # outside the solve: it carries gradients
     cost = 0.5 * jnp.sum(residual ** 2)
-    if structured:  # J^T J at the optimum, which the matrix-free state does not hold
-        at, data = jax.lax.stop_gradient((params, args))
-        jacobian_vjp = jax.vjp(lambda x: residual_fn(x, *data), at)[1]
-
-        def normal_product(v):  # J^T (J v)
-            return jacobian_vjp(jax.jvp(lambda x: residual_fn(x, *data), (at,), (v,))[1])[0]
-
-        jtj = views_normal_matrix(normal_product, x0.shape[0], *views, dtype=x0.dtype)
-    else:
-        jtj = state.jtj
-    return Solution(params=params, cost=cost, residual=residual, jtj=jtj,
+    return Solution(params=params, cost=cost, residual=residual, jtj=state.jtj,
                     iterations=state.iter_num, converged=met & jnp.isfinite(cost))
 
 
-def views_normal_matrix(matvec: Callable[[jax.Array], jax.Array], n: int, shared_size: int,
-                        view_size: int, *, dtype=jnp.float64) -> jax.Array:
-    """J^T J (n, n) from S + P of its products, for residuals in V views that share
-    ``shared_size`` (S) parameters and each own ``view_size`` (P), unknowns ordered [shared,
-    view 0, view 1, ...] (n = S + V P).
+def view_blocks(view_residuals: Callable[..., jax.Array], shared_size: int, view_size: int,
+                data_axes: tuple[int | None, ...]) -> Callable[..., jax.Array]:
+    """Residuals by views whose derivative is built from the per-view block Jacobians.
 
-    matvec: ``v (n,) -> J^T J v`` on vectors of ``dtype`` (the parameters'). The S unit vectors
-    of the shared parameters give the first S columns (``A_ss``, ``A_ps``); for each j < P, the
-    sum over the views of view v's j-th unit vector gives, in view v's rows, column j of view
-    v's own block ``A_vv`` (the views do not couple each other), so that V P products are not
-    needed.
+    view_residuals: pure ``(shared (S,), own (P,), *view_data) -> (M,)``, one view's residuals;
+    data_axes: the vmap axis of each data array over the views (None: shared by all views).
+    Returns ``blocks(x (S + V P,), *data) -> (V, M)``, x ordered [shared, view 0, view 1, ...].
+    Its values are those of vmapping ``view_residuals``; its JVP (``jax.custom_jvp``) is each
+    view's Jacobian in its S + P unknowns (``jax.jacfwd``, S + P tangents, computed once from
+    the primals) contracted with the tangent, so ``jax.jacfwd`` of ``blocks`` (S + V P
+    tangents) contracts the blocks instead of differentiating every residual in every unknown.
+    A tangent of the data (gradients with respect to the observations) goes through
+    ``jax.jvp`` of the residuals; reverse mode (implicit differentiation) transposes the rule.
     """
-    s, p = shared_size, view_size
-    v = (n - s) // p
-    if s + v * p != n:
-        raise ValueError(f"{n} unknowns are not {s} shared + views of {p}")
-    eye = jnp.eye(n, dtype=dtype)
-    by_view = eye[s:].reshape(v, p, n).sum(axis=0)  # (P, n): unknown j of every view
-    products = jax.vmap(matvec)(jnp.concatenate([eye[:s], by_view]))  # (S + P, n)
-    shared = products[:s]  # rows [A_ss | A_sp]
-    own = jnp.swapaxes(products[s:, s:].reshape(p, v, p), 0, 1)  # own[v, j, i] = A_vv[i, j]
-    a_pp = (jnp.swapaxes(own, 1, 2)[:, :, None, :]
-            * jnp.eye(v, dtype=dtype)[:, None, :, None]).reshape(v * p, v * p)
-    return jnp.block([[shared[:, :s], shared[:, s:]], [shared[:, s:].T, a_pp]])
+    in_axes = (None, 0, *data_axes)
+    batched = jax.vmap(view_residuals, in_axes)
+    jacobians = jax.vmap(jax.jacfwd(view_residuals, argnums=(0, 1)), in_axes)
 
+    @jax.custom_jvp
+    def split_blocks(shared, own, *data):
+        return batched(shared, own, *data)
 
-def views_normal_solve(shared_size: int, view_size: int) -> Callable[..., jax.Array]:
-    """jaxopt's LM linear solver for the layout of ``views_normal_matrix``: jaxopt calls it as
-    ``solve(matvec, b, ridge=mu, init=...)`` with ``matvec: v -> J^T J v`` (its
-    ``materialize_jac=False`` path); it solves ``(J^T J + mu I) x = b`` by Cholesky of the
-    recovered J^T J. Returns the solver (it captures two ints, no array).
-    """
-    def solve(matvec, b, ridge, init=None):
-        del init  # a direct solve: no warm start
-        a = views_normal_matrix(matvec, b.shape[0], shared_size, view_size, dtype=b.dtype)
-        factor = jax.scipy.linalg.cho_factor(a + ridge * jnp.eye(b.shape[0], dtype=b.dtype))
-        return jax.scipy.linalg.cho_solve(factor, b)
+    def jvp(primals, tangents):
+        shared, own, *data = primals
+        d_shared, d_own, *d_data = tangents
+        out = split_blocks(shared, own, *data)
+        tangent = jnp.zeros_like(out)
+        if not (isinstance(d_shared, SymbolicZero) and isinstance(d_own, SymbolicZero)):
+            j_shared, j_own = jacobians(shared, own, *data)  # (V, M, S), (V, M, P)
+            if not isinstance(d_shared, SymbolicZero):
+                tangent = tangent + jnp.einsum("vms,s->vm", j_shared, d_shared)
+            if not isinstance(d_own, SymbolicZero):
+                tangent = tangent + jnp.einsum("vmp,vp->vm", j_own, d_own)
+        if not all(isinstance(d, SymbolicZero) for d in d_data):
+            d_data = [jnp.zeros(d.shape, d.dtype) if isinstance(d, SymbolicZero) else d
+                      for d in d_data]
+            tangent = tangent + jax.jvp(lambda *values: batched(shared, own, *values),
+                                        tuple(data), tuple(d_data))[1]
+        return out, tangent
 
-    return solve
+    split_blocks.defjvp(jvp, symbolic_zeros=True)
+
+    def blocks(x, *data):
+        own = x[shared_size:].reshape(-1, view_size)
+        return split_blocks(x[:shared_size], own, *data)
+
+    return blocks
 
 
 def covariance(residual: jax.Array, jtj: jax.Array, size: int, *,
@@ -135,7 +133,7 @@ def covariance(residual: jax.Array, jtj: jax.Array, size: int, *,
     residual: (m,) the residuals at the optimum; jtj: (n, n) J^T J there (``Solution.jtj``);
     size: how many leading parameters to return the covariance of; view_size: None, or P when
     the parameters after the first ``size`` are views of P each that only the leading ones
-    couple (the layout of ``views_normal_matrix``): they are eliminated by the Schur complement,
+    couple (the layout of :func:`view_blocks`): they are eliminated by the Schur complement,
     ``cov = (A_ss - A_sp A_pp^-1 A_ps)^-1 s^2`` with A_pp block-diagonal, instead of inverting
     J^T J whole (XLA:CPU solves many right-hand sides at once slowly). ``s^2 = sum(r^2) / (m -
     n)`` is the residual variance (m residuals, n parameters), so the result is in squared

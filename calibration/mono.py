@@ -3,7 +3,7 @@
 Pipeline (all JAX, float64): per-view homographies by normalized DLT; intrinsics from the ``B =
 K^-T K^-1`` constraints (Zhang 2000) with zero skew imposed; per-view poses from ``K^-1 H``;
 zero initial distortion; then one Levenberg-Marquardt (``least_squares.solve``, jaxopt's, its
-J^T J recovered from products by views: ``least_squares.views_normal_solve``) over the
+Jacobian built from per-view blocks: ``least_squares.view_blocks``) over the
 intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and every view's ``(rvec, tvec)``,
 minimizing pixel reprojection error - the same model and cost as ``cv2.calibrateCamera`` with
 flags 0. ``calibrate`` is jitted, vmappable over independent problems of the same shape, and
@@ -180,17 +180,14 @@ def _view_residuals(intrinsics, pose, object_points, corners):
     return (camera.project(object_points, pose[:3], pose[3:], intrinsics) - corners).ravel()
 
 
-_VIEWS = (None, 0, None, 0)  # vmap axes of _view_residuals over the views
-
-
-def _by_view(x, object_points, corners):
-    poses = x[camera.INTRINSICS_SIZE :].reshape(-1, camera.POSE_SIZE)
-    return x[: camera.INTRINSICS_SIZE], poses, object_points, corners
+# (V, 2N) residuals of ``pack``-ed x (S = 9 intrinsics, P = 6 per view), block Jacobian
+_view_blocks = least_squares.view_blocks(_view_residuals, camera.INTRINSICS_SIZE,
+                                         camera.POSE_SIZE, data_axes=(None, 0))
 
 
 def residuals(x, object_points, corners):
     """Reprojection residuals (V * N * 2,) px of ``pack``-ed x; corners (V, N, 2)."""
-    return jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners)).ravel()
+    return _view_blocks(x, object_points, corners).ravel()
 
 
 @compiler_options.jit(static_argnames=("maxiter",))
@@ -209,9 +206,7 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         raise ValueError(f"corners: need at least {MIN_VIEWS} views, got {corners.shape[0]}")
     intrinsics0, rvecs0, tvecs0, homographies = initial_estimate(object_points, corners, image_size)
     x0 = pack(intrinsics0, rvecs0, tvecs0)
-    result = least_squares.solve(residuals, x0, object_points, corners,
-                                 views=(camera.INTRINSICS_SIZE, camera.POSE_SIZE),
-                                 maxiter=maxiter)
+    result = least_squares.solve(residuals, x0, object_points, corners, maxiter=maxiter)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)
     cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,

@@ -14,8 +14,8 @@ from the per-view poses (rotation: the SO(3) projection of the mean of ``R_r,i R
 translation: the per-axis median of ``t_r,i - R t_l,i``). No mono LM of each camera comes first:
 the joint LM from the closed form reaches the same optimum, and the one jitted function holds
 one LM instead of three (decision record: "Calibration: Ceres' trust-region LM instead of
-jaxopt's, blocks per view, legacy XLA emitters"). The LM recovers J^T J from products by views
-(``least_squares.views_normal_solve``: 24 shared parameters, 6 per view); the covariance of the
+jaxopt's, blocks per view, legacy XLA emitters"). The LM's Jacobian is built from per-view blocks
+(``least_squares.view_blocks``: 24 shared parameters, 6 per view); the covariance of the
 24 camera parameters is the Schur complement of the view poses in ``J^T J`` at the optimum
 (``least_squares.covariance``).
 
@@ -80,18 +80,14 @@ def _view_residuals(shared, pose, object_points, corners_left, corners_right):
     return jnp.concatenate([left.ravel(), right.ravel()])
 
 
-_VIEWS = (None, 0, None, 0, 0)  # vmap axes of _view_residuals over the views
-
-
-def _by_view(x, object_points, corners_left, corners_right):
-    poses = x[_N_CAMERA:].reshape(-1, camera.POSE_SIZE)
-    return x[:_N_CAMERA], poses, object_points, corners_left, corners_right
+# (V, 4N) residuals of ``pack``-ed x (S = 24 shared, P = 6 per view), block Jacobian
+_view_blocks = least_squares.view_blocks(_view_residuals, _N_CAMERA, camera.POSE_SIZE,
+                                         data_axes=(None, 0, 0))
 
 
 def residuals(x, object_points, corners_left, corners_right):
     """Reprojection residuals (2 * V * N * 2,) px: left views, then right views."""
-    r = jax.vmap(_view_residuals, _VIEWS)(*_by_view(x, object_points, corners_left,
-                                                    corners_right))  # (V, 4N)
+    r = _view_blocks(x, object_points, corners_left, corners_right)  # (V, 4N)
     return jnp.swapaxes(r.reshape(r.shape[0], 2, -1), 0, 1).ravel()
 
 
@@ -124,7 +120,7 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
     carried into the result. Returns StereoCalibration.
     """
     result = least_squares.solve(residuals, x0, object_points, corners_left, corners_right,
-                                 views=(_N_CAMERA, camera.POSE_SIZE), maxiter=maxiter)
+                                 maxiter=maxiter)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
     cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,

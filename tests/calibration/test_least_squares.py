@@ -1,6 +1,7 @@
 """calibration.least_squares: the jaxopt LM wrapper (exact fits, implicit gradients against
-finite differences, the convergence flag, the views' matrix-free solve against the dense one),
-J^T J from products by views and the Schur-complement covariance against numpy."""
+finite differences, the convergence flag, on plain residuals and on residuals by views), the
+block Jacobian of residuals by views against plain autodiff, and the Schur-complement
+covariance against numpy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -21,15 +22,27 @@ def _views_residuals(x, t, y):
     return (x[0] * jnp.exp(b[:, None] * t) + c[:, None] - y).ravel()
 
 
-@pytest.mark.parametrize("views", [None, (1, 2)])
-def test_solve_recovers_an_exact_fit_and_its_gradient(views):
+def _one_view(shared, own, t, y):
+    return shared[0] * jnp.exp(own[0] * t) + own[1] - y
+
+
+_blocks = least_squares.view_blocks(_one_view, 1, 2, data_axes=(None, 0))
+
+
+def _blocks_residuals(x, t, y):
+    """_views_residuals through view_blocks (the block Jacobian as its JVP)."""
+    return _blocks(x, t, y).ravel()
+
+
+@pytest.mark.parametrize("residual_fn", [_views_residuals, _blocks_residuals])
+def test_solve_recovers_an_exact_fit_and_its_gradient(residual_fn):
     t = jnp.linspace(0.0, 1.0, 20)
     truth = jnp.array([2.0, -1.5, 0.3, -0.5, -0.2, 0.7, 0.1])
     y = _views_residuals(truth, t, 0.0).reshape(3, -1)
     start = jnp.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
     def fit(y):
-        return least_squares.solve(_views_residuals, start, t, y, views=views, maxiter=100)
+        return least_squares.solve(residual_fn, start, t, y, maxiter=100)
 
     out = jax.jit(fit)(y)
     np.testing.assert_allclose(np.asarray(out.params), truth, rtol=1e-9, atol=1e-10)
@@ -72,16 +85,25 @@ def _dense_jacobian(j_shared, j_views):
     return jac
 
 
-def test_views_normal_matrix_is_the_dense_normal_matrix():
-    _, js, jp = _views_problem(0)
-    jac = _dense_jacobian(np.asarray(js), np.asarray(jp))
-    def matvec(v):
-        return jnp.asarray(jac.T) @ (jnp.asarray(jac) @ v)
-
-    got = least_squares.views_normal_matrix(matvec, jac.shape[1], 3, 2)
-    np.testing.assert_allclose(np.asarray(got), jac.T @ jac, rtol=1e-12, atol=1e-12)
-    with pytest.raises(ValueError, match="not 3 shared"):
-        least_squares.views_normal_matrix(matvec, jac.shape[1] + 1, 3, 2)
+def test_view_blocks_derivatives_are_plain_autodiff():
+    rng = np.random.default_rng(2)
+    t = jnp.linspace(0.0, 1.0, 5)
+    x = jnp.asarray(rng.normal(size=7))
+    y = jnp.asarray(rng.normal(size=(3, 5)))
+    np.testing.assert_allclose(np.asarray(_blocks_residuals(x, t, y)),
+                               np.asarray(_views_residuals(x, t, y)), rtol=1e-15)
+    # the Jacobian in the unknowns (the block rule) and in the data (jax.jvp of the residuals)
+    for argnum in (0, 2):
+        np.testing.assert_allclose(
+            np.asarray(jax.jacfwd(_blocks_residuals, argnum)(x, t, y)),
+            np.asarray(jax.jacfwd(_views_residuals, argnum)(x, t, y)), rtol=1e-12, atol=1e-15)
+    # reverse mode transposes the rule: the gradient of a cost in x and in the data
+    def cost(fn):
+        return lambda x, y: jnp.sum(jnp.sin(fn(x, t, y)) * jnp.arange(15.0))
+    for argnum in (0, 1):
+        np.testing.assert_allclose(
+            np.asarray(jax.grad(cost(_blocks_residuals), argnum)(x, y)),
+            np.asarray(jax.grad(cost(_views_residuals), argnum)(x, y)), rtol=1e-12, atol=1e-15)
 
 
 def test_covariance_by_schur_complement_is_the_inverse_block():
