@@ -7,7 +7,18 @@ like the others): ``I_th = v`` where ``v >= theta_A`` else 0; a Gaussian filter 
 filter drops isolated noisy pixels, which blur below theta_A / 2, and closes gaps in a
 saturated spot); blobs filtered by size and dropped when they reach the window's border (a cut
 blob has a biased center); the main color by (7.2) from the blob's mean R, G, B; the center
-by (7.3) with w_j = I_th (``jvtrack.kernels.blobs``).
+by (7.3) (``jvtrack.kernels.blobs``) over the blob's pixels with w_j = max(v - theta_C, 0) on
+the unfiltered v, theta_C = ``center_floor`` below theta_A (``window_blobs``).
+
+The reading of (7.3) chosen: the text's w_j is "the gray value" of the pixel, which on a
+thresholded spot puts a plateau of theta_A under every pixel of the blob, so the center is
+pulled towards the centroid of the pixel set, which jumps as edge pixels cross the threshold
+(pixel locking); weights that fall continuously to 0 at the blob's edge do not jump. The
+Gaussian filter and the threshold are kept for detection (which pixels form a blob, and the
+blob's color), not for the weights: a filtered image has the same centroid as the unfiltered
+one only where nothing is cut, and theta_C below theta_A uses the spot's flanks that the
+lightly blurred mask (``G(I_th) >= theta_A / 2``) adds around the thresholded pixels.
+docs/decisions/39-led-centers.md has the measurements.
 
 Where the windows go: while tracking, one window per LED per camera around its position
 predicted at constant velocity (the LEDs move little between frames), so the cost does not
@@ -65,6 +76,7 @@ class PipelineParams(NamedTuple):
     """Numeric settings (float32 scalars)."""
 
     threshold: jax.Array  # theta_A of (7.1) on max(R, G, B), DN
+    center_floor: jax.Array  # theta_C: the center's weights are max(v - theta_C, 0), DN
     sigma: jax.Array  # Gaussian filter, px
     min_area: jax.Array  # blob size filter, px
     max_area: jax.Array
@@ -81,7 +93,8 @@ class PipelineParams(NamedTuple):
 def default_params(**overrides) -> PipelineParams:
     """Defaults for the simulated rig (mm, 8-bit frames); keyword overrides by field name."""
     values = dict(
-        threshold=100.0, sigma=1.0, min_area=6.0, max_area=1500.0, epipolar_tol=2.0,
+        threshold=100.0, center_floor=70.0, sigma=1.0, min_area=6.0, max_area=1500.0,
+        epipolar_tol=2.0,
         height_min=-5.0, height_max=600.0, near=100.0, far=5000.0, max_spread=120.0,
         side_tol=3.0, side_rate=0.1,
     )
@@ -172,23 +185,49 @@ def _crops(frames, i, origins, cfg):
     return crops, origins
 
 
+class WindowBlobs(NamedTuple):
+    """Blob candidates of one search window (B = ``PipelineConfig.blobs_per_window``)."""
+
+    center: jax.Array  # (B, 2) float32 (x, y) center (7.3), window px
+    color: jax.Array  # (B,) int32 main color (7.2): 0 red, 1 green, 2 blue
+    valid: jax.Array  # (B,) bool, a blob of the allowed size that does not reach the border
+    root: jax.Array  # (B,) int32 flat index of the blob's root pixel in the window
+
+
+def window_blobs(crop, *, config, params) -> WindowBlobs:
+    """Detect the LED blobs of one search window and their sub-pixel centers.
+
+    crop: (S, S, 3) uint8 or float32 RGB window; config: PipelineConfig (static);
+    params: PipelineParams. Detection: v = max(R, G, B), I_th of (7.1) with theta_A
+    (``threshold``), the components of ``G(I_th) >= theta_A / 2`` (G: the Gaussian filter,
+    ``sigma``), the size filter and the border rule. Center of blob i (7.3):
+    ``sum_j w_j (x_j, y_j) / sum_j w_j`` over the blob's pixels, w_j = max(v_j - theta_C, 0)
+    on the unfiltered v (theta_C = ``center_floor``; the module docstring gives the reading).
+    Pixel (x, y) covers [x - 0.5, x + 0.5): centers are in OpenCV's pixel convention.
+    """
+    crop = jnp.asarray(crop).astype(jnp.float32)
+    v = jnp.max(crop, axis=-1)
+    ith = jnp.where(v >= params.threshold, v, 0.0)  # (7.1)
+    g = filters.gaussian_blur(ith, sigma=params.sigma, radius=config.blur_radius)
+    labels = components.connected_components(g >= 0.5 * params.threshold)
+    weights = jnp.maximum(v - params.center_floor, 0.0)
+    b = blobs.blob_stats(labels, weights, crop, max_blobs=config.blobs_per_window,
+                         min_area=params.min_area, max_area=params.max_area)
+    return WindowBlobs(center=b.center, color=blobs.main_color(b.color),
+                       valid=b.valid & ~b.touches, root=b.root)
+
+
 def _window_blobs(crops, origins, valid_windows, width, cfg, params):
     """Candidates of windows (N, S, S, 3) at origins (N, 2) of images ``width`` px wide; one
     vmapped pass (so one connected-components loop) for all windows of both cameras."""
     s = cfg.window
 
     def one(crop, origin):
-        crop = crop.astype(jnp.float32)
-        v = jnp.max(crop, axis=-1)
-        ith = jnp.where(v >= params.threshold, v, 0.0)  # (7.1)
-        g = filters.gaussian_blur(ith, sigma=params.sigma, radius=cfg.blur_radius)
-        labels = components.connected_components(g >= 0.5 * params.threshold)
-        b = blobs.blob_stats(labels, ith, crop, max_blobs=cfg.blobs_per_window,
-                               min_area=params.min_area, max_area=params.max_area)
+        b = window_blobs(crop, config=cfg, params=params)
         ry, rx = jnp.divmod(b.root, s)
         key = (origin[0] + ry) * width + origin[1] + rx
         xy = b.center + origin[::-1].astype(jnp.float32)
-        return xy, blobs.main_color(b.color), b.valid & ~b.touches, key
+        return xy, b.color, b.valid, key
 
     xy, color, valid, key = jax.vmap(one)(crops, origins)
     return xy, color, valid & valid_windows[:, None], key
