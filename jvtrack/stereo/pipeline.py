@@ -34,8 +34,11 @@ cv2.triangulatePoints, which tests/stereo/test_pipeline.py compares it with; an 
 per point would be a loop per pair). Post-processing as the text says: points too far from the
 table (height outside [height_min, height_max] in the table frame; without a table,
 depth outside [near, far] in the left camera) are removed, then points farther than
-``max_spread`` from the candidates' average (a coordinate-wise median, robust to the outliers
-it is meant to remove) are removed; fewer than one point of some color is a failed frame
+``max_spread`` from an anchor are removed: with a table, the candidates' average (a
+coordinate-wise median, robust to the outliers it is meant to remove); without one, the
+candidate nearest to the left camera, since the LEDs' mirror images in the table (same colors,
+same triangle, matched in both cameras) lie beyond the LEDs, and with one LED hidden they
+would outnumber the LEDs around a median; fewer than one point of some color is a failed frame
 (MISSING), more than one (AMBIGUOUS) too. Not in the text: collinear LEDs (DEGENERATE), and a
 triangle whose sides differ from the ones learned on earlier frames by more than ``side_tol``
 (GEOMETRY), so that a wrong match is reported as a failure, never as a tip.
@@ -306,8 +309,10 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
     height_ok = (pts[:, 2] >= params.height_min) & (pts[:, 2] <= params.height_max)
     depth_ok = (pts_l[:, 2] >= params.near) & (pts_l[:, 2] <= params.far)
     keep = live & jnp.where(geom.has_table, height_ok, depth_ok) & jnp.all(jnp.isfinite(pts), -1)
-    average = jnp.nanmedian(jnp.where(keep[:, None], pts, jnp.nan), axis=0)
-    keep = keep & (jnp.linalg.norm(pts - average, axis=-1) <= params.max_spread)
+    median = jnp.nanmedian(jnp.where(keep[:, None], pts, jnp.nan), axis=0)
+    nearest = pts[jnp.argmin(jnp.where(keep, pts_l[:, 2], jnp.inf))]
+    anchor = jnp.where(geom.has_table, median, nearest)
+    keep = keep & (jnp.linalg.norm(pts - anchor, axis=-1) <= params.max_spread)
     of_color = keep[None, :] & (color[None, :] == jnp.arange(3)[:, None])  # (3, M)
     count = jnp.sum(of_color, axis=1)
     pick = jnp.argmax(of_color, axis=1)

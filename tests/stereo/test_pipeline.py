@@ -129,3 +129,28 @@ def test_reflections_are_removed_by_the_table_height(renderer, scene, still):
     assert bool(p.ok)
     truth = simulate.truth(shiny, rot[:1], tips[:1])
     assert np.linalg.norm(np.asarray(p.tip) - truth.tip[0]) < 1.0
+
+
+@pytest.mark.parametrize("hidden_led", [None, 0, 1])
+def test_mirror_images_are_no_tip_without_a_table(scene, hidden_led):
+    """Without a table (no height check), a glossy table's mirror images of the LEDs (same
+    colors, same triangle, matched in both cameras) with one LED hidden in one camera used to
+    outnumber the LEDs around the median anchor and give an ok tip 258 mm off. The anchor is
+    the candidate nearest to the left camera: the pair is tracked when all LEDs are seen and
+    fails when one is hidden."""
+    rot = simulate.holder_rotation(np.radians(15.0), 0.3, 0.2)
+    tip = np.array([250.0, -150.0, 40.0])
+    glossy = simulate.Scene(scene.rig, scene.poses, scene.holder,
+                            render=simulate.RenderConfig(reflectance=0.6, reflection_sigma=1.0))
+    hidden = np.zeros((2, 3), bool)
+    if hidden_led is not None:
+        hidden[hidden_led, hidden_led] = True
+    left, right = simulate.Renderer(glossy, seed=4).pair(rot, tip, hidden)
+    no_table = pipeline.make_geometry(scene.rig, tip_offset=90.0)
+    _, p = pipeline.step_jit(pipeline.init_state(), left, right, no_table,
+                             config=pipeline.PipelineConfig(), params=pipeline.default_params())
+    if hidden_led is None:
+        r, t = scene.poses[0]
+        assert bool(p.ok) and np.linalg.norm(np.asarray(p.tip) - (r @ tip + t)) < 1.0
+    else:
+        assert not bool(p.ok) and int(p.reason) == reasons.MISSING
