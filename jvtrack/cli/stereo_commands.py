@@ -11,11 +11,16 @@ Contracts (relied on by users and tests):
   writes DIR/tracked.csv, equal to trajectory.csv (``stereo_demo.track_command``).
 - ``stereo register --calib stereo.json --left L.png --right R.png --out table.json``.
 - ``stereo track --calib stereo.json [--table table.json] --left L --right R --out traj.csv
-  [--serve HOST:PORT] [--token T] [--smooth none|mean|kalman] [--tip-offset D | --pivot
-  pivot.json] [--fps F]``: L, R are videos, image folders or camera indices; traj.csv columns
-  ``jvtrack.server.schema.COLUMNS`` then ``t`` (seconds since the first pair) and, when
-  smoothing, ``smooth_x, smooth_y, smooth_z``.
-- ``stereo serve --replay traj.csv [--host H] [--port P] [--token T] [--once]``.
+  [--serve HOST:PORT] [--token T] [--igtl [HOST:]PORT] [--smooth none|mean|kalman]
+  [--tip-offset D | --pivot pivot.json] [--fps F]``: L, R are videos, image folders or
+  camera indices; traj.csv columns ``jvtrack.server.schema.COLUMNS`` then ``t`` (seconds
+  since the first pair) and, when smoothing, ``smooth_x, smooth_y, smooth_z``.
+- ``stereo serve --replay traj.csv [--host H] [--port P] [--token T] [--once] [--igtl
+  [HOST:]PORT]``.
+- ``--igtl [HOST:]PORT`` (bare: 127.0.0.1:18944; a bare port binds loopback) also serves each
+  pose over OpenIGTLink (``jvtrack.server.igtl_server``): TRANSFORM ``ScalpelTipToTable``
+  (``ScalpelTipToCamera`` when ``stereo track`` has no ``--table``), POINT ``ScalpelLeds``,
+  STRING ``ScalpelStatus``.
 """
 from __future__ import annotations
 
@@ -72,6 +77,7 @@ def register(subparsers) -> None:
     t.add_argument("--out", required=True, help="traj.csv to write")
     t.add_argument("--serve", metavar="HOST:PORT", help="stream poses at ws://HOST:PORT/ws")
     t.add_argument("--token", help="token clients must present (required off loopback)")
+    _igtl_option(t)
     t.add_argument("--smooth", choices=("none", "mean", "kalman"), default="none",
                    help="smoothed tip in smooth_* columns and in the stream (default none)")
     tip = t.add_mutually_exclusive_group()
@@ -90,7 +96,16 @@ def register(subparsers) -> None:
     s.add_argument("--port", type=int, default=8765, help="port (8765)")
     s.add_argument("--token", help="token clients must present (required off loopback)")
     s.add_argument("--once", action="store_true", help="one pass instead of looping")
+    _igtl_option(s)
     s.set_defaults(func=run_serve)
+
+
+def _igtl_option(parser):
+    parser.add_argument("--igtl", metavar="[HOST:]PORT", nargs="?", const="18944",
+                        help="also serve each pose over OpenIGTLink (3D Slicer's OpenIGTLinkIF, "
+                             "PLUS): TRANSFORM ScalpelTipTo<Table|Camera>, POINT "
+                             "ScalpelLeds, STRING ScalpelStatus; bare --igtl: 127.0.0.1:18944; "
+                             "a bare port binds loopback (OpenIGTLink has no authentication)")
 
 
 def _bar(desc):
@@ -155,6 +170,32 @@ def _host_port(text):
     return host, int(port)
 
 
+def _igtl_address(text):
+    """(host, port) of an --igtl value ``[HOST:]PORT`` (loopback without a host)."""
+    host, sep, port = text.rpartition(":")
+    if not port.isdigit() or (sep and not host) or int(port) > 65535:
+        raise ValueError(f"--igtl expects [HOST:]PORT, got {text!r}")
+    return (host.strip("[]") if sep else "127.0.0.1"), int(port)
+
+
+def _open_igtl(text, reference):
+    """The IGTLServer of an --igtl value, or None; says where it listens on stderr."""
+    if text is None:
+        return None
+    try:
+        from jvtrack.server.igtl_server import IGTLServer
+    except ModuleNotFoundError as e:
+        raise ValueError(f"--igtl needs {e.name}: pip install 'jvtrack[igtl]'") from None
+    from jvtrack.server.pose_server import is_loopback
+
+    host, port = _igtl_address(text)
+    server = IGTLServer(host, port, reference=reference)
+    note = "" if is_loopback(host) else " (not loopback: OpenIGTLink has no authentication)"
+    print(f"OpenIGTLink at {server.address}{note}: ScalpelTipTo{reference}, ScalpelLeds, "
+          "ScalpelStatus", file=sys.stderr)
+    return server
+
+
 def _check_token(host, token, option):
     """The server's rule in the command line's words: off loopback clients must present
     ``--token``, and a given token is not empty (``option`` named ``host``)."""
@@ -181,23 +222,33 @@ def run_track(args) -> int:
     tip_holder = None if args.pivot is None else pivot.load(args.pivot)
     geom = pipeline.make_geometry(stereo_rig, T_table_left=m, tip_offset=args.tip_offset,
                                   tip_holder=tip_holder)
+    if args.igtl is not None:
+        _igtl_address(args.igtl)
     source = sources.StereoSource(args.left, args.right, image_size=stereo_rig.image_size)
-    server = None
+    server = igtl = None
     try:
         if args.serve:
             from jvtrack.server import PoseServer
 
             server = PoseServer(host=host, port=port, token=args.token)
             print(f"streaming at {server.url}", file=sys.stderr)
+        igtl = _open_igtl(args.igtl, "Table" if m is not None else "Camera")
+        sinks = [s for s in (server, igtl) if s is not None]
         bar = progress.bar(iter(source), total=source.length, desc="tracking", unit="pair",
                            first_compiles=True)
-        publish = None if server is None else (
-            lambda pair: server.publish(schema.pair_message(pair)))
-        pairs = track.run(bar, geom, smooth=args.smooth, fps=args.fps, on_pair=publish)
+
+        def publish(pair):
+            message = schema.pair_message(pair)
+            for sink in sinks:
+                sink.publish(message)
+
+        pairs = track.run(bar, geom, smooth=args.smooth, fps=args.fps,
+                          on_pair=publish if sinks else None)
     finally:
         source.close()
-        if server is not None:
-            server.close()
+        for sink in (server, igtl):
+            if sink is not None:
+                sink.close()
     if not pairs:
         raise ValueError("no stereo pairs were read")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -211,6 +262,11 @@ def run_serve(args) -> int:
     from jvtrack.server import serve_replay
 
     _check_token(args.host, args.token, "--host")
-    serve_replay(args.replay, host=args.host, port=args.port, token=args.token,
-                 loop=not args.once)
+    igtl = _open_igtl(args.igtl, "Table")
+    try:
+        serve_replay(args.replay, host=args.host, port=args.port, token=args.token,
+                     loop=not args.once, igtl=igtl)
+    finally:
+        if igtl is not None:
+            igtl.close()
     return 0

@@ -33,7 +33,7 @@ def replay_schedule(poses: list[dict], *, path="trajectory") -> tuple[list[float
 
 def serve_replay(
     csv_path, *, host="127.0.0.1", port=8765, token=None, loop=True, scene=None, ssl=None,
-    stop=None, on_ready=None,
+    stop=None, on_ready=None, igtl=None,
 ):
     """Serve the viewer and stream a traj.csv's poses at their recorded rate; blocks.
 
@@ -41,8 +41,9 @@ def serve_replay(
     ``frame / DEFAULT_RATE_HZ`` without one). host, port, token, scene, ssl: as ``PoseServer``.
     loop: start over after the last pose (forever) or return after one pass. stop: a
     threading.Event that ends the replay when set. on_ready: called with the running PoseServer
-    before the first pose (otherwise one line with the viewer's address goes to stderr). Raises
-    FileNotFoundError / ValueError for a missing or malformed file and the server's
+    before the first pose (otherwise one line with the viewer's address goes to stderr). igtl:
+    a running ``igtl_server.IGTLServer`` that is sent every pose too (the caller closes it).
+    Raises FileNotFoundError / ValueError for a missing or malformed file and the server's
     ValueError (busy port, token).
     """
     poses = schema.read_trajectory(csv_path)
@@ -63,5 +64,7 @@ def serve_replay(
                 if stop.wait(max(0.0, start + offset - time.monotonic())):
                     return
                 server.publish(pose)
+                if igtl is not None:
+                    igtl.publish(pose)
             if not loop or stop.wait(pause):
                 return

@@ -172,3 +172,20 @@ def test_off_loopback_without_token_names_the_flags(capsys, tmp_path):
     msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
                           "--token", ""])
     assert "--token must not be empty" in msg
+
+
+def test_igtl_option(capsys, tmp_path):
+    """--igtl [HOST:]PORT: a bad value is named; a replay served once over OpenIGTLink too
+    (tests/server/test_igtl_server.py checks what a client receives)."""
+    for bad in ("host:", "12x", ":18944", "70000"):
+        msg = _error(capsys, ["stereo", "serve", "--replay", str(tmp_path / "none.csv"),
+                              "--igtl", bad])
+        assert "--igtl expects [HOST:]PORT" in msg, msg
+    path = tmp_path / "traj.csv"
+    row = {c: float("nan") for c in schema.COLUMNS}
+    row.update(frame=0, ok=False, reason="missing", t=0.0)
+    schema.write_trajectory(path, [row])
+    assert main(argv=["stereo", "serve", "--replay", str(path), "--port", "0", "--once",
+                      "--igtl", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "OpenIGTLink at 127.0.0.1:" in err and "ScalpelTipToTable" in err
