@@ -1,6 +1,8 @@
-"""Tables 7.1 and 7.2 (dissertation 7.4.3) reproduced in simulation, beside the paper's.
+"""Tables 7.1 and 7.2 (dissertation 7.4.3) reproduced in simulation, beside the paper's; and
+the tip and LED errors per scene beside OpenCV's plain pipeline.
 
     python benchmarks/stereo_precision.py [--spacing 15] [--stops 14]
+    python benchmarks/stereo_precision.py --scenes [--pairs 60]
 
 Nine straight tracks over the table (a 3 x 3 grid of centers, 100 mm apart), two tilts of the
 holder (40 and 10 degrees from vertical), 14 stops 15 mm apart on each track (the text's 20 cm
@@ -9,8 +11,18 @@ interval cannot fit 14 stops on the table), one stereo pair per stop rendered by
 the mean absolute and the standard deviation of the distances to the line fitted to each
 light's points, each cell "simulation (paper)", then the same for the true error that only a
 simulation knows.
+
+``--scenes``: the tracing path (every 240 / ``--pairs``-th pair of the demo's, no hidden LEDs)
+in scenes that vary one thing from the default: the rig 50 % farther from the table, the
+holder tilted 25 degrees more, twice the lens blur, three times the sensor noise. Each scene
+registers its own rig to the table (its registration pair) and tracks with the true D; printed
+per scene: the tip and LED RMS errors (tracked pairs), the fraction tracked and the wrong tips
+reported ok (off by more than the demo's WRONG_TIP_MM), for jvtrack and for the plain numpy +
+cv2 pipeline of issue 32 (benchmarks/stereo_vs_opencv.py's OpenCVTracker on the whole frame,
+centers weighted by the value above the threshold: center floor = threshold), in one run.
 """
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -18,10 +30,89 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from jvtrack.cli.stereo_demo import WRONG_TIP_MM
 from jvtrack.stereo import pipeline, precision, simulate, table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
+import stereo_vs_opencv  # noqa: E402
+
+
+def farther(scene, factor):
+    """The scene with both cameras moved back along the left camera's optical axis, so that
+    the table is ``factor`` times as far (the stereo calibration unchanged)."""
+    (r_l, t_l), _ = scene.poses
+    t_l = t_l + np.array([0.0, 0.0, (factor - 1.0) * t_l[2]])
+    right = (scene.rig.R @ r_l, scene.rig.R @ t_l + scene.rig.T)
+    return dataclasses.replace(scene, poses=((r_l, t_l), right))
+
+
+def scenes():
+    """{name: (scene, extra holder tilt in degrees)}."""
+    base = simulate.default_scene()
+    render = base.render
+    return {
+        "default": (base, 0.0),
+        "far (x1.5)": (farther(base, 1.5), 0.0),
+        "tilted (+25 deg)": (base, 25.0),
+        "blurred (psf x2)": (dataclasses.replace(
+            base, render=dataclasses.replace(render, psf_sigma=2 * render.psf_sigma)), 0.0),
+        "noisy (x3)": (dataclasses.replace(base, render=dataclasses.replace(
+            render, read_noise=3 * render.read_noise, shot_noise=9 * render.shot_noise)), 0.0),
+    }
+
+
+def tilted_path(pairs, extra_tilt_deg):
+    """Every (240 // pairs)-th pose of the 240-pair tracing path, the holder tilted
+    ``extra_tilt_deg`` more."""
+    rot, tips, _ = simulate.tracing_path(n=240, extra_tilt_deg=extra_tilt_deg)
+    idx = np.arange(0, 240, max(240 // pairs, 1))[:pairs]
+    return rot[idx], tips[idx]
+
+
+def _errors(ok, tip, leds, truth):
+    tip_err = np.linalg.norm(tip - truth.tip, axis=-1)
+    led_err = np.linalg.norm(leds - truth.leds, axis=-1)
+    rms = (lambda e: float(np.sqrt(np.mean(e**2))) if e.size else float("nan"))
+    return {"tip_rmse_mm": rms(tip_err[ok]), "led_rmse_mm": rms(led_err[ok].ravel()),
+            "tracked": float(np.mean(ok)), "wrong_tip_ok": int(np.sum(ok & (tip_err >
+                                                                            WRONG_TIP_MM)))}
+
+
+def run_scenes(pairs, seed):
+    """Track every scene with jvtrack and OpenCV's plain pipeline; returns {scene: {..}}."""
+    out = {}
+    for name, (scene, extra_tilt) in tqdm(scenes().items(), desc="scenes", file=sys.stderr):
+        renderer = simulate.Renderer(scene, seed=seed)
+        reg = table.register(scene.rig, *renderer.registration_pair(), layout=scene.layout)
+        rot, tips = tilted_path(pairs, extra_tilt)
+        truth = simulate.truth(scene, rot, tips)
+        lefts, rights = renderer.sequence(rot, tips)
+        d = scene.holder.tip_offset
+        geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left, tip_offset=d)
+        pose = pipeline.track_sequence(lefts, rights, geom)
+        plain = stereo_vs_opencv.OpenCVTracker(scene.rig, reg.T_table_left, d, windows=False,
+                                               center_floor=stereo_vs_opencv.THRESH)
+        res = [plain(lefts[i], rights[i]) for i in range(len(tips))]
+        ok = np.array([r is not None for r in res])
+        nan3 = np.full(3, np.nan)
+        cv_tip = np.array([nan3 if r is None else r[1] for r in res])
+        cv_leds = np.array([np.full((3, 3), np.nan) if r is None else r[0] for r in res])
+        out[name] = {"jvtrack": _errors(pose.ok, pose.tip, pose.leds, truth),
+                     "opencv_plain": _errors(ok, cv_tip, cv_leds, truth)}
+    return out
+
+
+def print_scenes(results, pairs):
+    print(f"{pairs} pairs per scene (tracing path, true D, registered rig); errors over "
+          "tracked pairs, mm")
+    print(f"{'scene':<18} {'tip jvtrack':>11} {'tip plain':>10} {'LED jvtrack':>11} "
+          f"{'LED plain':>10} {'tracked':>15} {'wrong ok':>9}")
+    for name, r in results.items():
+        j, c = r["jvtrack"], r["opencv_plain"]
+        print(f"{name:<18} {j['tip_rmse_mm']:11.3f} {c['tip_rmse_mm']:10.3f} "
+              f"{j['led_rmse_mm']:11.3f} {c['led_rmse_mm']:10.3f} "
+              f"{j['tracked']:7.3f}/{c['tracked']:.3f} {j['wrong_tip_ok']:4d}/{c['wrong_tip_ok']}")
 
 
 def main():
@@ -30,9 +121,19 @@ def main():
     ap.add_argument("--stops", type=int, default=14)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", metavar="FILE", help="also write the overall numbers and the run")
+    ap.add_argument("--scenes", action="store_true",
+                    help="the errors per scene beside OpenCV's plain pipeline instead")
+    ap.add_argument("--pairs", type=int, default=60, help="pairs per scene (--scenes)")
     args = ap.parse_args()
     run = run_record.start()
     t0 = time.perf_counter()
+    if args.scenes:
+        results = run_scenes(args.pairs, args.seed)
+        print_scenes(results, args.pairs)
+        print(f"({time.perf_counter() - t0:.0f} s)")
+        if args.json:
+            run_record.write(args.json, run, {"pairs": args.pairs, "scenes": results})
+        return
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=args.seed)
     reg = table.register(scene.rig, *renderer.registration_pair(), layout=scene.layout)

@@ -6,13 +6,14 @@ Frames: the simulator's tracing path at 1280 x 720 (with its three hidden-LED ev
 memory. jvtrack: ``pipeline.track_sequence`` (search windows, whole-frame acquisition only to
 acquire or re-acquire). OpenCV, written here, the same steps: max(R, G, B), cv2.threshold
 (TOZERO, 7.1), cv2.GaussianBlur, cv2.connectedComponentsWithStats, the size filter, cv2.moments
-of the thresholded image per blob (7.3), the mean color (cv2.mean with the blob's mask) and
-(7.2), cv2.undistortPoints + epipolar distances, cv2.triangulatePoints, the same post-
-processing and tip; run twice: on the whole frame every pair, and with the same 48 px search
-windows and whole-frame fallback as jvtrack. Pairs per second are the median of ``--repeats``
-timed runs in this one process; OpenCV is limited to one thread (cv2.setNumThreads(1)) and
-jvtrack runs as XLA schedules it. Then end to end: two MJPG video files decoded and tracked
-(``jvtrack.stereo.sources`` + ``track.StreamTracker``), beside decoding alone.
+per blob of max(v - theta_C, 0) on the unfiltered v (7.3, jvtrack's weights), the mean color
+(cv2.mean with the blob's mask) and (7.2), cv2.undistortPoints + epipolar distances,
+cv2.triangulatePoints, the same post-processing and tip; run twice: on the whole frame every
+pair, and with the same 48 px search windows and whole-frame fallback as jvtrack. Pairs per
+second are the median of ``--repeats`` timed runs in this one process; OpenCV is limited to one
+thread (cv2.setNumThreads(1)) and jvtrack runs as XLA schedules it. Then end to end: two MJPG
+video files decoded and tracked (``jvtrack.stereo.sources`` + ``track.StreamTracker``), beside
+decoding alone.
 """
 import argparse
 import statistics
@@ -30,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
 
 THRESH, MIN_AREA, MAX_AREA, EPI_TOL, WINDOW = 100.0, 6, 1500, 2.0, 48
+CENTER_FLOOR = 70.0  # jvtrack's theta_C (pipeline.default_params); THRESH: the plain pipeline's
 HEIGHT = (-5.0, 600.0)
 SPREAD = 120.0
 
@@ -37,7 +39,8 @@ SPREAD = 120.0
 class OpenCVTracker:
     """The pipeline of jvtrack.stereo.pipeline with OpenCV calls (numpy glue)."""
 
-    def __init__(self, stereo_rig, T_table_left, tip_offset, *, windows):
+    def __init__(self, stereo_rig, T_table_left, tip_offset, *, windows,
+                 center_floor=CENTER_FLOOR):
         self.k = [np.array([[i[0], 0, i[2]], [0, i[1], i[3]], [0, 0, 1.0]])
                   for i in stereo_rig.intrinsics]
         self.d = [np.asarray(i[4:]) for i in stereo_rig.intrinsics]
@@ -49,6 +52,7 @@ class OpenCVTracker:
         self.m = T_table_left
         self.tip_offset = tip_offset
         self.windows = windows
+        self.center_floor = center_floor  # THRESH: the plain pipeline's value above threshold
         self.uv = None
 
     def _blobs(self, img, origin):
@@ -67,7 +71,8 @@ class OpenCVTracker:
                                                          or y + bh == h):
                 continue
             sub = labels[y:y + bh, x:x + bw] == k
-            mom = cv2.moments(np.where(sub, ith[y:y + bh, x:x + bw], 0).astype(np.float32))
+            above = np.maximum(v[y:y + bh, x:x + bw].astype(np.float32) - self.center_floor, 0)
+            mom = cv2.moments(np.where(sub, above, 0).astype(np.float32))
             if mom["m00"] <= 0:
                 continue
             mean = cv2.mean(img[y:y + bh, x:x + bw], sub.astype(np.uint8))[:3]

@@ -154,9 +154,10 @@ def arm_height(x, y, *, arm: Arm = DEFAULT_ARM):
     return np.sqrt(arm.radius**2 - d**2) * on
 
 
-def tracing_path(*, n=300, fps=30.0):
+def tracing_path(*, n=300, fps=30.0, extra_tilt_deg=0.0):
     """The tip tracing an oval cut line on the arm (10 s at 30 fps by default), with a tilt
-    that varies between 10 and 30 degrees and a slowly turning holder.
+    that varies between 10 and 30 degrees (plus ``extra_tilt_deg``) and a slowly turning
+    holder.
 
     Returns (rotation (n, 3, 3), tip (n, 3), t (n,) s)."""
     t = np.arange(n) / fps
@@ -164,7 +165,7 @@ def tracing_path(*, n=300, fps=30.0):
     x = 250.0 + 70.0 * np.cos(phase)
     y = -150.0 + 28.0 * np.sin(phase)
     tip = np.stack([x, y, arm_height(x, y)], axis=-1)
-    tilt = np.radians(20.0 + 10.0 * np.sin(2 * np.pi * t / 4.0))
+    tilt = np.radians(20.0 + extra_tilt_deg + 10.0 * np.sin(2 * np.pi * t / 4.0))
     azimuth = np.radians(-90.0) + 0.4 * np.sin(phase)
     spin = np.radians(10.0) * np.sin(2 * np.pi * t / 6.0)
     return holder_rotation(tilt, azimuth, spin), tip, t
