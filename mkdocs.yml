@@ -60,6 +60,7 @@ nav:
       - The concept tracker: concept-tracker.md
       - Robustness protocols: robustness.md
       - Stereo tracking and the AR viewer: stereo.md
+      - "OpenIGTLink: the scalpel in 3D Slicer": openigtlink.md
       - Design notes: design.md
       - Layout: layout.md
   - Dissertation map: dissertation-map.md
