@@ -12,9 +12,12 @@ Contracts (relied on by users and tests):
 - ``stereo register --calib stereo.json --left L.png --right R.png --out table.json``.
 - ``stereo track --calib stereo.json [--table table.json] --left L --right R --out traj.csv
   [--serve HOST:PORT] [--token T] [--igtl [HOST:]PORT] [--smooth none|mean|kalman]
-  [--tip-offset D | --pivot pivot.json] [--fps F]``: L, R are videos, image folders or
-  camera indices; traj.csv columns ``jvtrack.server.schema.COLUMNS`` then ``t`` (seconds
-  since the first pair) and, when smoothing, ``smooth_x, smooth_y, smooth_z``.
+  [--tip-offset D | --pivot pivot.json] [--fps F]``: L, R are two videos, two image folders
+  or two camera indices (``jvtrack.stereo.sources``: decoded or grabbed in background
+  threads; a pair one camera dropped is left out, its frame number skipped); traj.csv
+  columns ``jvtrack.server.schema.COLUMNS`` then ``t`` (seconds since the first pair),
+  when smoothing ``smooth_x, smooth_y, smooth_z``, and ``capture_time`` (the cameras' grab,
+  Unix time; empty for files).
 - ``stereo serve --replay traj.csv [--host H] [--port P] [--token T] [--once] [--igtl
   [HOST:]PORT]``.
 - ``--igtl [HOST:]PORT`` (bare: 127.0.0.1:18944; a bare port binds loopback) also serves each
@@ -255,6 +258,11 @@ def run_track(args) -> int:
     schema.write_trajectory(out, (schema.pair_row(pair) for pair in pairs))
     ok = sum(pair.ok for pair in pairs)
     print(f"tracked {ok} of {len(pairs)} pairs; wrote {out}")
+    if source.dropped_pairs:
+        print(f"dropped {source.dropped_pairs} camera pairs (a failed grab or retrieve: left "
+              f"{source.dropped['left']}, right {source.dropped['right']})")
+    if source.ended:
+        print(f"the input stopped early: {source.ended}", file=sys.stderr)
     return 0
 
 

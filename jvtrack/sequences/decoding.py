@@ -1,13 +1,15 @@
 """Frames of a sequence decoded ahead of use: image files in a thread pool, a video in one
-background thread (cv2 releases the GIL while it decodes), into 64-byte aligned arrays that
-``jax.device_put`` reads in place."""
+background thread (cv2 releases the GIL while it decodes; :func:`in_background`, also the
+stereo cameras' capture thread), into 64-byte aligned arrays that ``jax.device_put`` reads in
+place."""
 from __future__ import annotations
 
 import collections
 import concurrent.futures
 import queue
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -44,45 +46,80 @@ def _iter_images(paths, threads: int, prefetch: int) -> Iterator[np.ndarray]:
                 future.cancel()
 
 
-def _iter_video(path: str, prefetch: int) -> Iterator[np.ndarray]:
-    frames: queue.Queue = queue.Queue(maxsize=prefetch)
+def in_background(produce: Callable[[], Iterator], prefetch: int) -> Iterator:
+    """The items of ``produce()`` (a generator function), produced in a background thread.
+
+    The thread runs up to ``prefetch`` items ahead of the consumer (cv2's decoding and a
+    camera's ``grab()`` release the GIL, so they overlap the consumer's work); an exception in
+    ``produce`` is raised in the consumer as it is. Closing the returned generator (or
+    leaving it unfinished and dropped) stops the thread.
+    """
+    if prefetch < 1:
+        raise ValueError(f"prefetch must be >= 1; got {prefetch}")
+    return _background(produce, prefetch)
+
+
+def _background(produce, prefetch):
+    items: queue.Queue = queue.Queue(maxsize=prefetch)
     stop = threading.Event()
     done = object()
 
     def put(item) -> bool:
         while not stop.is_set():
             try:
-                frames.put(item, timeout=0.1)
+                items.put(item, timeout=0.1)
                 return True
             except queue.Full:
                 continue
         return False
 
+    def work():
+        produced = produce()
+        try:
+            for item in produced:
+                if not put(item):
+                    return
+        except Exception as exc:  # handed to the consumer, which raises it
+            put(_Failure(exc))
+            return
+        finally:
+            produced.close()  # its own cleanup (a capture released) runs in this thread
+        put(done)
+
+    worker = threading.Thread(target=work, daemon=True)
+    worker.start()
+    try:
+        while (item := items.get()) is not done:
+            if isinstance(item, _Failure):
+                raise item.exc
+            yield item
+    finally:
+        stop.set()
+        worker.join()
+
+
+class _Failure(NamedTuple):
+    exc: Exception
+
+
+def _iter_video(path: str, prefetch: int) -> Iterator[np.ndarray]:
     def decode():
         cap = cv2.VideoCapture(path)
         try:
             while True:
                 ok, bgr = cap.read()
                 if not ok:
-                    put(done)
                     return
-                if not put(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)):
-                    return
-        except Exception as exc:  # handed to the consumer, which raises it
-            put(exc)
+                yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         finally:
             cap.release()
 
-    worker = threading.Thread(target=decode, daemon=True)
-    worker.start()
     try:
-        while (item := frames.get()) is not done:
-            if isinstance(item, Exception):
-                raise SequenceError(f"{path}: cannot decode video: {item}")
-            yield item
-    finally:
-        stop.set()
-        worker.join()
+        yield from in_background(decode, prefetch)
+    except SequenceError:
+        raise
+    except Exception as exc:
+        raise SequenceError(f"{path}: cannot decode video: {exc}") from exc
 
 
 def iter_frames(seq: Sequence, *, threads: int = 4, prefetch: int = 32) -> Iterator[np.ndarray]:

@@ -6,7 +6,9 @@ messages).
 traj.csv has a header and one row per pair, columns ``COLUMNS``: ``frame, ok, reason, tip_x,
 tip_y, tip_z, dir_x, dir_y, dir_z, red_x, ..., blue_z`` (``ok`` 1 or 0, ``reason`` a name of
 ``jvtrack.stereo.reasons``, coordinates empty when not ok), then optionally ``t`` (seconds since
-the first pair) and ``smooth_x, smooth_y, smooth_z`` (the smoothed tip, when smoothing was on).
+the first pair), ``smooth_x, smooth_y, smooth_z`` (the smoothed tip, when smoothing was on)
+and ``capture_time`` (``jvtrack.stereo.sources``: the Unix time, s, at which two cameras
+grabbed the pair; empty for recorded input, whose capture time is not known).
 Coordinates are in the table frame (with a registration) or the left camera's frame, in the
 calibration's length unit (mm in the simulation).
 
@@ -54,6 +56,7 @@ COLUMNS = (
 )
 TIME_COLUMN = "t"
 SMOOTH_COLUMNS = ("smooth_x", "smooth_y", "smooth_z")
+CAPTURE_COLUMN = "capture_time"  # Unix time the cameras grabbed the pair, s; empty: unknown
 DEFAULT_RATE_HZ = 30.0  # replay rate of a traj.csv without a t column
 POSE_FIELDS = ("frame", "t", "ok", "reason", "tip", "direction", "leds")
 
@@ -114,7 +117,8 @@ def pair_message(pair) -> dict:
 def pair_row(pair) -> dict:
     """The traj.csv row (``write_trajectory``) of one tracked pair
     (``jvtrack.stereo.track.TrackedPair``: leds (3, 3) red, green, blue; smoothed (3,) or None,
-    which leaves out the smooth_* columns). Keys: ``COLUMNS``, ``t`` and ``SMOOTH_COLUMNS``."""
+    which leaves out the smooth_* columns; capture_time, NaN when unknown). Keys: ``COLUMNS``,
+    ``t``, ``SMOOTH_COLUMNS`` and ``CAPTURE_COLUMN``."""
     row = {"frame": int(pair.frame), "ok": bool(pair.ok), "reason": reasons.name(pair.reason),
            TIME_COLUMN: float(pair.t)}
     for name, vec in (("tip", pair.tip), ("dir", pair.direction)):
@@ -123,6 +127,7 @@ def pair_row(pair) -> dict:
         row.update({f"{color}_{a}": float(v) for a, v in zip("xyz", pair.leds[k])})
     if pair.smoothed is not None:
         row.update({c: float(v) for c, v in zip(SMOOTH_COLUMNS, pair.smoothed)})
+    row[CAPTURE_COLUMN] = float(pair.capture_time)
     return row
 
 
@@ -131,13 +136,14 @@ def _cell(v) -> str:
 
 
 def write_trajectory(path, rows) -> None:
-    """Write traj.csv from an iterable of row dicts keyed by ``COLUMNS`` (plus optional ``t``
-    and ``smooth_*``; the header holds the optional columns present in the first row).
+    """Write traj.csv from an iterable of row dicts keyed by ``COLUMNS`` (plus optional ``t``,
+    ``smooth_*`` and ``capture_time``; the header holds the optional columns present in the
+    first row, in that order).
     Coordinates are floats (NaN written empty), ``ok`` bool, ``reason`` a name."""
     rows = iter(rows)
     first = next(rows, None)
     extra = () if first is None else tuple(
-        c for c in (TIME_COLUMN,) + SMOOTH_COLUMNS if c in first
+        c for c in (TIME_COLUMN,) + SMOOTH_COLUMNS + (CAPTURE_COLUMN,) if c in first
     )
     with open(path, "w", newline="") as f:
         w = csv.writer(f)

@@ -8,6 +8,7 @@ and the online smoothing (``smoothing.mean_update`` / ``kalman_update``); each p
 
 from __future__ import annotations
 
+import math
 import time
 from typing import NamedTuple
 
@@ -34,6 +35,7 @@ class TrackedPair(NamedTuple):
     direction: np.ndarray  # (3,) float32 unit normal T / |T| of (7.5)
     leds: np.ndarray  # (3, 3) float32 red, green, blue LED positions
     smoothed: np.ndarray | None  # (3,) float32 smoothed tip, or None without smoothing
+    capture_time: float = math.nan  # Unix time the cameras grabbed the pair, s (NaN: unknown)
 
 
 class StreamTracker:
@@ -54,7 +56,11 @@ class StreamTracker:
         self.sstate = smoothing.kalman_init() if smooth == "kalman" else smoothing.mean_init()
         self.frame = 0
 
-    def __call__(self, left, right, t):
+    def __call__(self, left, right, t, *, frame=None, capture_time=math.nan):
+        """Track one pair; ``frame``: its index (default: one more than the last pair's),
+        ``capture_time``: when it was grabbed (``sources.StereoPair``)."""
+        if frame is not None:
+            self.frame = int(frame)
         self.state, pose = pipeline.step_jit(
             self.state, jax.device_put(left), jax.device_put(right), self.geom,
             config=self.config, params=self.params,
@@ -69,23 +75,27 @@ class StreamTracker:
                                                self.kparams)
             smoothed = np.asarray(sm)
         pair = TrackedPair(self.frame, float(t), bool(pose.ok), int(pose.reason), pose.tip,
-                           pose.direction, pose.leds, smoothed)
+                           pose.direction, pose.leds, smoothed, float(capture_time))
         self.frame += 1
         return pair
 
 
 def run(pairs, geom, *, smooth="none", on_pair=None, progress=None, fps=None):
-    """Track an iterable of (left, right) pairs; returns their ``TrackedPair`` list.
+    """Track an iterable of pairs, (left, right) or ``sources.StereoPair`` (its index and
+    capture time kept); returns their ``TrackedPair`` list.
 
     ``on_pair(pair)`` is called per pair as soon as its pose is computed (e.g. to publish it);
     t is the wall-clock time since the first pair, or ``frame / fps`` when ``fps`` is given
-    (recorded input). progress: wraps the iterable (a progress bar), or None.
+    (recorded input; frame: the pair's index in its input). progress: wraps the iterable (a
+    progress bar), or None.
     """
     tracker = StreamTracker(geom, smooth=smooth, fps=fps or 30.0)
     out, start = [], time.perf_counter()
-    for i, (left, right) in enumerate(pairs if progress is None else progress(pairs)):
-        t = i / fps if fps else time.perf_counter() - start
-        pair = tracker(left, right, t)
+    for i, item in enumerate(pairs if progress is None else progress(pairs)):
+        recorded = hasattr(item, "capture_time")  # a StereoPair (a tuple has .index too)
+        frame, capture_time = (item.index, item.capture_time) if recorded else (i, math.nan)
+        t = frame / fps if fps else time.perf_counter() - start
+        pair = tracker(item[0], item[1], t, frame=frame, capture_time=capture_time)
         out.append(pair)
         if on_pair is not None:
             on_pair(pair)

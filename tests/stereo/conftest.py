@@ -47,3 +47,37 @@ def tracked(scene, renderer, geom):
     lefts, rights = renderer.sequence(rot, tip, hidden)
     pose = pipeline.track_sequence(lefts, rights, geom)
     return truth, pose, lefts, rights
+
+
+class FakeCamera:
+    """A ``cv2.VideoCapture`` stand-in for camera inputs: ``grab()`` / ``retrieve()`` over
+    given BGR frames, failing at the given grab numbers (from 0); ``calls`` logs the calls of
+    every camera sharing the list ``log``."""
+
+    def __init__(self, frames, *, fail_grab=(), fail_retrieve=(), log=None, name=""):
+        self.frames, self.fail_grab, self.fail_retrieve = list(frames), set(fail_grab), \
+            set(fail_retrieve)
+        self.log = [] if log is None else log
+        self.name, self.grabs, self.released = name, 0, False
+
+    def grab(self):
+        k = self.grabs
+        self.grabs += 1
+        self.log.append(("grab", self.name, k))
+        return k < len(self.frames) and k not in self.fail_grab
+
+    def retrieve(self):
+        k = self.grabs - 1
+        self.log.append(("retrieve", self.name, k))
+        if k in self.fail_retrieve:
+            return False, None
+        return True, self.frames[k].copy()
+
+    def release(self):
+        self.released = True
+
+
+@pytest.fixture(scope="session")
+def fake_camera():
+    """The FakeCamera class."""
+    return FakeCamera

@@ -5,6 +5,7 @@ import csv
 import json
 import shlex
 import socket
+import time
 
 import cv2
 import numpy as np
@@ -61,7 +62,7 @@ def test_register_then_track(files, capsys):
         rows = list(csv.DictReader(f))
     header = list(rows[0])
     assert tuple(header[:18]) == schema.COLUMNS
-    assert header[18:] == ["t", "smooth_x", "smooth_y", "smooth_z"]
+    assert header[18:] == ["t", "smooth_x", "smooth_y", "smooth_z", "capture_time"]
     assert len(rows) == 6 and all(r["ok"] == "1" for r in rows)
     tip = np.array([[float(r[f"tip_{a}"]) for a in "xyz"] for r in rows])
     assert np.linalg.norm(tip - truth.tip, axis=-1).max() < 1.0
@@ -93,7 +94,9 @@ def test_track_bad_inputs(files, capsys, tmp_path):
     bad.write_text("not a video")
     assert "bad.mp4" in _error(capsys, base + ["--left", str(bad), "--right", str(root / "R")])
     # a camera index with no camera behind it (this machine has none: index 97 never opens)
-    assert "camera 97 cannot be opened" in _error(
+    assert "left: camera 97 cannot be opened" in _error(
+        capsys, base + ["--left", "97", "--right", "98"])
+    assert "left is a camera index but right is a file or folder" in _error(
         capsys, base + ["--left", "97", "--right", str(root / "R")])
     other = tmp_path / "other.json"
     d = json.loads(calib.read_text())
@@ -110,6 +113,37 @@ def test_track_bad_inputs(files, capsys, tmp_path):
     assert "not found" in _error(capsys, ["stereo", "register", "--calib", str(calib),
                                           "--left", str(tmp_path / "x.png"), "--right",
                                           str(tmp_path / "y.png"), "--out", str(table)])
+
+
+def test_track_two_cameras(files, capsys, monkeypatch, fake_camera):
+    """Camera indices: the CSV's capture_time is the grab's Unix time, and a pair that one
+    camera dropped is left out, its frame number skipped (tests/stereo/test_sources.py for
+    the policy itself)."""
+    from jvtrack.stereo import sources
+    root, calib, truth = files
+    frames = {side: [cv2.imread(str(p)) for p in sorted((root / side).iterdir())]
+              for side in "LR"}
+    cams = {"0": fake_camera(frames["L"]), "1": fake_camera(frames["R"], fail_grab={2})}
+    monkeypatch.setattr(sources, "_open_camera", lambda spec, side: cams[spec])
+    out = root / "cams" / "traj.csv"
+    before = time.time()
+    assert main(argv=["stereo", "track", "--calib", str(calib), "--left", "0", "--right", "1",
+                      "--out", str(out), "--tip-offset", "90"]) == 0
+    after = time.time()
+    n = sources.MAX_DROPS_IN_A_ROW  # then both cameras ran out of frames
+    printed = capsys.readouterr()
+    assert (f"dropped {1 + n} camera pairs (a failed grab or retrieve: left {n}, right "
+            f"{1 + n})") in printed.out
+    assert f"the input stopped early: the left and right camera delivered no frame for {n} " \
+        "pairs in a row" in printed.err
+    with open(out) as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[-1] == "capture_time"
+    assert [int(r["frame"]) for r in rows] == [0, 1, 3, 4, 5]
+    stamps = [float(r["capture_time"]) for r in rows]
+    assert before <= stamps[0] and stamps == sorted(stamps) and stamps[-1] <= after
+    assert all(r["ok"] == "1" for r in rows)  # the frames of one grab stay together
+    assert cams["0"].released and cams["1"].released
 
 
 def test_busy_port(files, capsys, tmp_path):
