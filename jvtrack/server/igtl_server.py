@@ -32,6 +32,7 @@ import socket
 import socketserver
 import threading
 
+import jax
 import numpy as np
 import pyigtl
 
@@ -41,6 +42,9 @@ from jvtrack.stereo import tip as tip_geometry
 DEFAULT_PORT = 18944  # the port IANA assigned to OpenIGTLink
 LED_RGBA = ((255, 0, 0, 255), (0, 255, 0, 255), (0, 0, 255, 255))
 POLL_S = 0.05  # how often an idle client's thread looks at its socket
+# compiled once: op by op, holder_frame's jnp calls cost ~1.8 ms per pose on the tracker's
+# thread (benchmarks/capture_latency.py)
+_holder_frame = jax.jit(tip_geometry.holder_frame)
 
 
 def pose_matrix(message: dict) -> np.ndarray:
@@ -49,7 +53,7 @@ def pose_matrix(message: dict) -> np.ndarray:
     if not message["ok"]:
         raise ValueError(f"frame {message['frame']}: no pose (not tracked)")
     leds = np.array([message["leds"][c] for c in schema.COLORS], np.float64)
-    rot, _ = tip_geometry.holder_frame(leds)
+    rot, _ = _holder_frame(leds)
     m = np.eye(4)
     m[:3, :3] = np.asarray(rot, np.float64)
     m[:3, 3] = message["tip"]
@@ -156,6 +160,7 @@ class IGTLServer:
                              f"{e.strerror or e}") from None
         self._server.owner = self
         self.port = self._server.server_address[1]
+        _holder_frame(np.eye(3))  # compiled now, not on the first pose (a stall of the stream)
         self._thread = threading.Thread(target=self._server.serve_forever,
                                         kwargs={"poll_interval": POLL_S},
                                         name=f"IGTLServer:{self.port}", daemon=True)

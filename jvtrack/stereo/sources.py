@@ -12,10 +12,11 @@ Each side is a video file, a folder of images (sorted by name) or a camera index
   the pairs stop with the shorter and ``ended`` says which side ended.
 - Two cameras are read by one capture thread: ``grab()`` on each, then ``retrieve()`` on each
   (the two exposures as close in time as the drivers allow), capture time = ``time.time()``
-  just before the first grab (Unix time, s). The dropped-frame policy: when either camera's
-  grab or retrieve fails, the pair is dropped whole (the other camera's frame is discarded,
-  never paired with a later frame of the first), its index is used up (so ``frame`` in
-  traj.csv skips it) and the failing side is counted in ``dropped``. After
+  when both grabs have returned (Unix time, s; a grab returns once its camera's frame is in).
+  The dropped-frame policy: when either camera's grab or retrieve fails, the pair is dropped
+  whole (the other camera's frame is discarded, never paired with a later frame of the
+  first), its index is used up (so ``frame`` in traj.csv skips it) and the failing side is
+  counted in ``dropped``. After
   ``MAX_DROPS_IN_A_ROW`` dropped pairs in a row the stream ends (``ended`` names the camera),
   as it does when a camera is unplugged.
 
@@ -48,7 +49,7 @@ class StereoPair(NamedTuple):
     left: np.ndarray  # (H, W, 3) uint8 RGB
     right: np.ndarray  # (H, W, 3) uint8 RGB
     index: int  # the pair's index in the input, from 0 (a dropped pair's index is skipped)
-    capture_time: float  # Unix time of the cameras' grab, s; NaN for files
+    capture_time: float  # Unix time both cameras' grabs returned, s; NaN for files
 
 
 def is_camera(spec) -> bool:
@@ -194,8 +195,8 @@ class StereoSource:
         index, in_a_row = 0, 0
         try:
             while True:
-                t = time.time()
                 grabbed = [bool(cap.grab()) for cap in self._caps]
+                t = time.time()  # grab() returns once its camera's frame is in
                 if all(grabbed):
                     frames = [_retrieve(cap) for cap in self._caps]
                     failed = [s for s, f in zip(SIDES, frames) if f is None]

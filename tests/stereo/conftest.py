@@ -1,5 +1,7 @@
 """Shared stereo fixtures: one simulated scene, one registration, one short tracked sequence
 (the pipeline compiles once per test session for 1280 x 720 pairs)."""
+import time
+
 import numpy as np
 import pytest
 
@@ -51,19 +53,24 @@ def tracked(scene, renderer, geom):
 
 class FakeCamera:
     """A ``cv2.VideoCapture`` stand-in for camera inputs: ``grab()`` / ``retrieve()`` over
-    given BGR frames, failing at the given grab numbers (from 0); ``calls`` logs the calls of
-    every camera sharing the list ``log``."""
+    given BGR frames, failing at the given grab numbers (from 0), each grab taking
+    ``grab_s``; ``log`` (a list the cameras may share) logs the calls, ``returned`` the time
+    (``time.time()``) each grab returned."""
 
-    def __init__(self, frames, *, fail_grab=(), fail_retrieve=(), log=None, name=""):
+    def __init__(self, frames, *, fail_grab=(), fail_retrieve=(), log=None, name="",
+                 grab_s=0.0):
         self.frames, self.fail_grab, self.fail_retrieve = list(frames), set(fail_grab), \
             set(fail_retrieve)
         self.log = [] if log is None else log
-        self.name, self.grabs, self.released = name, 0, False
+        self.name, self.grabs, self.released, self.grab_s = name, 0, False, grab_s
+        self.returned = []
 
     def grab(self):
         k = self.grabs
         self.grabs += 1
         self.log.append(("grab", self.name, k))
+        time.sleep(self.grab_s)
+        self.returned.append(time.time())
         return k < len(self.frames) and k not in self.fail_grab
 
     def retrieve(self):

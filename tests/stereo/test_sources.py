@@ -48,6 +48,18 @@ def test_cameras_grab_both_then_retrieve_both_and_drop_pairs_whole(fake_camera):
     assert left.released and right.released
 
 
+def test_capture_time_is_when_both_grabs_returned(fake_camera):
+    """A grab blocks until its camera's frame is in: the pair's time is after both."""
+    left = fake_camera(_frames(3, 0), grab_s=0.02)
+    right = fake_camera(_frames(3, 100), grab_s=0.03)
+    src = sources.StereoSource.from_captures(left, right)
+    pairs = list(src)
+    assert len(pairs) == 3
+    for k, pair in enumerate(pairs):
+        assert max(left.returned[k], right.returned[k]) <= pair.capture_time
+        assert pair.capture_time - right.returned[k] < 0.02
+
+
 def test_a_camera_that_stops_ends_the_stream(fake_camera):
     left = fake_camera(_frames(100, 0))
     right = fake_camera(_frames(100, 100), fail_grab=set(range(3, 100)))
