@@ -11,21 +11,19 @@ per blob of max(v - theta_C, 0) on the unfiltered v (7.3, jvtrack's weights), th
 cv2.triangulatePoints, the same post-processing and tip; run twice: on the whole frame every
 pair, and with the same 48 px search windows and whole-frame fallback as jvtrack. Pairs per
 second are the median of ``--repeats`` timed runs in this one process; OpenCV is limited to one
-thread (cv2.setNumThreads(1)) and jvtrack runs as XLA schedules it. Then end to end: two MJPG
-video files decoded and tracked (``jvtrack.stereo.sources`` + ``track.StreamTracker``), beside
-decoding alone.
+thread (cv2.setNumThreads(1)) and jvtrack runs as XLA schedules it. End to end from two video
+files: ``benchmarks/stereo_video.py``.
 """
 import argparse
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from jvtrack.stereo import pipeline, simulate, sources, table, track
+from jvtrack.stereo import pipeline, simulate, table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
@@ -200,40 +198,12 @@ def main():
     for name in ("OpenCV whole frame", "OpenCV windows"):
         print(f"jvtrack / {name}: {base / results[name][0]:.2f}x")
 
-    with tempfile.TemporaryDirectory() as tmp:
-        paths = []
-        for side, frames in (("left", lefts), ("right", rights)):
-            p = Path(tmp) / f"{side}.avi"
-            w = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 30, (1280, 720))
-            for f in frames:
-                w.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-            w.release()
-            paths.append(str(p))
-
-        def decode():
-            src = sources.StereoSource(*paths)
-            k = sum(1 for _ in src)
-            src.close()
-            return k
-
-        def end_to_end():
-            src = sources.StereoSource(*paths)
-            pairs = track.run(iter(src), geom, fps=30.0)
-            src.close()
-            return pairs
-
-        k, td = timed(decode, args.repeats)
-        pairs, te = timed(end_to_end, args.repeats)
-        okf = np.mean([pair.ok for pair in pairs])
-        print(f"end to end from two MJPG videos: decode only {k / td:.1f} pairs/s, decode + "
-              f"track {len(pairs) / te:.1f} pairs/s (tracked {okf:.3f})")
     sys.stdout.flush()
     if args.json:
         run_record.write(args.json, context, {
             "pairs": n, "pipelines": {name: {"pairs_per_s": pps, "tracked": float(okf),
                                              "led_rms_mm": float(rms)}
-                                      for name, (pps, okf, rms) in results.items()},
-            "video": {"decode_pairs_per_s": k / td, "end_to_end_pairs_per_s": len(pairs) / te}})
+                                      for name, (pps, okf, rms) in results.items()}})
 
 
 if __name__ == "__main__":
