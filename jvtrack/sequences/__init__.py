@@ -8,7 +8,13 @@ versions of sequences). The names below are the public API;
 ``from jvtrack import sequences; sequences.load_sequence(...)`` is the usual way in.
 """
 from jvtrack.sequences.checks import check_first_box, parse_box
-from jvtrack.sequences.decoding import empty_frames, in_background, iter_frames, load_frames
+from jvtrack.sequences.decoding import (
+    bgr_to_rgb,
+    empty_frames,
+    in_background,
+    iter_frames,
+    load_frames,
+)
 from jvtrack.sequences.gray import GRAY_SUFFIX, gray_frame, gray_version, original_name
 from jvtrack.sequences.groundtruth import read_groundtruth, write_boxes
 from jvtrack.sequences.layout import (
@@ -24,6 +30,7 @@ __all__ = [
     "IMAGE_SUFFIXES",
     "Sequence",
     "SequenceError",
+    "bgr_to_rgb",
     "check_first_box",
     "empty_frames",
     "find_sequences",

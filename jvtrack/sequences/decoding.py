@@ -19,11 +19,19 @@ from jvtrack.sequences.sequence import Sequence, SequenceError
 
 
 def read_image(path) -> np.ndarray:
-    """(H, W, 3) uint8 RGB from an image file; :class:`SequenceError` when it cannot be read."""
+    """(H, W, 3) uint8 RGB from an image file (64-byte aligned); :class:`SequenceError` when it
+    cannot be read."""
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise SequenceError(f"{path}: cannot read image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    return bgr_to_rgb(bgr)
+
+
+def bgr_to_rgb(bgr: np.ndarray) -> np.ndarray:
+    """A cv2 (H, W, 3) BGR frame as RGB in a new 64-byte aligned array (:func:`empty_frames`),
+    which ``jax.device_put`` uses in place (an unaligned one it copies: ~0.5 ms of CPU at
+    1280 x 720)."""
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB, dst=empty_frames(bgr.shape))
 
 
 def _iter_images(paths, threads: int, prefetch: int) -> Iterator[np.ndarray]:
@@ -110,7 +118,7 @@ def _iter_video(path: str, prefetch: int) -> Iterator[np.ndarray]:
                 ok, bgr = cap.read()
                 if not ok:
                     return
-                yield cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                yield bgr_to_rgb(bgr)
         finally:
             cap.release()
 

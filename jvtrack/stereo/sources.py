@@ -35,7 +35,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from jvtrack.sequences import IMAGE_SUFFIXES, Sequence, in_background, iter_frames
+from jvtrack.sequences import IMAGE_SUFFIXES, Sequence, bgr_to_rgb, in_background, iter_frames
 
 SIDES = ("left", "right")
 PREFETCH = 8  # frames (pairs, for cameras) decoded ahead of the tracker
@@ -91,7 +91,7 @@ def _open_camera(spec, side):
 def _retrieve(cap):
     """The grabbed frame of a capture as RGB, or None when it cannot be retrieved."""
     ok, bgr = cap.retrieve()
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if ok and bgr is not None else None
+    return bgr_to_rgb(bgr) if ok and bgr is not None else None
 
 
 class StereoSource:

@@ -32,6 +32,7 @@ def test_cameras_grab_both_then_retrieve_both_and_drop_pairs_whole(fake_camera):
     # a pair one camera failed is dropped whole: never a frame paired with another grab's
     assert [p.index for p in pairs] == [0, 2, 4, 6, 7]
     assert all(_grab_of(p) == (p.index, p.index) for p in pairs)
+    assert all(p.left.ctypes.data % 64 == 0 for p in pairs)
     n = sources.MAX_DROPS_IN_A_ROW  # the pairs after the cameras ran out: both failed
     assert src.dropped == {"left": 1 + n, "right": 2 + n} and src.dropped_pairs == 3 + n
     assert src.length is None
@@ -125,6 +126,8 @@ def test_videos_decode_in_one_thread_per_camera(tmp_path):
         np.testing.assert_array_equal(pair.left, expected[0][k])
         np.testing.assert_array_equal(pair.right, expected[1][k])
         assert np.isnan(pair.capture_time)
+        # aligned, so that jax.device_put uses them in place
+        assert pair.left.ctypes.data % 64 == 0 and pair.right.ctypes.data % 64 == 0
     assert src.ended is None and src.dropped_pairs == 0
     # closed early: the threads stop too
     src = sources.StereoSource(*map(str, paths), prefetch=2)
