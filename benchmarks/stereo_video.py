@@ -3,7 +3,7 @@
     python benchmarks/stereo_video.py [--pairs 240] [--repeats 3] [--codec MJPG] [--json FILE]
 
 The simulator's tracing path at 1280 x 720 (with its hidden-LED events), written as two video
-files (``--codec``: a cv2 fourcc; MJPG, what USB cameras deliver, in .avi by default), then
+files (``--codec``: a cv2 fourcc in .avi; MJPG, what USB cameras deliver, by default), then
 tracked, in one process, each row the median of ``--repeats`` timed runs, the rows
 interleaved so that a change of the machine's load reaches all of them:
 
@@ -73,8 +73,7 @@ def main():
                                   tip_offset=scene.holder.tip_offset)
     n = args.pairs
     with tempfile.TemporaryDirectory() as tmp:
-        suffix = ".avi" if args.codec == "MJPG" else ".mkv"
-        paths = [Path(tmp) / f"{side}{suffix}" for side in sources.SIDES]
+        paths = [Path(tmp) / f"{side}.avi" for side in sources.SIDES]
         for path, frames in zip(paths, (lefts, rights)):
             sources.write_video(path, frames, fourcc=args.codec)
         mb = sum(p.stat().st_size for p in paths) / 2**20
