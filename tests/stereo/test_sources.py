@@ -134,3 +134,14 @@ def test_videos_decode_in_one_thread_per_camera(tmp_path):
     next(iter(src))
     src.close()
     assert threading.active_count() == threads
+
+
+def test_recordings_of_uncounted_lengths_stop_with_the_shorter(monkeypatch, tmp_path):
+    """A container that does not count its frames: the pairs stop with the side that ends."""
+    frames = {"left": _frames(5, 0), "right": _frames(3, 100)}
+    monkeypatch.setattr(sources, "_file_frames",
+                        lambda spec, side, prefetch: (iter(frames[side]), None))
+    src = sources.StereoSource(str(tmp_path / "l.avi"), str(tmp_path / "r.avi"))
+    assert src.length is None
+    assert [p.index for p in src] == [0, 1, 2]
+    assert src.ended == "right ended after 3 frames, the other side has more: 3 pairs"
