@@ -6,30 +6,30 @@ Frames: the simulator's tracing path at 1280 x 720 (with its three hidden-LED ev
 memory. jvtrack: ``pipeline.track_sequence`` (search windows, whole-frame acquisition only to
 acquire or re-acquire). OpenCV, written here, the same steps: max(R, G, B), cv2.threshold
 (TOZERO, 7.1), cv2.GaussianBlur, cv2.connectedComponentsWithStats, the size filter, cv2.moments
-of the thresholded image per blob (7.3), the mean color (cv2.mean with the blob's mask) and
-(7.2), cv2.undistortPoints + epipolar distances, cv2.triangulatePoints, the same post-
-processing and tip; run twice: on the whole frame every pair, and with the same 48 px search
-windows and whole-frame fallback as jvtrack. Pairs per second are the median of ``--repeats``
-timed runs in this one process; OpenCV is limited to one thread (cv2.setNumThreads(1)) and
-jvtrack runs as XLA schedules it. Then end to end: two MJPG video files decoded and tracked
-(``jvtrack.stereo.sources`` + ``track.StreamTracker``), beside decoding alone.
+per blob of max(v - theta_C, 0) on the unfiltered v (7.3, jvtrack's weights), the mean color
+(cv2.mean with the blob's mask) and (7.2), cv2.undistortPoints + epipolar distances,
+cv2.triangulatePoints, the same post-processing and tip; run twice: on the whole frame every
+pair, and with the same 48 px search windows and whole-frame fallback as jvtrack. Pairs per
+second are the median of ``--repeats`` timed runs in this one process; OpenCV is limited to one
+thread (cv2.setNumThreads(1)) and jvtrack runs as XLA schedules it. End to end from two video
+files: ``benchmarks/stereo_video.py``.
 """
 import argparse
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from jvtrack.stereo import pipeline, simulate, sources, table, track
+from jvtrack.stereo import pipeline, simulate, table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
 
 THRESH, MIN_AREA, MAX_AREA, EPI_TOL, WINDOW = 100.0, 6, 1500, 2.0, 48
+CENTER_FLOOR = 70.0  # jvtrack's theta_C (pipeline.default_params); THRESH: the plain pipeline's
 HEIGHT = (-5.0, 600.0)
 SPREAD = 120.0
 
@@ -37,7 +37,8 @@ SPREAD = 120.0
 class OpenCVTracker:
     """The pipeline of jvtrack.stereo.pipeline with OpenCV calls (numpy glue)."""
 
-    def __init__(self, stereo_rig, T_table_left, tip_offset, *, windows):
+    def __init__(self, stereo_rig, T_table_left, tip_offset, *, windows,
+                 center_floor=CENTER_FLOOR):
         self.k = [np.array([[i[0], 0, i[2]], [0, i[1], i[3]], [0, 0, 1.0]])
                   for i in stereo_rig.intrinsics]
         self.d = [np.asarray(i[4:]) for i in stereo_rig.intrinsics]
@@ -49,6 +50,7 @@ class OpenCVTracker:
         self.m = T_table_left
         self.tip_offset = tip_offset
         self.windows = windows
+        self.center_floor = center_floor  # THRESH: the plain pipeline's value above threshold
         self.uv = None
 
     def _blobs(self, img, origin):
@@ -67,7 +69,8 @@ class OpenCVTracker:
                                                          or y + bh == h):
                 continue
             sub = labels[y:y + bh, x:x + bw] == k
-            mom = cv2.moments(np.where(sub, ith[y:y + bh, x:x + bw], 0).astype(np.float32))
+            above = np.maximum(v[y:y + bh, x:x + bw].astype(np.float32) - self.center_floor, 0)
+            mom = cv2.moments(np.where(sub, above, 0).astype(np.float32))
             if mom["m00"] <= 0:
                 continue
             mean = cv2.mean(img[y:y + bh, x:x + bw], sub.astype(np.uint8))[:3]
@@ -195,40 +198,12 @@ def main():
     for name in ("OpenCV whole frame", "OpenCV windows"):
         print(f"jvtrack / {name}: {base / results[name][0]:.2f}x")
 
-    with tempfile.TemporaryDirectory() as tmp:
-        paths = []
-        for side, frames in (("left", lefts), ("right", rights)):
-            p = Path(tmp) / f"{side}.avi"
-            w = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 30, (1280, 720))
-            for f in frames:
-                w.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-            w.release()
-            paths.append(str(p))
-
-        def decode():
-            src = sources.StereoSource(*paths)
-            k = sum(1 for _ in src)
-            src.close()
-            return k
-
-        def end_to_end():
-            src = sources.StereoSource(*paths)
-            pairs = track.run(iter(src), geom, fps=30.0)
-            src.close()
-            return pairs
-
-        k, td = timed(decode, args.repeats)
-        pairs, te = timed(end_to_end, args.repeats)
-        okf = np.mean([pair.ok for pair in pairs])
-        print(f"end to end from two MJPG videos: decode only {k / td:.1f} pairs/s, decode + "
-              f"track {len(pairs) / te:.1f} pairs/s (tracked {okf:.3f})")
     sys.stdout.flush()
     if args.json:
         run_record.write(args.json, context, {
             "pairs": n, "pipelines": {name: {"pairs_per_s": pps, "tracked": float(okf),
                                              "led_rms_mm": float(rms)}
-                                      for name, (pps, okf, rms) in results.items()},
-            "video": {"decode_pairs_per_s": k / td, "end_to_end_pairs_per_s": len(pairs) / te}})
+                                      for name, (pps, okf, rms) in results.items()}})
 
 
 if __name__ == "__main__":

@@ -11,7 +11,13 @@ versions of sequences). The names below are the public API;
 """
 from jvtrack.sequences.checks import check_first_box, parse_box
 from jvtrack.sequences.datasets import UAV123_ATTRIBUTES, find_sequences, is_sequence_folder
-from jvtrack.sequences.decoding import empty_frames, iter_frames, load_frames
+from jvtrack.sequences.decoding import (
+    bgr_to_rgb,
+    empty_frames,
+    in_background,
+    iter_frames,
+    load_frames,
+)
 from jvtrack.sequences.gray import GRAY_SUFFIX, gray_frame, gray_version, original_name
 from jvtrack.sequences.groundtruth import read_groundtruth, write_boxes
 from jvtrack.sequences.layout import IMAGE_SUFFIXES, load_sequence
@@ -23,9 +29,11 @@ __all__ = [
     "UAV123_ATTRIBUTES",
     "Sequence",
     "SequenceError",
+    "bgr_to_rgb",
     "check_first_box",
     "empty_frames",
     "find_sequences",
+    "in_background",
     "gray_frame",
     "gray_version",
     "is_sequence_folder",
