@@ -17,7 +17,8 @@ quality), ``lost`` () bool and ``status`` () int32 (:data:`TRACKED`, :data:`PART
 :data:`LOST`).
 
 Three entry points share one scan body: :func:`track_sequence` (a whole sequence in memory),
-:func:`track_batch` (``vmap`` over a padded batch, :func:`pad_batch` pads one) and
+:func:`track_batch` (``vmap`` over a padded batch, :func:`pad_batch` pads one; sharded over the
+local devices when there are several) and
 :func:`init_state` + :func:`track_chunk` (a stream of frames in fixed-size chunks, so decoding
 overlaps tracking and nothing recompiles); :func:`track_chunk_bytes` reads a chunk's frames from
 raw bytes at an offset, so the chunks of an array whose data is off a 64-byte boundary are read
@@ -146,10 +147,57 @@ def track_sequence(tracker: Tracker, frames, box, length, image_hw, *, config, p
     return outs
 
 
+def _vmapped(tracker, frames, boxes, lengths, image_hws, config, params, weights):
+    def run(f, b, n, hw):
+        return track_sequence(tracker, f, b, n, hw, config=config, params=params, weights=weights)
+
+    return jax.vmap(run)(frames, boxes, lengths, image_hws)
+
+
 @functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def _track_batch_one_device(tracker, frames, boxes, lengths, image_hws, *, config, params,
+                            weights):
+    return _vmapped(tracker, frames, boxes, lengths, image_hws, config, params, weights)
+
+
+BATCH_AXIS = "batch"  # the mesh axis :func:`track_batch` shards the batch over
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "config", "mesh"))
+def _track_batch_sharded(tracker, frames, boxes, lengths, image_hws, *, config, params, weights,
+                         mesh):
+    """The vmapped batch under ``shard_map``: each device of ``mesh`` runs the vmapped scan on
+    its slice of the batch axis (B divisible by the device count, no communication); params
+    and weights are replicated."""
+    batched = jax.sharding.PartitionSpec(BATCH_AXIS)
+    replicated = jax.sharding.PartitionSpec()
+
+    def local(f, b, n, hw, p, w):
+        return _vmapped(tracker, f, b, n, hw, config, p, w)
+
+    # check_vma off: the trackers' loop carries start from unsharded constants, and no
+    # collective runs, so the per-device values need no varying-axis types
+    return jax.shard_map(local, mesh=mesh, in_specs=(batched,) * 4 + (replicated,) * 2,
+                         out_specs=batched, check_vma=False)(frames, boxes, lengths, image_hws,
+                                                             params, weights)
+
+
+def _pad_with_first(array, extra: int):
+    """``array`` with ``extra`` copies of its first row appended (numpy stays numpy, so that
+    ``device_put`` sends each device only its shard)."""
+    xp = jnp if isinstance(array, jax.Array) else np
+    return xp.concatenate([array, xp.repeat(array[:1], extra, 0)])
+
+
 def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, params,
                 weights=None):
-    """:func:`track_sequence` vmapped over a padded batch.
+    """:func:`track_sequence` vmapped over a padded batch, sharded over the local devices.
+
+    With more than one local device (``jax.local_devices()``: GPUs, or CPU devices made with
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``), the batch axis is split over a
+    one-axis ``jax.sharding.Mesh`` of them, each device tracking its share; a batch that is not
+    a multiple of the device count is padded with copies of its first sequence, whose outputs
+    are dropped. On one device it is the vmapped scan alone.
 
     Args:
       frames: (B, T, H, W, 3) uint8, zero-padded; boxes: (B, 4); lengths: (B,) int32;
@@ -157,10 +205,22 @@ def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, 
     Returns:
       outputs with leading axes (B, T-1).
     """
-    def run(f, b, n, hw):
-        return track_sequence(tracker, f, b, n, hw, config=config, params=params, weights=weights)
-
-    return jax.vmap(run)(frames, boxes, lengths, image_hws)
+    devices = jax.local_devices()
+    if len(devices) == 1:
+        return _track_batch_one_device(tracker, frames, boxes, lengths, image_hws,
+                                       config=config, params=params, weights=weights)
+    size = len(frames)
+    extra = -size % len(devices)
+    batched = [a if isinstance(a, jax.Array) else np.asarray(a)
+               for a in (frames, boxes, lengths, image_hws)]
+    if extra:
+        batched = [_pad_with_first(a, extra) for a in batched]
+    mesh = jax.sharding.Mesh(np.array(devices), (BATCH_AXIS,))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
+    batched = [jax.device_put(a, sharding) for a in batched]
+    outs = _track_batch_sharded(tracker, *batched, config=config, params=params,
+                                weights=weights, mesh=mesh)
+    return jax.tree.map(lambda a: a[:size], outs) if extra else outs
 
 
 def pad_batch(frame_list, box_list):

@@ -1,5 +1,9 @@
 """The scan/vmap/chunk driver and the public ``track`` API, on a tiny centroid tracker."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
@@ -271,3 +275,37 @@ def test_method_is_a_name_or_a_tracker():
         api.track(frames, box, method=42)
     with pytest.raises(ValueError, match="tracker 'toy' has no trackability check"):
         api.trackability(frames[0], box, method=TOY)
+
+
+SHARDED_BATCH_RUN = """
+import sys
+import jax
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from test_driver import TOY, _blob_sequence
+from jvtrack.trackers import driver
+
+assert len(jax.local_devices()) == 2, jax.local_devices()
+seqs = [_blob_sequence(t, 30, 40, seed) for seed, t in enumerate((12, 8, 10))]
+boxes = np.stack([b for _, b in seqs])
+frames, _, lengths, hws = driver.pad_batch([f for f, _ in seqs], [b[None] for b in boxes])
+kw = dict(config=None, params=np.float32(0.5))
+one = driver._track_batch_one_device(TOY, frames, boxes, lengths, hws, weights=None, **kw)
+for n in (3, 2):  # 3: padded to 4 with a copy of the first sequence
+    sharded = driver.track_batch(TOY, frames[:n], boxes[:n], lengths[:n], hws[:n], **kw)
+    for got, want in zip(sharded, one):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want)[:n])
+print("devices", len(sharded.box.sharding.device_set), "rows", sharded.box.shape[0])
+"""
+
+
+def test_track_batch_sharded_over_two_devices():
+    """With two (forced host) devices the batch is split over a mesh of both, padded when odd,
+    and gives exactly the one-device vmapped outputs; the flag only acts before jax starts, so
+    the run is a fresh process."""
+    env = {**os.environ, "JAX_PLATFORMS": "cpu",
+           "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    run = subprocess.run([sys.executable, "-c", SHARDED_BATCH_RUN, str(Path(__file__).parent)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["devices", "2", "rows", "2"]

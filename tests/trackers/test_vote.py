@@ -160,9 +160,9 @@ def test_batch_equals_loop_and_no_retracing(small):
     np.testing.assert_allclose(
         np.asarray(batch.box[1, 8:]), np.repeat(np.asarray(batch.box[1, 7:8]), 3, 0)
     )
-    before = driver.track_batch._cache_size()
+    before = driver._track_batch_one_device._cache_size()
     driver.track_batch(TRACKER, frames[::-1], boxes[::-1], lengths, hws, config=CFG, params=params)
-    assert driver.track_batch._cache_size() == before
+    assert driver._track_batch_one_device._cache_size() == before
 
 
 def test_trackability_verdicts(small):
