@@ -287,15 +287,16 @@ def run_track(args) -> int:
     print(f"track-ability at init: {trackability}")
     frames = progress.bar(sequences.iter_frames(seq), total=seq.num_frames, desc=desc,
                           unit="frame")
-    kept = []
     with frames:
-        boxes = api.track(_keep(frames, kept) if args.video else frames, box, **options)
+        boxes = api.track(frames, box, **options)
     sequences.write_boxes(out / f"{name}.txt", boxes, one_based=BOX_FORMATS[args.box_format])
     print(f"tracked {len(boxes)} frames; wrote {out / f'{name}.txt'} ({args.box_format} boxes)")
     if args.video:
         gt = seq.boxes if np.isfinite(seq.boxes[1:]).any() else None  # a folder's ground truth
         path = out / f"{name}.mp4"
-        with progress.bar(kept, desc=f"writing {path.name}", unit="frame") as annotated:
+        # decoded again rather than kept from tracking: memory stays that of a chunk
+        with progress.bar(sequences.iter_frames(seq), total=len(boxes),
+                          desc=f"writing {path.name}", unit="frame") as annotated:
             video.write_annotated_video(path, annotated, boxes, gt=gt)
         print(f"wrote {path}")
     return 0
@@ -404,12 +405,6 @@ def _show(window: str, frame, box) -> bool:
     cv2.rectangle(bgr, (x, y), (x + w - 1, y + h - 1), (0, 0, 255), 2)
     cv2.imshow(window, bgr)
     return (cv2.waitKey(1) & 0xFF) in QUIT_KEYS
-
-
-def _keep(frames, kept):
-    for f in frames:
-        kept.append(f)
-        yield f
 
 
 def run_eval(args) -> int:
