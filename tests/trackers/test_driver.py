@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import weakref
 from pathlib import Path
 from typing import NamedTuple
 
@@ -94,6 +95,32 @@ def test_stream_equals_array_across_chunks():
     np.testing.assert_allclose(
         api.track(iter(frames), box, method=TOY), api.track(frames, box, method=TOY), atol=1e-5
     )
+
+
+def test_stream_holds_a_bounded_number_of_frames():
+    """A stream's frames are copied into the two chunk buffers and let go: however long the
+    stream, at most three of its frames are alive at once (frame 0, the last one copied, the
+    one just drawn), so a long sequence is tracked in the memory of its chunks."""
+    frames, box = _blob_sequence(8, 30, 40, 7)
+
+    def most_alive(length: int) -> int:
+        alive, most = [0], [0]
+
+        def gone():
+            alive[0] -= 1
+
+        def stream():
+            for i in range(length):
+                frame = frames[i % len(frames)].copy()
+                alive[0] += 1
+                most[0] = max(most[0], alive[0])
+                weakref.finalize(frame, gone)
+                yield frame
+
+        assert api.track(stream(), box, method=TOY).shape == (length, 4)
+        return most[0]
+
+    assert most_alive(2 * api.CHUNK + 1) == most_alive(6 * api.CHUNK + 1) == 3
 
 
 def test_stream_chunks_bounded_in_bytes(monkeypatch):
