@@ -109,11 +109,12 @@ def _rgb8(rgb):
     return jnp.clip(jnp.round(rgb), 0, 255).astype(jnp.uint8)
 
 
-def _valid(boxes) -> np.ndarray:
+def valid_boxes(boxes) -> np.ndarray:
+    """(N,) bool: the rows of boxes (N, 4) that are finite with both sides at least 1 px."""
     return np.isfinite(boxes).all(axis=1) & (boxes[:, 2] >= 1) & (boxes[:, 3] >= 1)
 
 
-def _batches(n: int, size: int):
+def index_batches(n: int, size: int):
     """Index batches of exactly ``size`` (the last one padded by repeating index n - 1, so one
     compiled function serves every batch) and the count of real entries in each."""
     return [(np.minimum(np.arange(i, i + size), n - 1), min(size, n - i))
@@ -133,12 +134,12 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
     """
     parts = []
     offset = 0
-    total = sum(int(_valid(s.boxes).sum()) * (per_frame + 1) for s in seqs)
+    total = sum(int(valid_boxes(s.boxes).sum()) * (per_frame + 1) for s in seqs)
     bar = tqdm(total=total, desc=desc, unit="window", leave=False)
     for index, seq in enumerate(seqs):
         frames = sequences.load_frames(seq)
         hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        keep = np.flatnonzero(_valid(seq.boxes))
+        keep = np.flatnonzero(valid_boxes(seq.boxes))
         gt = seq.boxes[keep].astype(np.float32)
         kept = frames[keep]
         seed = int(jax.random.randint(jax.random.fold_in(key, index), (), 0, 2**31 - 1))
@@ -146,7 +147,7 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
                                            per_frame=per_frame, max_gap=max_gap,
                                            static_fraction=static_fraction)
         t_rgb, t_heat, t_concept = [], [], []
-        for b, real in _batches(len(keep), batch):
+        for b, real in index_batches(len(keep), batch):
             wboxes = jax.vmap(lambda x: concept.window_box(x, config))(gt[b])
             big, small = _crops(kept[b], wboxes, hw, config=config)
             r, h, c = _targets(backbone, big, small, config=config)
@@ -157,7 +158,7 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
         t_concept = np.concatenate(t_concept)
         keys = jax.random.split(jax.random.fold_in(key, 10_000 + index), len(s_idx))
         s_rgb, s_heat, rects = [], [], []
-        for b, real in _batches(len(s_idx), batch):
+        for b, real in index_batches(len(s_idx), batch):
             wboxes, rect = _search_boxes(gt[s_idx[b]], keys[b], config.context)
             big, small = _crops(kept[s_idx[b]], wboxes, hw, config=config)
             r, h = _searches(backbone, big, small, t_concept[t_idx[b]])
@@ -176,15 +177,16 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
     return Samples(*(np.concatenate(field) for field in zip(*parts)))
 
 
-def cached(path, settings: dict, make) -> Samples:
-    """``make()``'s samples, stored at ``path`` (.npz) with a digest of ``settings``; a stored
-    file with the same digest is read instead of computed again."""
+def cached(path, settings: dict, make, *, kind=Samples):
+    """``make()``'s samples (a NamedTuple ``kind`` of arrays), stored at ``path`` (.npz) with a
+    digest of ``settings``; a stored file with the same digest is read instead of computed
+    again."""
     path = Path(path)
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     if path.is_file():
         with np.load(path) as data:
             if str(data["digest"]) == digest:
-                return Samples(*(np.array(data[f]) for f in Samples._fields))
+                return kind(*(np.array(data[f]) for f in kind._fields))
     samples = make()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")

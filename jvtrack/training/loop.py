@@ -1,5 +1,7 @@
-"""The localizer's optax training loop: cached samples, fixed seed, checkpoints it resumes from,
-a validation loss on held-back sequences and a loss-curve plot.
+"""The localizers' optax training loop (:func:`optimize`: fixed seed, checkpoints it resumes from,
+a validation value on held-back sequences, progress; :func:`plot_losses`), and the regression
+localizer's training on cached samples (:func:`train`; the Siamese head's is
+:mod:`jvtrack.training.siamese`).
 
 ``train(data, out)`` writes into ``out``: ``cache/{train,val}.npz`` (the samples, see
 :mod:`~jvtrack.training.dataset`), ``checkpoint.npz`` (params, optimizer state, step and loss
@@ -104,7 +106,9 @@ def loss_fn(params, backbone, data: dataset.Samples, index, flip, *, motions=Non
     return jnp.abs(pred - rect).mean()
 
 
-def _optimizer(settings: TrainSettings):
+def make_optimizer(settings):
+    """AdamW (``settings.learning_rate``, ``.weight_decay``) on a warm-up cosine schedule over
+    ``settings.steps``, gradients clipped to global norm 1."""
     schedule = optax.warmup_cosine_decay_schedule(
         0.0, settings.learning_rate, min(200, settings.steps // 10 + 1), settings.steps,
         settings.learning_rate * 0.05)
@@ -113,7 +117,7 @@ def _optimizer(settings: TrainSettings):
 
 
 @functools.partial(jax.jit, static_argnames=("optimizer", "batch"))
-def _train_step(params, opt_state, backbone, data, key, *, optimizer, batch):
+def _train_step(params, opt_state, key, *, backbone, data, optimizer, batch):
     k_idx, k_flip, k_motion = jax.random.split(key, 3)
     index = jax.random.randint(k_idx, (batch,), 0, data.rect.shape[0])
     flip = jax.random.bernoulli(k_flip, 0.5, (batch,))
@@ -173,21 +177,71 @@ def _load_checkpoint(path: Path, like, digest):
                 json.loads(str(data["history"])))
 
 
-def plot_losses(history: dict, path) -> None:
-    """Training and validation loss curves (and the unmoved box's validation loss) to a PNG."""
+def plot_losses(history: dict, path, *, ylabel="L1 corner error (window fractions)",
+                baseline="validation, box not moved") -> None:
+    """Training and validation loss curves (and the baseline's validation loss, ``history
+    ["still"]``, labelled ``baseline``) to a PNG."""
     fig = Figure(figsize=(6, 4))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.plot(history["step"], history["loss"], label="training (mean over the interval)")
     if history["val"]:
         ax.plot(history["val_step"], history["val"], "o-", label="validation")
-        ax.axhline(history["still"], color="gray", ls="--", label="validation, box not moved")
+        ax.axhline(history["still"], color="gray", ls="--", label=baseline)
     ax.set_xlabel("step")
-    ax.set_ylabel("L1 corner error (window fractions)")
+    ax.set_ylabel(ylabel)
     ax.set_yscale("log")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
+
+
+def optimize(params, opt_state, train_step, validate, out, *, settings, digest: str,
+             history: dict, progress: bool = True, desc: str = "train-localizer"):
+    """The optimizer loop shared by the localizers: ``settings.steps`` calls of
+    ``train_step(params, opt_state, key) -> (params, opt_state, loss)`` (``key`` folded from
+    ``settings.seed`` and the step number, so a resumed run draws what an uninterrupted one
+    would), every ``settings.val_every`` steps the mean training loss, ``validate(params) ->
+    (val, baseline)`` (or None: no validation set) and a checkpoint ``out/checkpoint.npz``
+    (resumed from when its ``digest`` matches). ``history`` holds the run's other entries.
+    Returns ``(best params (lowest validation value), history)``."""
+    history = {"step": [], "loss": [], "val_step": [], "val": [], "still": None,
+               "best_step": 0, **history}
+    best, step = params, 0
+    ckpt = Path(out) / "checkpoint.npz"
+    resumed = _load_checkpoint(ckpt, (params, opt_state, best), digest)
+    if resumed is not None:
+        (params, opt_state, best), step, history = resumed
+    bar = tqdm(total=settings.steps, initial=step, desc=desc, unit="step",
+               disable=not progress)
+    running = []
+    step_key = jax.random.fold_in(jax.random.key(settings.seed), 3)
+    while step < settings.steps:
+        params, opt_state, loss = train_step(params, opt_state,
+                                             jax.random.fold_in(step_key, step))
+        step += 1
+        running.append(loss)
+        if step % settings.val_every == 0 or step == settings.steps:
+            history["step"].append(step)
+            history["loss"].append(float(np.mean(np.asarray(running))))
+            running = []
+            checked = validate(params)
+            if checked is not None:
+                history["val_step"].append(step)
+                history["val"].append(checked[0])
+                history["still"] = checked[1]
+                if checked[0] <= min(history["val"]):
+                    best, history["best_step"] = params, step
+            else:
+                best, history["best_step"] = params, step
+            bar.set_postfix(loss=f"{history['loss'][-1]:.4f}",
+                            val=f"{history['val'][-1]:.4f}" if history["val"] else "-")
+            _save_checkpoint(ckpt, (params, opt_state, best), step, history, digest)
+        elif step % 10 == 0:
+            bar.set_postfix(loss=f"{float(loss):.4f}")
+        bar.update(1)
+    bar.close()
+    return best, history
 
 
 def train(data, out, *, settings: TrainSettings = TrainSettings(), config=concept.DEFAULT,
@@ -221,49 +275,18 @@ def train(data, out, *, settings: TrainSettings = TrainSettings(), config=concep
                               make)
         samples[name] = dataset.Samples(*(jnp.asarray(x) for x in host))
 
-    optimizer = _optimizer(settings)
+    optimizer = make_optimizer(settings)
     params = localizer.init(jax.random.fold_in(key, 2))
-    opt_state = optimizer.init(params)
     digest = json.dumps({**dataclasses.asdict(settings), **sample_settings}, sort_keys=True)
-    best = params
-    history = {"step": [], "loss": [], "val_step": [], "val": [], "still": None, "best_step": 0,
-               "train_sequences": [s.name for s in parts.train],
-               "val_sequences": [s.name for s in parts.val]}
-    step = 0
-    ckpt = out / "checkpoint.npz"
-    resumed = _load_checkpoint(ckpt, (params, opt_state, best), digest)
-    if resumed is not None:
-        (params, opt_state, best), step, history = resumed
-    bar = tqdm(total=settings.steps, initial=step, desc="train-localizer", unit="step",
-               disable=not progress)
-    running = []
-    step_key = jax.random.fold_in(key, 3)
-    while step < settings.steps:
-        params, opt_state, loss = _train_step(params, opt_state, backbone, samples["train"],
-                                              jax.random.fold_in(step_key, step),
-                                              optimizer=optimizer, batch=settings.batch)
-        step += 1
-        running.append(loss)
-        if step % settings.val_every == 0 or step == settings.steps:
-            history["step"].append(step)
-            history["loss"].append(float(np.mean(np.asarray(running))))
-            running = []
-            if "val" in samples:
-                val, still = evaluate(params, backbone, samples["val"])
-                history["val_step"].append(step)
-                history["val"].append(val)
-                history["still"] = still
-                if val <= min(history["val"]):
-                    best, history["best_step"] = params, step
-            else:
-                best, history["best_step"] = params, step
-            bar.set_postfix(loss=f"{history['loss'][-1]:.4f}",
-                            val=f"{history['val'][-1]:.4f}" if history["val"] else "-")
-            _save_checkpoint(ckpt, (params, opt_state, best), step, history, digest)
-        elif step % 10 == 0:
-            bar.set_postfix(loss=f"{float(loss):.4f}")
-        bar.update(1)
-    bar.close()
+    step_fn = functools.partial(_train_step, backbone=backbone, data=samples["train"],
+                                optimizer=optimizer, batch=settings.batch)
+    validate = (lambda p: evaluate(p, backbone, samples["val"])) if "val" in samples \
+        else (lambda p: None)
+    best, history = optimize(
+        params, optimizer.init(params), step_fn, validate, out, settings=settings,
+        digest=digest, progress=progress,
+        history={"train_sequences": [s.name for s in parts.train],
+                 "val_sequences": [s.name for s in parts.val]})
     weights = out / "localizer.npz"
     weight_files.save_tree(weights, best)
     (out / "history.json").write_text(json.dumps(history, indent=1))

@@ -3,16 +3,13 @@ checkpoint, and bad training folders get clear errors."""
 import dataclasses
 import json
 
-import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jvtrack import cli, synthetic
+from jvtrack import cli
 from jvtrack.networks import localizer
-from jvtrack.networks import weights as weight_files
-from jvtrack.sequences import write_boxes
 from jvtrack.trackers import concept
 from jvtrack.training import dataset, loop, sampler
 
@@ -41,23 +38,18 @@ def _square_samples(n, seed=0):
     return dataset.Samples(*(jnp.asarray(x) for x in host))
 
 
-@pytest.fixture(scope="module")
-def backbone():
-    return weight_files.load_backbone()
-
-
 def test_loss_falls(backbone):
     train, val = _square_samples(256), _square_samples(64, seed=1)
     settings = loop.TrainSettings(steps=60, batch=16, learning_rate=3e-3)
-    optimizer = loop._optimizer(settings)
+    optimizer = loop.make_optimizer(settings)
     params = localizer.init(jax.random.key(0))
     state = optimizer.init(params)
     before, still = loop.evaluate(params, backbone, val)
     assert before == pytest.approx(still, rel=1e-5)  # the zero last layer: the unmoved box
     for step in range(settings.steps):
-        params, state, _ = loop._train_step(params, state, backbone, train,
-                                            jax.random.key(step), optimizer=optimizer,
-                                            batch=settings.batch)
+        params, state, _ = loop._train_step(params, state, jax.random.key(step),
+                                            backbone=backbone, data=train,
+                                            optimizer=optimizer, batch=settings.batch)
     after, _ = loop.evaluate(params, backbone, val)
     assert after < 0.7 * before, (before, after)
 
@@ -85,21 +77,11 @@ def test_resampled_window():
     np.testing.assert_allclose(img[:, : s - 6, 0], want, atol=1e-5)
 
 
-def _write_sequence(folder, seed, frames=6):
-    seq = synthetic.make_sequence(num_frames=frames, height=96, width=128, seed=seed)
-    (folder / "img").mkdir(parents=True)
-    for i, frame in enumerate(seq.frames):
-        cv2.imwrite(str(folder / "img" / f"{i + 1:04d}.jpg"), frame[:, :, ::-1])
-    write_boxes(folder / "groundtruth_rect.txt", seq.boxes)
-
-
 SMALL = concept.ConceptConfig(n=10, backbone_size=64)
 
 
-def test_train_writes_files_and_resumes(tmp_path, monkeypatch, backbone):
-    data = tmp_path / "data"
-    for k, name in enumerate(("a", "b", "c")):
-        _write_sequence(data / name, seed=k)
+def test_train_writes_files_and_resumes(tmp_path, monkeypatch, backbone, three_sequences):
+    data = three_sequences
     out = tmp_path / "out"
     settings = loop.TrainSettings(steps=4, batch=4, val_every=2, per_frame=1)
     result = loop.train(data, out, settings=settings, config=SMALL, backbone=backbone,
