@@ -15,9 +15,9 @@ which (:func:`jvtrack.sequences.write_boxes`), which jvtrack's readers honour (d
 "The command line's box convention").
 
 ``--localizer`` and ``--weights`` choose the concept tracker's localizer
-(:data:`jvtrack.trackers.concept.LOCALIZERS`; the default is its config's, correlation) and the
-regression localizer's weights (``train-localizer``'s ``localizer.npz``; default: the shipped
-``networks/weights/localizer.npz``).
+(:data:`jvtrack.trackers.concept.LOCALIZERS`; the default is its config's) and the trained
+localizer's weights (``train-localizer``'s ``localizer.npz`` or, with ``--kind siamese``,
+``siamese.npz``; default: the shipped ones under ``networks/weights/``).
 """
 from __future__ import annotations
 
@@ -101,13 +101,14 @@ def _add_method(p):
                    help="tracking method (default: color)")
     p.add_argument("--localizer", choices=concept.LOCALIZERS,
                    help="the concept tracker's localizer (--method concept only): correlation "
-                        "(the backbone's features correlated, as SiamFC) or regression (the "
-                        "network train-localizer trains); default: "
+                        "(the backbone's features correlated, as SiamFC), siamese (the same "
+                        "with the trained adjust head, train-localizer --kind siamese) or "
+                        "regression (train-localizer's regression network); default: "
                         f"{concept.TRACKER.default_config.localizer}")
     p.add_argument("--weights", metavar="FILE",
-                   help="the regression localizer's weights (--method concept --localizer "
-                        "regression), e.g. OUT/localizer.npz of train-localizer; default: the "
-                        "shipped networks/weights/localizer.npz")
+                   help="the trained localizer's weights (--method concept --localizer "
+                        "regression or siamese), e.g. OUT/localizer.npz or OUT/siamese.npz of "
+                        "train-localizer; default: the shipped ones in networks/weights/")
 
 
 def _add_box_format(p, what):
@@ -124,7 +125,8 @@ def tracker_options(args) -> dict:
 
     Raises:
       ValueError: ``--localizer`` or ``--weights`` for a method without a localizer,
-        ``--weights`` with the correlation localizer, or a weights file that cannot be used.
+        ``--weights`` with the untrained correlation localizer, or a weights file that cannot be
+        used.
     """
     from jvtrack.networks.weights import backbone_file
 
@@ -137,17 +139,21 @@ def tracker_options(args) -> dict:
     config = concept.TRACKER.default_config
     if args.localizer is not None:
         config = dataclasses.replace(config, localizer=args.localizer)
-    if args.weights is not None and config.localizer != "regression":
-        raise ValueError(f"--weights {args.weights}: the regression localizer's weights; the "
-                         f"{config.localizer} localizer has none (add --localizer regression)")
-    localizer = concept.LOCALIZER_FILE if args.weights is None else Path(args.weights)
+    if args.weights is not None and config.localizer == "correlation":
+        raise ValueError(f"--weights {args.weights}: a trained localizer's weights; the "
+                         "correlation localizer has none (add --localizer regression or siamese)")
+    shipped = concept.SIAMESE_FILE if config.localizer == "siamese" else concept.LOCALIZER_FILE
+    localizer = shipped if args.weights is None else Path(args.weights)
     if not localizer.is_file():
         raise ValueError(f"--weights {localizer}: file not found")
     print(f"concept tracker ({config.localizer} localizer): loading the EfficientNet-Lite0 "
           f"backbone ({backbone_file()}) and the localizer weights ({localizer})",
           file=sys.stderr, flush=True)
+    given = {} if args.weights is None else (
+        {"siamese_path": localizer} if config.localizer == "siamese"
+        else {"localizer_path": localizer})
     try:
-        weights = concept.load_weights(localizer_path=localizer)
+        weights = concept.load_weights(**given)
     except ValueError as err:
         raise ValueError(f"--weights {err}" if args.weights is not None else str(err)) from None
     return dict(method=args.method, config=config, weights=weights)

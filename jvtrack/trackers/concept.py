@@ -13,7 +13,10 @@ Per frame, on one search window twice the previous box (6.5):
    default): both windows go through the same frozen backbone to its stride-16 map; the target
    window's box cells are the template, its normalized cross-correlation with the search map
    gives the center and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
-   reading). ``"regression"``: the trained GOTURN-like network
+   reading). ``"siamese"``: the same, on maps the trained adjust head
+   (:mod:`jvtrack.networks.siamese`, ``jvtrack train-localizer --kind siamese``) maps from the
+   stride-16 map of both windows (SiamFC's adjust layer, a logistic loss on the response).
+   ``"regression"``: the trained GOTURN-like network
    (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``) regresses the box from the
    two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
@@ -59,14 +62,18 @@ import jax
 import jax.numpy as jnp
 
 from jvtrack.kernels import boxes, crops
-from jvtrack.networks import class_activation, correlation, efficientnet, localizer
+from jvtrack.networks import class_activation, correlation, efficientnet, localizer, siamese
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
 
 LOCALIZER_FILE = Path(weight_files.__file__).parent / "weights" / "localizer.npz"
+SIAMESE_FILE = Path(weight_files.__file__).parent / "weights" / "siamese.npz"
+# sha256 of SIAMESE_FILE, checked when it is loaded; the command that made it: decision record
+# "The trained Siamese localizer" (docs/decisions/38-siamese-localizer.md)
+SIAMESE_SHA256 = "5403d37358e4fe366ca6a63266ee929c88b48d1de91a58b860f93d8cfa5ad197"
 MIN_SIDE = 4.0  # px, smallest box side the tracker reports
-LOCALIZERS = ("correlation", "regression")
+LOCALIZERS = ("correlation", "regression", "siamese")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +83,8 @@ class ConceptConfig:
     n: int = 100  # top classes combined into the target concept (6.3.3)
     backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 64)
     context: float = 2.0  # window side / box side (6.3.3, 6.5)
-    localizer: str = "correlation"  # 6.4's network: "correlation" or the trained "regression"
+    # 6.4's network: "correlation", the trained "siamese" head on its maps, or "regression"
+    localizer: str = "correlation"
 
     def __post_init__(self):
         if not 1 <= self.n <= efficientnet.CLASSES or self.backbone_size % 64 \
@@ -122,18 +130,25 @@ class ConceptWeights(NamedTuple):
     """Network weights (not swept)."""
 
     backbone: dict  # EfficientNet-Lite0 flax params (batch norm folded)
-    localizer: dict  # localization network flax params
+    localizer: dict  # regression localization network flax params
+    siamese: dict  # the Siamese head's params (jvtrack.networks.siamese)
 
 
-def load_weights(*, localizer_path=None, backbone_path=None) -> ConceptWeights:
-    """The pretrained backbone and the shipped (or a given) localizer.
+def load_weights(*, localizer_path=None, backbone_path=None, siamese_path=None) -> ConceptWeights:
+    """The pretrained backbone and the shipped (or given) regression localizer and Siamese head;
+    the shipped head is checked against :data:`SIAMESE_SHA256`.
 
     Raises:
-      WeightsError: a file is missing, truncated or of another architecture (naming it).
+      WeightsError: a file is missing, truncated or of another architecture, or the shipped head
+        is not the recorded one (naming it).
     """
     path = LOCALIZER_FILE if localizer_path is None else localizer_path
+    head = SIAMESE_FILE if siamese_path is None else siamese_path
+    if siamese_path is None:
+        weight_files.check_sha256(head, SIAMESE_SHA256)
     return ConceptWeights(weight_files.load_backbone(path=backbone_path),
-                          weight_files.load_tree(path, localizer.shapes()))
+                          weight_files.load_tree(path, localizer.shapes()),
+                          weight_files.load_tree(head, siamese.shapes()))
 
 
 class ConceptState(NamedTuple):
@@ -143,7 +158,8 @@ class ConceptState(NamedTuple):
     concept: jax.Array  # (1280,) float32 the target concept (FC weight vector)
     classes: jax.Array  # (n,) int32 the first window's top-n classes
     target: jax.Array  # (576,) float32 regression localizer's embedding of the first window
-    template: jax.Array  # (h/2, w/2, 112) float32 correlation template: the first box's cells
+    # (h/2, w/2, 112) float32 correlation template: the first box's cells of the tower map
+    template: jax.Array
     quality: jax.Array  # () float32 quality of the last accepted frame
     first_quality: jax.Array  # () float32 q0: the first concept's quality on its own window
 
@@ -161,7 +177,7 @@ class Window(NamedTuple):
     """What the networks see of one window."""
 
     feats: jax.Array  # (h, w, 1280) float32 last feature map
-    mid: jax.Array  # (2h, 2w, 112) float32 the correlation tower's map (stride 16)
+    mid: jax.Array  # (2h, 2w, 112) float32 the backbone's stride-16 map
     rgb: jax.Array  # (SIZE, SIZE, 3) float32 [0, 255] the localizer's resampling of the window
 
 
@@ -232,7 +248,15 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
     target = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                              weights.backbone)[0]
     q = class_activation.heat_quality(heat, jnp.asarray(localizer.CENTERED, jnp.float32))
-    return ConceptState(box, concept, classes, target, correlation.template(win.mid), q, q)
+    templ = correlation.template(tower_map(win.mid, weights, config))
+    return ConceptState(box, concept, classes, target, templ, q, q)
+
+
+def tower_map(mid, weights: ConceptWeights, config: ConceptConfig):
+    """The map (2h, 2w, 112) the correlation reads: the backbone's stride-16 map ``mid`` as it
+    is, or, with ``config.localizer == "siamese"``, adjusted by the trained head
+    (:func:`jvtrack.networks.siamese.adjust`)."""
+    return siamese.adjust(weights.siamese, mid) if config.localizer == "siamese" else mid
 
 
 def correlated(win: Window, heat, template, params: ConceptParams):
@@ -277,8 +301,9 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
     heat = class_activation.heat_map(win.feats, state.concept)
-    if config.localizer == "correlation":
-        rect = correlated(win, heat, state.template, params)
+    if config.localizer in ("correlation", "siamese"):
+        rect = correlated(win._replace(mid=tower_map(win.mid, weights, config)), heat,
+                          state.template, params)
     else:
         search = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                                  weights.backbone)

@@ -272,21 +272,23 @@ def test_localizer_options_are_checked_before_the_work(tmp_path, otb_folder, run
 
 
 def test_help_says_the_default_localizer(run_cli):
+    from jvtrack.trackers import concept
+
     for command in ("track", "eval", "sweep"):
         text = " ".join(run_cli(command, "--help").out.split())
-        assert "--localizer {correlation,regression}" in text
-        assert "default: correlation" in text and "--weights FILE" in text
+        assert "--localizer {correlation,regression,siamese}" in text
+        assert f"default: {concept.DEFAULT.localizer}" in text and "--weights FILE" in text
 
 
 def test_localizer_and_weights_reach_the_concept_tracker(tmp_path, monkeypatch):
-    """--localizer regression --weights FILE: the tracker gets the regression config and the
-    file's weights; by default the correlation localizer and the shipped file."""
+    """--localizer regression|siamese --weights FILE: the tracker gets that config and the
+    file's weights; by default the default localizer and the shipped files."""
     import argparse
 
     import jax
 
     from jvtrack.cli import tracking
-    from jvtrack.networks import localizer
+    from jvtrack.networks import localizer, siamese
     from jvtrack.networks import weights as weight_files
     from jvtrack.trackers import concept
 
@@ -299,10 +301,18 @@ def test_localizer_and_weights_reach_the_concept_tracker(tmp_path, monkeypatch):
     assert options["config"] == concept.ConceptConfig(localizer="regression")
     for got, want in zip(jax.tree.leaves(options["weights"].localizer), jax.tree.leaves(changed)):
         np.testing.assert_array_equal(np.asarray(got), want)
-    # the default: the correlation localizer and the shipped file
+    # --localizer siamese --weights FILE: the file's head
+    head = jax.tree.map(lambda a: np.asarray(a) * 0.5,
+                        weight_files.load_tree(concept.SIAMESE_FILE, siamese.shapes()))
+    weight_files.save_tree(tmp_path / "siamese.npz", head)
+    options = tracking.tracker_options(argparse.Namespace(
+        method="concept", localizer="siamese", weights=str(tmp_path / "siamese.npz")))
+    for got, want in zip(jax.tree.leaves(options["weights"].siamese), jax.tree.leaves(head)):
+        np.testing.assert_array_equal(np.asarray(got), want)
+    # the default: the default localizer and the shipped files
     options = tracking.tracker_options(argparse.Namespace(method="concept", localizer=None,
                                                           weights=None))
-    assert options["config"].localizer == "correlation"
+    assert options["config"].localizer == concept.DEFAULT.localizer
     leaf = jax.tree.leaves(options["weights"].localizer)[0]
     np.testing.assert_array_equal(np.asarray(leaf), np.asarray(jax.tree.leaves(shipped)[0]))
 

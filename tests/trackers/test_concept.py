@@ -9,7 +9,7 @@ import pytest
 
 import jvtrack
 from jvtrack import evaluation, synthetic
-from jvtrack.networks import class_activation, correlation, localizer
+from jvtrack.networks import class_activation, correlation, localizer, siamese
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import METHODS, concept, driver, get_tracker, trackability
 
@@ -168,6 +168,41 @@ def test_regression_localizer(sequence, weights):
     np.testing.assert_allclose(out.box, concept.from_fractions(rect, wbox), atol=1e-2)
     with pytest.raises(ValueError, match="localizer one of"):
         concept.ConceptConfig(localizer="template")
+
+
+def test_siamese_localizer(sequence, weights):
+    """``ConceptConfig(localizer="siamese")``: the correlation path on the maps of the trained
+    head (template and search window both through it); with the untrained head (the identity)
+    it gives the correlation localizer's boxes, with the shipped head others."""
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    cfg = dataclasses.replace(CFG, localizer="siamese")
+    params = concept.default_params()
+    state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
+    first = concept.observe(frames[0], concept.window_box(state.box, cfg), hw, weights.backbone,
+                            cfg)
+    np.testing.assert_allclose(
+        state.template, correlation.template(siamese.adjust(weights.siamese, first.mid)),
+        atol=1e-5)
+    _, out = jax.jit(lambda s, f: concept.step(s, f, hw, config=cfg, params=params,
+                                               weights=weights))(state, frames[1])
+    wbox = concept.window_box(state.box, cfg)
+    win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
+    heat = class_activation.heat_map(win.feats, state.concept)
+    rect = concept.correlated(win._replace(mid=siamese.adjust(weights.siamese, win.mid)), heat,
+                              state.template, params)
+    np.testing.assert_allclose(out.box, concept.from_fractions(rect, wbox), atol=1e-2)
+
+    def run(config, w):
+        out = driver.track_sequence(TRACKER, frames[:8], boxes[0], jnp.int32(8), hw,
+                                    config=config, params=params, weights=w)
+        return np.asarray(out.box)
+
+    corr = run(dataclasses.replace(CFG, localizer="correlation"), weights)
+    untrained = weights._replace(siamese=siamese.init(jax.random.key(0)))
+    np.testing.assert_allclose(run(cfg, untrained), corr, atol=1e-2)
+    shipped = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
+    assert not np.allclose(shipped.template, correlation.template(first.mid), atol=1e-2)
 
 
 def test_jit_equals_eager(sequence, weights):
