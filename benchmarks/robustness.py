@@ -4,7 +4,7 @@ sequence, over all sequences and per attribute group.
     python benchmarks/robustness.py [--sequences DIR...] [--names NAME...] [--gray add|only] \
         [--part tuning|checking|all] [--methods color vote] [--opencv CSRT MIL KCF] \
         [--protocols OPE TRE SRE] [--vote NAME[:KEY=VALUE,...]] [--color NAME:KEY=VALUE,...] \
-        [--json FILE]
+        [--concept NAME:KEY=VALUE,...] [--json FILE]
     python benchmarks/robustness.py --merge FILE [FILE...] [--common] [--json FILE]
 
 Default: the 28 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``, found
@@ -15,12 +15,13 @@ only`` runs the gray versions alone; ``--part tuning`` or ``--part checking`` ke
 benchmarks/development_split.py (a gray version is in its original's part). ``--vote`` adds the
 vote tracker with a variant's overrides (as in benchmarks/vote_scale.py, e.g. ``--vote
 fw6:filter_weight=6``), named ``vote:NAME``, and ``--color`` the color tracker with a variant's
-(``--color slow:size_rate=0.5``), named ``color:NAME`` (benchmarks/tracker_variants.py). Prints
-one line per sequence as it is done, then the mean AUC (each sequence weighs the same) per
-method and protocol over all sequences, over the originals and the gray versions of each part,
-per attribute group (benchmarks/sequence_groups.py, each with its count of sequences), the
-five sequences of lowest AUC per method and protocol (of the originals and of the gray
-versions), and the wall time of each method. Stopped
+(``--color slow:size_rate=0.5``), named ``color:NAME``, and ``--concept`` the concept tracker's
+(``--concept siamese:localizer=siamese``), named ``concept:NAME``
+(benchmarks/tracker_variants.py). Prints one line per sequence as it is done, then the mean
+AUC (each sequence weighs the same) per method and protocol over all sequences, over the
+originals and the gray versions of each part, per attribute group (benchmarks/sequence_groups.py,
+each with its count of sequences), the five sequences of lowest AUC per method and protocol (of
+the originals and of the gray versions), and the wall time of each method. Stopped
 early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it prints the tables of the sequences done so
 far, marked partial. ``--merge`` tracks nothing: it prints the same tables from the ``--json``
 files of earlier runs (and, with ``--json``, writes them as one file), so a long run can be
@@ -57,7 +58,7 @@ from sequence_groups import GROUPS, attribute_groups, mean_saturation  # noqa: E
 from vote_scale import VARIANTS  # noqa: E402
 
 from jvtrack import evaluation, robustness, sequences, shared_data  # noqa: E402
-from jvtrack.trackers import METHODS, color, vote  # noqa: E402
+from jvtrack.trackers import METHODS, color, concept, vote  # noqa: E402
 
 WORST = 5  # sequences listed per method and protocol, lowest AUC first
 NOT_METHODS = ("groups", "part")  # the keys of a --json sequence entry that are not methods
@@ -260,6 +261,9 @@ def main(argv=None) -> int:
     parser.add_argument("--color", action="append", default=[], metavar="NAME:KEY=VALUE,...",
                         type=lambda text: tracker_variants.parse(text, color.TRACKER),
                         help="also the color tracker with these overrides (repeat)")
+    parser.add_argument("--concept", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                        type=lambda text: tracker_variants.parse(text, concept.TRACKER),
+                        help="also the concept tracker with these overrides (repeat)")
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
     parser.add_argument("--merge", nargs="+", metavar="FILE",
                         help="track nothing: print the tables of earlier runs' --json files, "
@@ -296,7 +300,8 @@ def main(argv=None) -> int:
         seqs = [v for s in seqs for v in (s, sequences.gray_version(s))]
     options = {f"{tracker.name}:{name}": dict(zip(("config", "params"),
                                                   tracker_variants.setup(overrides, tracker)))
-               for tracker, chosen in ((vote.TRACKER, args.vote), (color.TRACKER, args.color))
+               for tracker, chosen in ((vote.TRACKER, args.vote), (color.TRACKER, args.color),
+                                       (concept.TRACKER, args.concept))
                for name, overrides in chosen}
     methods = list(args.methods) + list(options) + list(args.opencv)
     print(f"{len(seqs)} sequences, {sum(s.num_frames for s in seqs)} frames; methods "

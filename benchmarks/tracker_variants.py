@@ -2,9 +2,10 @@
 
 KEY is a field of the tracker's static config (e.g. :class:`~jvtrack.trackers.vote.VoteConfig`)
 or a name of its numeric params (e.g. ``VoteParams``); VALUE a number, or numbers joined by
-``/`` for a tuple (``filter_scales=0.9/1/1.1``). ``NAME`` alone names one of a benchmark's preset
-variants. Used by benchmarks/vote_scale.py (``--variant``) and benchmarks/robustness.py
-(``--vote``, ``--color``).
+``/`` for a tuple (``filter_scales=0.9/1/1.1``), or a word for a text field of the config
+(``localizer=siamese``). ``NAME`` alone names one of a benchmark's preset variants. Used by
+benchmarks/vote_scale.py (``--variant``) and benchmarks/robustness.py (``--vote``, ``--color``,
+``--concept``).
 """
 from __future__ import annotations
 
@@ -36,8 +37,15 @@ def parse(text: str, tracker: Tracker, presets: dict[str, dict] | None = None
         raise argparse.ArgumentTypeError(
             f"{text!r}: {unknown} are neither {config_type.__name__} fields nor "
             f"{params_type.__name__} names")
-    return name, {k: tuple(float(x) for x in v.split("/")) if "/" in v else float(v)
+    return name, {k: tuple(float(x) for x in v.split("/")) if "/" in v else _number_or_word(v)
                   for k, v in pairs}
+
+
+def _number_or_word(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 def setup(overrides: dict, tracker: Tracker):
