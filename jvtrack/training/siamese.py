@@ -161,6 +161,6 @@ def train(data, out, *, settings: SiameseSettings = SiameseSettings(), config=co
     weight_files.save_tree(weights, best)
     (out / "history.json").write_text(json.dumps(history, indent=1))
     loop.plot_losses(history, out / "loss.png",
-                     ylabel="training: logistic loss; validation: peak error (window fractions)",
+                     ylabel="logistic loss / validation peak error",
                      baseline="validation, untrained (correlation)")
     return loop.TrainResult(weights, history, time.perf_counter() - start_time)
