@@ -30,6 +30,18 @@ def template(feats):
     return feats[h // 4: h - h // 4, w // 4: w - w // 4]
 
 
+def box_template(feats, rect, shape):
+    """The template (k, kw, C) of the cells under ``rect`` ``[u0, v0, u1, v1]`` (window
+    fractions) of a map (h, w, C), resampled (bilinear) to ``shape`` (k, kw): at the window's
+    center half it is :func:`template` exactly (a box found where the template was cut)."""
+    h, w = feats.shape[:2]
+    k, kw = shape
+    scale = jnp.stack([k / ((rect[3] - rect[1]) * h), kw / ((rect[2] - rect[0]) * w)])
+    shift = -jnp.stack([rect[1] * h, rect[0] * w]) * scale
+    return jax.image.scale_and_translate(feats, (k, kw, feats.shape[2]), (0, 1), scale, shift,
+                                         "linear", antialias=False)
+
+
 def _band(n: int, k: int):
     """(n + 1, n) float32 0/1: row i selects the cells [i - k/2, i + k/2) of an axis of n."""
     i, y = jnp.arange(n + 1)[:, None], jnp.arange(n)[None, :]

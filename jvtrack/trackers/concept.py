@@ -41,7 +41,12 @@ Per frame, on one search window twice the previous box (6.5):
    localizer together (jvtrack.trackers.concept)".)
 6. **Concept update (6.7).** Otherwise the concept of the new box on this frame's features
    (the first frame's top-n classes, coefficients from this window) is blended in:
-   ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``.
+   ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``. With a
+   correlating localizer the template is blended the same way on those frames, ``template = r *
+   old + (1 - r) * cells``, ``cells`` the search map's cells under the new box resampled to the
+   template's size (:func:`jvtrack.networks.correlation.box_template`), ``r =
+   params.template_rate`` (default 1: frozen, SiamFC's first-frame template; decision record
+   "Template updates under the quality gate").
 
 Init: the first window's classifier logits give the top ``config.n`` classes (n = 100, 6.3.3);
 their FC rows combine into the target's concept (6.2.2, :func:`jvtrack.networks.class_activation.
@@ -109,16 +114,21 @@ class ConceptParams(NamedTuple):
     window_influence: jax.Array  # correlation: weight of the cosine window on the response
     scale_step: jax.Array  # correlation: the size change tried each frame (and its inverse)
     scale_penalty: jax.Array  # correlation: factor on a size change's response peak
+    # correlation: the old template's share in its blend with the new box's cells, on frames
+    # the gate accepts (1: the first frame's template, frozen)
+    template_rate: jax.Array
 
 
 def default_params(**overrides) -> ConceptParams:
     """The dissertation's a = 0.5 and threshold 0.3 (6.6.1, the threshold relative to the first
     frame's quality); the localizer's size blended in at the rate a = 0.5 of 6.7. Correlation:
     SiamFC's published window influence 0.176, scale step 1.0375 and penalty 0.9745 (Bertinetto
-    et al. 2016, not fitted here). Regression: size change within +-0.4 per frame (the range the
-    localizer is trained on, 6.4)."""
+    et al. 2016, not fitted here); the template frozen (SiamFC's; ``template_rate=0.5`` blends it
+    as 6.7 blends the concept, measured in decision record 42). Regression: size change within
+    +-0.4 per frame (the range the localizer is trained on, 6.4)."""
     values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4, size_rate=0.5,
-                  window_influence=0.176, scale_step=1.0375, scale_penalty=0.9745)
+                  window_influence=0.176, scale_step=1.0375, scale_penalty=0.9745,
+                  template_rate=1.0)
     return params_from(ConceptParams, values, overrides)
 
 
@@ -158,7 +168,8 @@ class ConceptState(NamedTuple):
     concept: jax.Array  # (1280,) float32 the target concept (FC weight vector)
     classes: jax.Array  # (n,) int32 the first window's top-n classes
     target: jax.Array  # (576,) float32 regression localizer's embedding of the first window
-    # (h/2, w/2, 112) float32 correlation template: the first box's cells of the tower map
+    # (h/2, w/2, 112) float32 correlation template: the first box's cells of the tower map,
+    # blended with later boxes' cells at params.template_rate
     template: jax.Array
     quality: jax.Array  # () float32 quality of the last accepted frame
     first_quality: jax.Array  # () float32 q0: the first concept's quality on its own window
@@ -301,9 +312,10 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
     heat = class_activation.heat_map(win.feats, state.concept)
-    if config.localizer in ("correlation", "siamese"):
-        rect = correlated(win._replace(mid=tower_map(win.mid, weights, config)), heat,
-                          state.template, params)
+    correlating = config.localizer in ("correlation", "siamese")
+    if correlating:
+        mapped = tower_map(win.mid, weights, config)
+        rect = correlated(win._replace(mid=mapped), heat, state.template, params)
     else:
         search = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                                  weights.backbone)
@@ -316,7 +328,13 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     a = params.update_rate
     box = jnp.where(ok, _clamped(from_fractions(rect, wbox), image_hw), state.box)
     concept = jnp.where(ok, a * state.concept + (1 - a) * current, state.concept)
-    new = state._replace(box=box, concept=concept, quality=jnp.where(ok, q, state.quality))
+    template = state.template
+    if correlating:  # the template blended as the concept, on the frames the gate trusts
+        r = params.template_rate
+        cells = correlation.box_template(mapped, rect, template.shape[:2])
+        template = jnp.where(ok, r * template + (1 - r) * cells, template)
+    new = state._replace(box=box, concept=concept, template=template,
+                         quality=jnp.where(ok, q, state.quality))
     status = jnp.where(ok, TRACKED, LOST).astype(jnp.int32)
     return new, ConceptOutput(box, q, ~ok, status)
 

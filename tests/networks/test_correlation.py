@@ -111,3 +111,23 @@ def test_odd_shapes_are_refused():
         correlation.template(np.zeros((10, 12, 3), np.float32))
     with pytest.raises(ValueError, match="not even"):
         correlation.response(np.zeros((12, 12, 3), np.float32), np.zeros((5, 6, 3), np.float32))
+
+
+def test_box_template():
+    """At the window's center half it is the template; elsewhere the bilinear resampling of
+    the cells under the box (checked against cv2 on a box one cell right and two cells high)."""
+    import cv2
+
+    feats = jnp.asarray(np.random.default_rng(3).normal(size=(12, 12, 5)), jnp.float32)
+    center = jnp.asarray([0.25, 0.25, 0.75, 0.75])
+    np.testing.assert_array_equal(correlation.box_template(feats, center, (6, 6)),
+                                  correlation.template(feats))
+    # cells 4..9 across (x), rows 2..9 down (y) resampled to 6 x 6
+    rect = jnp.asarray([4 / 12, 2 / 12, 10 / 12, 10 / 12])
+    got = np.asarray(correlation.box_template(feats, rect, (6, 6)))
+    x = np.arange(6, dtype=np.float32) + 4
+    y = (np.arange(6, dtype=np.float32) + 0.5) * 8 / 6 - 0.5 + 2
+    mx, my = np.meshgrid(x, y)
+    want = np.stack([cv2.remap(np.asarray(feats[..., c]), mx, my, cv2.INTER_LINEAR)
+                     for c in range(5)], axis=-1)
+    np.testing.assert_allclose(got, want, atol=1e-4)

@@ -103,6 +103,28 @@ def test_concept_update_rule(sequence, weights):
     np.testing.assert_allclose(half.concept, 0.5 * state.concept + 0.5 * current, atol=2e-3)
 
 
+def test_template_update_under_the_gate(sequence, weights):
+    """template = r old + (1 - r) cells of the new box, only on frames the gate accepts; r = 1
+    (the default) keeps the first frame's template."""
+    frames, boxes = sequence
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    step = jax.jit(lambda s, f, p: concept.step(s, f, hw, config=CFG, params=p, weights=weights))
+    params = concept.default_params(template_rate=0.5)
+    state = concept.init(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
+    frozen, _ = step(state, frames[3], concept.default_params(quality_threshold=-1.0))
+    np.testing.assert_array_equal(frozen.template, state.template)
+    trusted, out = step(state, frames[3], params._replace(quality_threshold=jnp.float32(-1.0)))
+    assert not bool(out.lost)
+    wbox = concept.window_box(state.box, CFG)
+    win = concept.observe(frames[3], wbox, hw, weights.backbone, CFG)
+    cells = correlation.box_template(win.mid, concept.to_fractions(out.box, wbox), (6, 6))
+    np.testing.assert_allclose(trusted.template, 0.5 * state.template + 0.5 * cells, atol=2e-3)
+    assert np.abs(np.asarray(trusted.template - state.template)).max() > 0.1
+    lost, out = step(state, frames[3], params._replace(quality_threshold=jnp.float32(100.0)))
+    assert bool(out.lost)
+    np.testing.assert_array_equal(lost.template, state.template)
+
+
 def test_combined_box():
     """Center: the mean of the localizer's and the heat map's mass center; half sides blended
     with the previous box's 0.25 at ``size_rate`` and bounded by ``max_scale_change``."""
