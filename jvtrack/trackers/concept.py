@@ -13,7 +13,10 @@ Per frame, on one search window twice the previous box (6.5):
    default): both windows go through the same frozen backbone to its stride-16 map; the target
    window's box cells are the template, its normalized cross-correlation with the search map
    gives the center and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
-   reading). ``"regression"``: the trained GOTURN-like network
+   reading). ``"siamese"``: the same, on maps the trained adjust head
+   (:mod:`jvtrack.networks.siamese`, ``jvtrack train-localizer --kind siamese``) maps from the
+   stride-16 map of both windows (SiamFC's adjust layer, a logistic loss on the response).
+   ``"regression"``: the trained GOTURN-like network
    (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``) regresses the box from the
    two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
@@ -38,7 +41,12 @@ Per frame, on one search window twice the previous box (6.5):
    localizer together (jvtrack.trackers.concept)".)
 6. **Concept update (6.7).** Otherwise the concept of the new box on this frame's features
    (the first frame's top-n classes, coefficients from this window) is blended in:
-   ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``.
+   ``concept = a * old + (1 - a) * current`` with ``a = params.update_rate``. With a
+   correlating localizer the template is blended the same way on those frames, ``template = r *
+   old + (1 - r) * cells``, ``cells`` the search map's cells under the new box resampled to the
+   template's size (:func:`jvtrack.networks.correlation.box_template`), ``r =
+   params.template_rate`` (default 1: frozen, SiamFC's first-frame template; decision record
+   "Template updates under the quality gate").
 
 Init: the first window's classifier logits give the top ``config.n`` classes (n = 100, 6.3.3);
 their FC rows combine into the target's concept (6.2.2, :func:`jvtrack.networks.class_activation.
@@ -59,14 +67,18 @@ import jax
 import jax.numpy as jnp
 
 from jvtrack.kernels import boxes, crops
-from jvtrack.networks import class_activation, correlation, efficientnet, localizer
+from jvtrack.networks import class_activation, correlation, efficientnet, localizer, siamese
 from jvtrack.networks import weights as weight_files
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker, params_from
 
 LOCALIZER_FILE = Path(weight_files.__file__).parent / "weights" / "localizer.npz"
+SIAMESE_FILE = Path(weight_files.__file__).parent / "weights" / "siamese.npz"
+# sha256 of SIAMESE_FILE, checked when it is loaded; the command that made it: decision record
+# "The trained Siamese localizer" (docs/decisions/38-siamese-localizer.md)
+SIAMESE_SHA256 = "5403d37358e4fe366ca6a63266ee929c88b48d1de91a58b860f93d8cfa5ad197"
 MIN_SIDE = 4.0  # px, smallest box side the tracker reports
-LOCALIZERS = ("correlation", "regression")
+LOCALIZERS = ("correlation", "regression", "siamese")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,7 +88,8 @@ class ConceptConfig:
     n: int = 100  # top classes combined into the target concept (6.3.3)
     backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 64)
     context: float = 2.0  # window side / box side (6.3.3, 6.5)
-    localizer: str = "correlation"  # 6.4's network: "correlation" or the trained "regression"
+    # 6.4's network: "correlation", the trained "siamese" head on its maps, or "regression"
+    localizer: str = "correlation"
 
     def __post_init__(self):
         if not 1 <= self.n <= efficientnet.CLASSES or self.backbone_size % 64 \
@@ -101,16 +114,21 @@ class ConceptParams(NamedTuple):
     window_influence: jax.Array  # correlation: weight of the cosine window on the response
     scale_step: jax.Array  # correlation: the size change tried each frame (and its inverse)
     scale_penalty: jax.Array  # correlation: factor on a size change's response peak
+    # correlation: the old template's share in its blend with the new box's cells, on frames
+    # the gate accepts (1: the first frame's template, frozen)
+    template_rate: jax.Array
 
 
 def default_params(**overrides) -> ConceptParams:
     """The dissertation's a = 0.5 and threshold 0.3 (6.6.1, the threshold relative to the first
     frame's quality); the localizer's size blended in at the rate a = 0.5 of 6.7. Correlation:
     SiamFC's published window influence 0.176, scale step 1.0375 and penalty 0.9745 (Bertinetto
-    et al. 2016, not fitted here). Regression: size change within +-0.4 per frame (the range the
-    localizer is trained on, 6.4)."""
+    et al. 2016, not fitted here); the template frozen (SiamFC's; ``template_rate=0.5`` blends it
+    as 6.7 blends the concept, measured in decision record 42). Regression: size change within
+    +-0.4 per frame (the range the localizer is trained on, 6.4)."""
     values = dict(update_rate=0.5, quality_threshold=0.3, max_scale_change=0.4, size_rate=0.5,
-                  window_influence=0.176, scale_step=1.0375, scale_penalty=0.9745)
+                  window_influence=0.176, scale_step=1.0375, scale_penalty=0.9745,
+                  template_rate=1.0)
     return params_from(ConceptParams, values, overrides)
 
 
@@ -122,18 +140,25 @@ class ConceptWeights(NamedTuple):
     """Network weights (not swept)."""
 
     backbone: dict  # EfficientNet-Lite0 flax params (batch norm folded)
-    localizer: dict  # localization network flax params
+    localizer: dict  # regression localization network flax params
+    siamese: dict  # the Siamese head's params (jvtrack.networks.siamese)
 
 
-def load_weights(*, localizer_path=None, backbone_path=None) -> ConceptWeights:
-    """The pretrained backbone and the shipped (or a given) localizer.
+def load_weights(*, localizer_path=None, backbone_path=None, siamese_path=None) -> ConceptWeights:
+    """The pretrained backbone and the shipped (or given) regression localizer and Siamese head;
+    the shipped head is checked against :data:`SIAMESE_SHA256`.
 
     Raises:
-      WeightsError: a file is missing, truncated or of another architecture (naming it).
+      WeightsError: a file is missing, truncated or of another architecture, or the shipped head
+        is not the recorded one (naming it).
     """
     path = LOCALIZER_FILE if localizer_path is None else localizer_path
+    head = SIAMESE_FILE if siamese_path is None else siamese_path
+    if siamese_path is None:
+        weight_files.check_sha256(head, SIAMESE_SHA256)
     return ConceptWeights(weight_files.load_backbone(path=backbone_path),
-                          weight_files.load_tree(path, localizer.shapes()))
+                          weight_files.load_tree(path, localizer.shapes()),
+                          weight_files.load_tree(head, siamese.shapes()))
 
 
 class ConceptState(NamedTuple):
@@ -143,7 +168,9 @@ class ConceptState(NamedTuple):
     concept: jax.Array  # (1280,) float32 the target concept (FC weight vector)
     classes: jax.Array  # (n,) int32 the first window's top-n classes
     target: jax.Array  # (576,) float32 regression localizer's embedding of the first window
-    template: jax.Array  # (h/2, w/2, 112) float32 correlation template: the first box's cells
+    # (h/2, w/2, 112) float32 correlation template: the first box's cells of the tower map,
+    # blended with later boxes' cells at params.template_rate
+    template: jax.Array
     quality: jax.Array  # () float32 quality of the last accepted frame
     first_quality: jax.Array  # () float32 q0: the first concept's quality on its own window
 
@@ -161,7 +188,7 @@ class Window(NamedTuple):
     """What the networks see of one window."""
 
     feats: jax.Array  # (h, w, 1280) float32 last feature map
-    mid: jax.Array  # (2h, 2w, 112) float32 the correlation tower's map (stride 16)
+    mid: jax.Array  # (2h, 2w, 112) float32 the backbone's stride-16 map
     rgb: jax.Array  # (SIZE, SIZE, 3) float32 [0, 255] the localizer's resampling of the window
 
 
@@ -232,7 +259,15 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
     target = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                              weights.backbone)[0]
     q = class_activation.heat_quality(heat, jnp.asarray(localizer.CENTERED, jnp.float32))
-    return ConceptState(box, concept, classes, target, correlation.template(win.mid), q, q)
+    templ = correlation.template(tower_map(win.mid, weights, config))
+    return ConceptState(box, concept, classes, target, templ, q, q)
+
+
+def tower_map(mid, weights: ConceptWeights, config: ConceptConfig):
+    """The map (2h, 2w, 112) the correlation reads: the backbone's stride-16 map ``mid`` as it
+    is, or, with ``config.localizer == "siamese"``, adjusted by the trained head
+    (:func:`jvtrack.networks.siamese.adjust`)."""
+    return siamese.adjust(weights.siamese, mid) if config.localizer == "siamese" else mid
 
 
 def correlated(win: Window, heat, template, params: ConceptParams):
@@ -277,8 +312,10 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
     heat = class_activation.heat_map(win.feats, state.concept)
-    if config.localizer == "correlation":
-        rect = correlated(win, heat, state.template, params)
+    correlating = config.localizer in ("correlation", "siamese")
+    if correlating:
+        mapped = tower_map(win.mid, weights, config)
+        rect = correlated(win._replace(mid=mapped), heat, state.template, params)
     else:
         search = localizer.embed(weights.localizer, localizer_input(win, heat)[None],
                                  weights.backbone)
@@ -291,7 +328,13 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     a = params.update_rate
     box = jnp.where(ok, _clamped(from_fractions(rect, wbox), image_hw), state.box)
     concept = jnp.where(ok, a * state.concept + (1 - a) * current, state.concept)
-    new = state._replace(box=box, concept=concept, quality=jnp.where(ok, q, state.quality))
+    template = state.template
+    if correlating:  # the template blended as the concept, on the frames the gate trusts
+        r = params.template_rate
+        cells = correlation.box_template(mapped, rect, template.shape[:2])
+        template = jnp.where(ok, r * template + (1 - r) * cells, template)
+    new = state._replace(box=box, concept=concept, template=template,
+                         quality=jnp.where(ok, q, state.quality))
     status = jnp.where(ok, TRACKED, LOST).astype(jnp.int32)
     return new, ConceptOutput(box, q, ~ok, status)
 
