@@ -172,9 +172,15 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
         offset += len(keep)
         del frames, kept
     bar.close()
+    return concatenated(parts, Samples)
+
+
+def concatenated(parts, kind):
+    """One ``kind`` (a NamedTuple of arrays) of the per-sequence ``parts``, field by field;
+    ValueError when there are none."""
     if not parts:
         raise ValueError("training data: no sequences to sample")
-    return Samples(*(np.concatenate(field) for field in zip(*parts)))
+    return kind(*(np.concatenate(field) for field in zip(*parts)))
 
 
 def cached(path, settings: dict, make, *, kind=Samples):

@@ -134,6 +134,4 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 2,
         offset += len(keep)
         del frames, kept
     bar.close()
-    if not parts:
-        raise ValueError("training data: no sequences to sample")
-    return Pairs(*(np.concatenate(field) for field in zip(*parts)))
+    return dataset.concatenated(parts, Pairs)
