@@ -91,13 +91,14 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     box = jnp.asarray(box, jnp.float32)
     rgb, inside = window.crop(frame, box, image_hw, config)
     feats = appearance.features(rgb, config)
-    center, size = window.center(config), jnp.full((2,), config.box_px, jnp.float32)
+    center, size = window.center(config), window.box_size(box, config)
 
     def first_model(gray):
         bins = model.descriptors(rgb, gray, config)
         counts = model.learn(bins, inside, center, size, config)
         table = model.partition(counts.target, counts.background, config, params)
-        return bins, counts, table, model.trackability_score(table, bins, inside, config, params)
+        return bins, counts, table, model.trackability_score(table, bins, inside, size, config,
+                                                             params)
 
     # HSV, or intensity and gradients where colors cannot be tracked and these do better:
     # both first models are built once, and the chosen one is selected
@@ -108,9 +109,9 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     history = jnp.tile(jnp.concatenate([boxes.center(box), box[2:]])[None], (config.history, 1))
     filt = appearance.train(feats, inside, center, size, config, params)
     maps = model.pixel_maps(table, counts.codebook, bins, inside, config, params)
-    ref = hough.peak(voting.scores(maps, config, params)).score
-    core, contrast = search.core(search.confidence(maps, inside, center, config, params), inside,
-                                 config)
+    ref = hough.peak(voting.scores(maps, size, config, params)).score
+    core, contrast = search.core(search.confidence(maps, inside, center, size, config, params),
+                                 inside, size, config)
     return VoteState(
         box=box,
         target=counts.target,
@@ -159,11 +160,12 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     rgb, inside = window.crop(frame, state.box, image_hw, config)
     feats = appearance.features(rgb, config)
     bins = model.descriptors(rgb, state.gray, config)
+    size = window.box_size(state.box, config)  # the previous box, window px
     maps = model.pixel_maps(table, state.codebook, bins, inside, config, params)
     motion = search.motion(state.history, state.count, state.box, config, params)
     predicted = window.center(config) + motion.mean[:2]
     # center voting (5.3-5.6) with the vote threshold theta_v
-    scores = voting.scores(maps, config, params)
+    scores = voting.scores(maps, size, config, params)
     peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
@@ -183,9 +185,9 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
                                                        image_hw, response.peak.score, config,
                                                        params)
     # confidence map (5.8) and MAP state (5.9)
-    found = search.map_state(search.confidence(maps, inside, voted, config, params), inside,
-                             centers, motion, state.core, state.contrast, center_ll, scale_ll,
-                             config, params)
+    found = search.map_state(search.confidence(maps, inside, voted, size, config, params),
+                             inside, centers, size, motion, state.core, state.contrast,
+                             center_ll, scale_ll, config, params)
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     old = model.Counts(target=state.target, background=state.background, codebook=state.codebook)
     updated = model.update(old, model.learn(bins, inside, found.center, found.size, config),

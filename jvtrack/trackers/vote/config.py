@@ -23,6 +23,11 @@ class VoteConfig:
 
     window: int = 96  # side of the normalized search window, px
     window_ratio: float = 2.8  # window side / box side, per axis (5.3.1)
+    # True: one resampling scale for both axes, the window square in image px, window_ratio x
+    # the box's geometric-mean side, so the box keeps its aspect and spans box_px^2 window px
+    # of area (DSST's and CSRT's canonical template area; decision record 37); False:
+    # window_ratio x the box per axis, the box stretched to box_px x box_px (5.3.1 per axis)
+    isotropic: bool = False
     base: int = 16  # first grid of the HSV space per axis (5.3.1)
     depth: int = 1  # maximum number of 2^3 splits of a cell
     codebook: int = 5  # R-table: codebook x codebook displacement entries per cell
@@ -55,7 +60,7 @@ class VoteConfig:
 
     @property
     def box_px(self) -> float:
-        """Side of the target box in window px."""
+        """Side of the target box in window px (its geometric-mean side when ``isotropic``)."""
         return self.window / self.window_ratio
 
 
@@ -107,7 +112,7 @@ def default_params(**overrides) -> VoteParams:
     return params_from(VoteParams, values, overrides)
 
 
-# 5.3.1: window 2.8 x the box, 16^3 cells, scales 0.9..1.1, 10 frames of motion
+# 5.3.1: window 2.8 x the box per axis, 16^3 cells, scales 0.9..1.1, 10 frames of motion
 PAPER = VoteConfig(appearance=False)  # chapter 5's observations only (5.3.1's setup)
 DEFAULT = VoteConfig()  # with the correlation filter (decision record 17)
 

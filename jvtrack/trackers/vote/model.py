@@ -87,12 +87,13 @@ def descriptors(rgb, gray, config: VoteConfig):
     return materialize(read, rgb, jnp.asarray(gray, bool))
 
 
-def entry_centers(config: VoteConfig) -> np.ndarray:
-    """(K, 2) float32 (dx, dy) centers of the R-table entries, window px at the box size B."""
-    s, b = config.codebook, config.box_px
-    c = (np.arange(s) + 0.5) * b / s - b / 2
+def entry_fractions(config: VoteConfig) -> np.ndarray:
+    """(K, 2) float64 (dx, dy) centers of the R-table entries, as fractions of the box's (w, h)
+    (in (-1/2, 1/2)); times the box's window-px size they are window px."""
+    s = config.codebook
+    c = (np.arange(s) + 0.5) / s - 0.5
     dx, dy = np.meshgrid(c, c, indexing="xy")
-    return np.stack([dx.reshape(-1), dy.reshape(-1)], axis=1).astype(np.float32)
+    return np.stack([dx.reshape(-1), dy.reshape(-1)], axis=1)
 
 
 def learn(bins, inside, center, size, config: VoteConfig) -> Counts:
@@ -197,14 +198,13 @@ def update(old: Counts, new: Counts, table: cells.CellTable, config: VoteConfig,
     return Update(counts=counts, performance=lam, lost=lost, rate=rate)
 
 
-def trackability_score(table: cells.CellTable, bins, inside, config: VoteConfig,
+def trackability_score(table: cells.CellTable, bins, inside, size, config: VoteConfig,
                        params: VoteParams):
     """() float32 track-ability score (5.2.1 with 4.3) of the first window's (N, N) ``bins``,
-    the box at the window's center: :func:`jvtrack.trackers.trackability.score` of the pixels
-    of unique cells."""
+    the box of (2,) window-px ``size`` at the window's center:
+    :func:`jvtrack.trackers.trackability.score` of the pixels of unique cells."""
     unique = cells.bin_uniqueness(table)[bins] > params.theta_u
-    in_box = window.box_mask(window.center(config), jnp.full((2,), config.box_px, jnp.float32),
-                             config)
+    in_box = window.box_mask(window.center(config), size, config)
     return trackability.score(unique & inside, in_box, inside)
 
 
@@ -214,7 +214,7 @@ __all__ = [
     "Update",
     "blend",
     "descriptors",
-    "entry_centers",
+    "entry_fractions",
     "intersection",
     "learn",
     "partition",

@@ -54,14 +54,20 @@ def shifts(config: VoteConfig, *, step: int = 1) -> np.ndarray:
     return np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1)
 
 
-def confidence(maps: model.PixelMaps, inside, center, config: VoteConfig, params: VoteParams):
-    """(N, N) float32 confidence map (5.8) of a window around the window-px (2,) ``center``
-    (see the module docstring; ``inside``: (N, N) bool in-image mask, outside it 0)."""
+def confidence(maps: model.PixelMaps, inside, center, size, config: VoteConfig,
+               params: VoteParams):
+    """(N, N) float32 confidence map (5.8) of a window around the window-px (2,) ``center`` for
+    a box of (2,) window-px ``size`` (see the module docstring; ``inside``: (N, N) bool
+    in-image mask, outside it 0)."""
     p = jnp.arange(config.window, dtype=jnp.float32)
-    half = config.box_px / (2 * config.codebook)
-    entry = jnp.asarray(model.entry_centers(config))
-    dx = jnp.maximum(jnp.abs((p - center[0])[:, None] - entry[None, :, 0]) - half, 0.0)  # (N, K)
-    dy = jnp.maximum(jnp.abs((p - center[1])[:, None] - entry[None, :, 1]) - half, 0.0)
+    if config.isotropic:  # the entries follow the box's aspect
+        entry = jnp.asarray(model.entry_fractions(config), jnp.float32) * size  # (K, 2)
+        half = size / (2 * config.codebook)  # (2,) half an entry's rectangle
+    else:  # B x B: static
+        entry = jnp.asarray(model.entry_fractions(config) * config.box_px, jnp.float32)
+        half = jnp.full((2,), config.box_px / (2 * config.codebook))
+    dx = jnp.maximum(jnp.abs((p - center[0])[:, None] - entry[None, :, 0]) - half[0], 0.0)
+    dy = jnp.maximum(jnp.abs((p - center[1])[:, None] - entry[None, :, 1]) - half[1], 0.0)
     dist2 = dy[:, None, :] ** 2 + dx[None, :, :] ** 2  # (N, N, K)
     present = maps.entries >= 0.5
     nearest = jnp.min(jnp.where(present, dist2, jnp.inf), axis=-1)
@@ -71,19 +77,19 @@ def confidence(maps: model.PixelMaps, inside, center, config: VoteConfig, params
     return positive - params.background_weight * negative
 
 
-def core(confidence_map, inside, config: VoteConfig):
+def core(confidence_map, inside, size, config: VoteConfig):
     """(2,) float32 per-axis size of the best-contrast box / the first box, and its () contrast.
 
-    The surround contrast of boxes ``config.core_scales`` x the first box per axis around its
-    center, on the first frame's (N, N) map: the unique colors may cover only part of the target,
-    and the scored box keeps this ratio to the candidate box.
+    The surround contrast of boxes ``config.core_scales`` x the first box (of (2,) window-px
+    ``size``) per axis around its center, on the first frame's (N, N) map: the unique colors
+    may cover only part of the target, and the scored box keeps this ratio to the candidate box.
     """
     f = np.asarray(config.core_scales, np.float32)
     fx, fy = np.meshgrid(f, f, indexing="ij")
     pairs = jnp.asarray(np.stack([fx.reshape(-1), fy.reshape(-1)], axis=1))
     scores = scale_search.surround_contrast(
         confidence_map, scale_search.valid_rectangle(inside), window.center(config)[None],
-        pairs * config.box_px, surround=config.surround)[0]
+        pairs * size, surround=config.surround)[0]
     best = jnp.argmax(scores)
     return pairs[best], scores[best]
 
@@ -92,20 +98,20 @@ def motion(history, count, box, config: VoteConfig, params: VoteParams) -> scale
     """The motion model of 5.9 in window px: :func:`jvtrack.kernels.scale_search.motion_model`
     of the (L, 4) ``[cx, cy, w, h]`` image-px ``history`` (``count`` valid rows) with zero mean
     and floors ``center_floor`` box sides and ``scale_floor``, the center part converted to
-    window px of the window around the previous (4,) ``box`` (x and y scale differently: the
-    window is resampled per axis)."""
+    window px of the window around the previous (4,) ``box`` (x and y scale differently when
+    the window is resampled per axis)."""
     floor = jnp.concatenate([params.center_floor * box[2:], jnp.full((2,), params.scale_floor)])
     fitted = scale_search.motion_model(history, count, floor=floor, zero_mean=True)
-    px = config.window / (config.window_ratio * box[2:])  # window px per image px, (x, y)
+    px = config.window / window.image_box(box, config)[2:]  # window px per image px, (x, y)
     unit = jnp.concatenate([px, jnp.ones((2,), jnp.float32)])
     return scale_search.Motion(mean=fitted.mean * unit, std=fitted.std * unit)
 
 
-def map_state(confidence_map, inside, centers, motion_model: scale_search.Motion, core_size,
-              contrast, center_log_likelihood, scale_log_likelihood, config: VoteConfig,
-              params: VoteParams) -> scale_search.SearchResult:
+def map_state(confidence_map, inside, centers, size, motion_model: scale_search.Motion,
+              core_size, contrast, center_log_likelihood, scale_log_likelihood,
+              config: VoteConfig, params: VoteParams) -> scale_search.SearchResult:
     """The MAP state (5.9) among (M, 2) window-px ``centers`` and the scale pairs of
-    ``config.scales`` of the previous box (at the window's center, ``B`` px a side).
+    ``config.scales`` of the previous box (at the window's center, (2,) window-px ``size``).
 
     Args:
       confidence_map: (N, N) float32 (:func:`confidence`); inside: (N, N) bool in-image mask.
@@ -119,7 +125,7 @@ def map_state(confidence_map, inside, centers, motion_model: scale_search.Motion
     return scale_search.map_search(
         confidence_map, valid=scale_search.valid_rectangle(inside),
         prev_center=window.center(config),
-        prev_size=jnp.full((2,), config.box_px, jnp.float32), centers=centers,
+        prev_size=size, centers=centers,
         scales=config.scales, motion=motion_model, temperature=params.temperature * contrast,
         core=core_size, surround=config.surround, center_log_likelihood=center_log_likelihood,
         scale_log_likelihood=scale_log_likelihood)

@@ -11,6 +11,7 @@ the candidate centers around it, and the votes are a second observation of the c
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from jvtrack.kernels import hough
@@ -18,9 +19,20 @@ from jvtrack.trackers.vote import model, search
 from jvtrack.trackers.vote.config import VoteConfig, VoteParams
 
 
-def offsets(config: VoteConfig) -> tuple[tuple[int, int], ...]:
-    """The K R-table entries' (dx, dy) displacements pixel - center, rounded to window px."""
-    return tuple((int(round(dx)), int(round(dy))) for dx, dy in model.entry_centers(config))
+def offsets(size, config: VoteConfig):
+    """(K, 2) int32 R-table entries' (dx, dy) displacements pixel - center, rounded to window
+    px, of a box of (2,) window-px ``size``, clipped to +-``N // 2``."""
+    reach = config.window // 2
+    d = jnp.round(jnp.asarray(model.entry_fractions(config), jnp.float32) * size)
+    d = d.astype(jnp.int32)
+    return jnp.clip(d, -reach, reach)
+
+
+def static_offsets(config: VoteConfig, *, zoom: float = 1.0) -> tuple[tuple[int, int], ...]:
+    """:func:`offsets` of the ``B / zoom`` square box of the per-axis window
+    (``isotropic=False``), as static ints."""
+    return tuple((int(round(dx)), int(round(dy)))
+                 for dx, dy in model.entry_fractions(config) * (config.box_px / zoom))
 
 
 def weights(maps: model.PixelMaps):
@@ -30,11 +42,30 @@ def weights(maps: model.PixelMaps):
     return jnp.where(maps.unique, maps.uniqueness, 0.0)[..., None] * share
 
 
-def scores(maps: model.PixelMaps, config: VoteConfig, params: VoteParams):
-    """(N, N) float32 Gaussian-weighted center vote scores (5.3, 5.5, 5.6) of a window, the
-    Gaussian's sigma ``vote_sigma`` box sides and its reach ``vote_radius`` px."""
-    votes = hough.vote_map(weights(maps), offsets=offsets(config))
-    return hough.gaussian_scores(votes, sigma=params.vote_sigma * config.box_px,
+def vote_map(weights, offsets, *, reach: int):
+    """(N, N) float32 ``votes[y, x] = sum_k weights[y + dy_k, x + dx_k, k]`` (0 outside) of
+    (N, N, K) ``weights`` and traced (K, 2) int32 ``offsets`` within +-``reach`` (static):
+    :func:`jvtrack.kernels.hough.vote_map` for offsets known only at run time (the isotropic
+    window's box, whose aspect changes)."""
+    h, w, _ = weights.shape
+    padded = jnp.pad(jnp.moveaxis(weights, -1, 0), ((0, 0), (reach, reach), (reach, reach)))
+    shifted = jax.vmap(lambda plane, d: jax.lax.dynamic_slice(
+        plane, (reach + d[1], reach + d[0]), (h, w)))(padded, offsets)
+    return jnp.sum(shifted, axis=0)
+
+
+def scores(maps: model.PixelMaps, size, config: VoteConfig, params: VoteParams, *,
+           zoom: float = 1.0):
+    """(N, N) float32 Gaussian-weighted center vote scores (5.3, 5.5, 5.6) of a window for a
+    box of (2,) window-px ``size`` (the step's own window), the Gaussian's sigma ``vote_sigma``
+    box sides (B) and its reach ``vote_radius`` px. ``zoom`` (static): the window read covers
+    ``zoom`` times the step's window, so the box is ``size / zoom`` in it (the re-detection's
+    wide window)."""
+    if config.isotropic:
+        votes = vote_map(weights(maps), offsets(size / zoom, config), reach=config.window // 2)
+    else:
+        votes = hough.vote_map(weights(maps), offsets=static_offsets(config, zoom=zoom))
+    return hough.gaussian_scores(votes, sigma=params.vote_sigma * config.box_px / zoom,
                                  radius=config.vote_radius)
 
 
@@ -47,4 +78,4 @@ def log_likelihood(vote_scores, peak: hough.VotePeak, centers, params: VoteParam
     return params.vote_weight * search.log_ratio(vote_scores[at[:, 1], at[:, 0]], peak.score)
 
 
-__all__ = ["log_likelihood", "offsets", "scores", "weights"]
+__all__ = ["log_likelihood", "offsets", "scores", "static_offsets", "vote_map", "weights"]
