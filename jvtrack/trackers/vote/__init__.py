@@ -16,6 +16,9 @@ parentheses are its equations:
 - :mod:`~jvtrack.trackers.vote.appearance`: a correlation filter, a further observation of
   center and scale in 5.9 (not in the dissertation; ``VoteConfig.appearance``, on by default;
   ``appearance=False`` is chapter 5's tracker alone).
+- :mod:`~jvtrack.trackers.vote.redetect`: after ``redetect_after`` lost frames, the first
+  frame's model searches a wider window and the target is found again where it passes the
+  step's gates (not in chapter 5; ``VoteConfig.redetect_after``, off by default).
 - :mod:`~jvtrack.trackers.vote.config`: :class:`VoteConfig`, :class:`VoteParams` and the presets.
 
 The readings chosen where the text is open, each stated in full in its module: the
@@ -38,7 +41,7 @@ import jax.numpy as jnp
 from jvtrack.kernels import boxes, correlation_filter, hough
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker
 from jvtrack.trackers.trackability import Trackability, from_score, prefers_gradients
-from jvtrack.trackers.vote import appearance, model, search, voting, window
+from jvtrack.trackers.vote import appearance, model, redetect, search, voting, window
 from jvtrack.trackers.vote.config import DEFAULT, PAPER, VoteConfig, VoteParams, default_params
 
 
@@ -56,6 +59,10 @@ class VoteState(NamedTuple):
     count: jax.Array  # () int32 valid rows of ``history``
     trackability: jax.Array  # () float32 track-ability score at initialization
     lost: jax.Array  # () bool the target was occluded / lost in the last frame
+    lost_count: jax.Array  # () int32 consecutive lost frames up to the last
+    # the first frame's counts (re-detection's model; zero-length without redetect_after)
+    first: model.Counts
+    redetect_ref: jax.Array  # () float32 the first model's peak on its first wide window
     # () bool the descriptors are intensity and gradients, not HSV (chosen on the first frame)
     gray: jax.Array
     # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
@@ -112,6 +119,12 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     ref = hough.peak(voting.scores(maps, size, config, params)).score
     core, contrast = search.core(search.confidence(maps, inside, center, size, config, params),
                                  inside, size, config)
+    if config.redetect_after is None:
+        first = jax.tree.map(lambda x: x[:0], counts)
+        redetect_ref = jnp.float32(1.0)
+    else:
+        first = counts
+        redetect_ref = redetect.reference(frame, box, image_hw, counts, gray, config, params)
     return VoteState(
         box=box,
         target=counts.target,
@@ -124,6 +137,9 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         count=jnp.int32(1),
         trackability=score,
         lost=jnp.bool_(False),
+        lost_count=jnp.int32(0),
+        first=first,
+        redetect_ref=redetect_ref,
         gray=gray,
         appearance=filt,
     )
@@ -203,6 +219,20 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     size_img = state.box[2:] * scale
     box = boxes.from_center(center_img, size_img)
     history = jnp.concatenate([state.history[1:], jnp.concatenate([center_img, size_img])[None]])
+    count = jnp.minimum(state.count + 1, config.history)
+    lost = updated.lost
+    if config.redetect_after is not None:  # the first model searches a wider window
+        found = jax.lax.cond(
+            state.lost_count >= config.redetect_after,
+            lambda: redetect.detect(frame, state.box, image_hw, state.first, state.redetect_ref,
+                                    state.gray, config, params),
+            redetect.nothing)
+        again = lost & found.found  # found again: the last size, a new motion history
+        box = jnp.where(again, boxes.from_center(found.center, state.box[2:]), box)
+        row = jnp.concatenate([found.center, state.box[2:]])
+        history = jnp.where(again, jnp.tile(row[None], (config.history, 1)), history)
+        count = jnp.where(again, 1, count)
+        lost = lost & ~again
     new_state = VoteState(
         box=box,
         target=updated.counts.target,
@@ -212,15 +242,18 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         core=state.core,
         contrast=state.contrast,
         history=history,
-        count=jnp.minimum(state.count + 1, config.history),
+        count=count,
         trackability=state.trackability,
-        lost=updated.lost,
+        lost=lost,
+        lost_count=jnp.where(lost, state.lost_count + 1, 0).astype(jnp.int32),
+        first=state.first,
+        redetect_ref=state.redetect_ref,
         gray=state.gray,
         appearance=filt,
     )
-    status = jnp.where(updated.lost, LOST, TRACKED).astype(jnp.int32)
-    return new_state, VoteOutput(box=box, score=updated.performance, lost=updated.lost,
-                                 status=status, vote=vote, trackability=state.trackability)
+    status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)
+    return new_state, VoteOutput(box=box, score=updated.performance, lost=lost, status=status,
+                                 vote=vote, trackability=state.trackability)
 
 
 TRACKER = Tracker(name="vote", init=init, step=step, default_config=DEFAULT,

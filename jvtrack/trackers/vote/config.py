@@ -48,11 +48,19 @@ class VoteConfig:
     # only with appearance)
     filter_scales: tuple[float, ...] | None = (0.95, 1.0, 1.05)
     filter_cell: int = 4  # the filter's feature cells, window px (HOG's and KCF's 4)
+    # consecutive lost frames after which the first frame's model also searches a window
+    # redetect_zoom times wider (redetect; None: never; the color tracker's 4.2.5 waits 5)
+    redetect_after: int | None = None
+    redetect_zoom: float = 3.0  # the re-detection window / the step's window, per axis
 
     def __post_init__(self):
         if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
                 or self.filter_cell < 1 or self.window % self.filter_cell):
             raise ValueError(f"VoteConfig: invalid {self}")
+        if self.redetect_after is not None and (self.redetect_after < 1
+                                                or self.redetect_zoom <= 1):
+            raise ValueError(f"VoteConfig: redetect_after must be >= 1 and redetect_zoom > 1, "
+                             f"got {self.redetect_after}, {self.redetect_zoom}")
         if self.filter_scales is not None and (len(self.filter_scales) < 2
                                                or min(self.filter_scales) <= 0):
             raise ValueError(f"VoteConfig: filter_scales must be two or more positive scales, got "
