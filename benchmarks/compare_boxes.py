@@ -1,10 +1,12 @@
 """Boxes and OPE AUC of jvtrack's trackers before and after a change, on the shared sequences.
 
     python benchmarks/compare_boxes.py save DIR [--package PATH] [--methods color vote]
-    python benchmarks/compare_boxes.py compare BEFORE [AFTER] [--package PATH]
+        [--preset NAME]
+    python benchmarks/compare_boxes.py compare BEFORE [AFTER] [--package PATH] [--preset NAME]
 
 ``save`` tracks every sequence under ``../shared/data/tracking`` and ``../shared/data/train``
-(or ``--sequences``) with each method at its default settings, with the jvtrack found first on
+(or ``--sequences``) with each method at its default settings (``--preset NAME``: the config
+preset of that name in each method's module, e.g. ``PAPER``), with the jvtrack found first on
 ``sys.path`` (``--package PATH`` puts PATH first, e.g. a ``pip install --target`` copy of an
 older commit), and writes ``DIR/<method>/<sequence>.npy`` (T, 4) float32 boxes and
 ``DIR/auc.json``. ``compare`` prints, per method and sequence, the AUC before and after and
@@ -14,6 +16,7 @@ saved folder, or, when left out, the importable jvtrack is run now.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 import tempfile
@@ -25,18 +28,22 @@ DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 DEFAULT_SEQUENCES = [DATA / "tracking", DATA / "train"]
 
 
-def save(out: Path, methods, paths) -> None:
-    """Track every sequence with every method and write the boxes and AUCs under ``out``."""
+def save(out: Path, methods, paths, preset: str | None = None) -> None:
+    """Track every sequence with every method (its ``preset`` config, or its default) and write
+    the boxes and AUCs under ``out``."""
     import jvtrack
     from jvtrack import evaluation, sequences
 
     print(f"jvtrack from {Path(jvtrack.__file__).parent}", file=sys.stderr)
+    configs = {m: getattr(importlib.import_module(f"jvtrack.trackers.{m}"), preset)
+               if preset else None for m in methods}
     seqs = sequences.find_sequences(paths)
     aucs = {m: {} for m in methods}
     for seq in seqs:
         frames = sequences.load_frames(seq)
         for method in methods:
-            boxes = np.asarray(jvtrack.track(frames, seq.boxes[0], method=method), np.float32)
+            boxes = np.asarray(jvtrack.track(frames, seq.boxes[0], method=method,
+                                             config=configs[method]), np.float32)
             (out / method).mkdir(parents=True, exist_ok=True)
             np.save(out / method / f"{seq.name}.npy", boxes)
             auc = float(evaluation.sequence_metrics(boxes, seq.boxes).auc)
@@ -90,16 +97,17 @@ def main(argv=None) -> int:
         p.add_argument("--package", type=Path, help="put this folder first on sys.path")
         p.add_argument("--methods", nargs="+", default=["color", "vote"])
         p.add_argument("--sequences", nargs="+", type=Path, default=DEFAULT_SEQUENCES)
+        p.add_argument("--preset", help="each method's config preset of this name (PAPER)")
     args = parser.parse_args(argv)
     if args.package is not None:
         sys.path.insert(0, str(args.package.resolve()))
     if args.command == "save":
-        save(args.out, args.methods, args.sequences)
+        save(args.out, args.methods, args.sequences, args.preset)
         return 0
     if args.after is not None:
         return 0 if compare(args.before, args.after) else 1
     with tempfile.TemporaryDirectory() as tmp:
-        save(Path(tmp), args.methods, args.sequences)
+        save(Path(tmp), args.methods, args.sequences, args.preset)
         return 0 if compare(args.before, Path(tmp)) else 1
 
 

@@ -40,12 +40,20 @@ def parse(text: str, tracker: Tracker, presets: dict[str, dict] | None = None
                   for k, v in pairs}
 
 
+def _field_type(field: dataclasses.Field, default) -> type:
+    """The type a field's value is cast to: its default's, or ``int`` for an ``int | None``
+    field whose default is None (``redetect_after``)."""
+    if default is None and str(field.type).startswith("int"):
+        return int
+    return type(default)
+
+
 def setup(overrides: dict, tracker: Tracker):
     """``tracker``'s (config, params) for a variant's overrides: the keys that are config fields
-    go to its default config (cast to the field's bool or int), the others to its default
-    params."""
+    go to its default config (cast to the field's bool or int, also an ``int | None``), the
+    others to its default params."""
     base = tracker.default_config
-    fields = {f.name: type(getattr(base, f.name)) for f in dataclasses.fields(base)}
+    fields = {f.name: _field_type(f, getattr(base, f.name)) for f in dataclasses.fields(base)}
     config = dataclasses.replace(base, **{
         k: fields[k](v) if fields[k] in (bool, int) else v for k, v in overrides.items()
         if k in fields})
