@@ -5,11 +5,13 @@ for it."""
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jvtrack.trackers import driver, get_tracker, vote
+from jvtrack.trackers.vote import redetect
 
 TRACKER = get_tracker("vote")
 REDETECT = dataclasses.replace(vote.DEFAULT, redetect_after=3)
@@ -80,3 +82,37 @@ def test_a_lookalike_of_other_colors_is_not_found():
     frames[BACK:] = other[BACK:]
     _, lost = _run(frames, gt[0], REDETECT)
     assert lost[BACK - 1:].all()
+
+
+def test_each_gate_refuses_alone():
+    """The two gates of :func:`redetect.detect`, each decisive alone: the red half of the
+    target alone comes back (its blue half gone), 40 px to the right. It draws part of the first
+    model's votes, above ``theta_v`` (measured 0.31), and matches less of its counts than
+    ``occlusion`` (Lambda measured 0.25): the Lambda gate refuses it at the defaults, and it is
+    found (at the red half) once ``occlusion`` is below its Lambda; with the Lambda gate off the
+    vote gate refuses it once ``theta_v`` is above its vote."""
+    frames, gt = leaving_target()
+    half = frames[0].copy()
+    half[50:70, 60:80] = frames[GONE, 50:70, 60:80]  # the field where the target was
+    half[50:60, 100:120] = (220, 30, 30)  # its red half, 40 px to the right
+    hw = jnp.asarray(frames.shape[1:3], jnp.int32)
+    state = jax.jit(vote.init, static_argnames="config")(
+        jnp.asarray(frames[0]), jnp.asarray(gt[0], jnp.float32), hw, config=REDETECT,
+        params=TRACKER.default_params())
+    detect = jax.jit(redetect.detect, static_argnames="config")
+
+    def run(**overrides):
+        return detect(jnp.asarray(half), state.box, hw, state.first, state.redetect_ref,
+                      state.gray, REDETECT, TRACKER.default_params(**overrides))
+
+    d = run()
+    vote_share, lam = float(d.vote), float(d.performance)
+    params = TRACKER.default_params()
+    assert float(params.theta_v) < vote_share < 0.9, vote_share
+    assert 0.05 < lam < float(params.occlusion), lam
+    assert not bool(d.found)
+    found = run(occlusion=lam - 0.05)
+    assert bool(found.found)
+    np.testing.assert_allclose(np.asarray(found.center), [110.0, 55.0], atol=8.0)
+    assert not bool(run(theta_v=vote_share + 0.05, occlusion=0.0).found)
+    assert bool(run(theta_v=vote_share - 0.05, occlusion=0.0).found)
