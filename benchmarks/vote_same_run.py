@@ -4,6 +4,7 @@ one size so that each variant compiles once.
     python benchmarks/vote_same_run.py [--part tuning|checking|all] [--names NAME...] \
         [--gray add|only] [--variant NAME[:KEY=VALUE,...]]... [--pad H W] [--json FILE]
     python benchmarks/vote_same_run.py --speed NAME [--variant ...]... [--repeats N]
+    python benchmarks/vote_same_run.py --summary FILE
 
 Default: the 28 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``),
 variants ``default`` (the current defaults) and those given (benchmarks/tracker_variants.py's
@@ -21,12 +22,17 @@ the frames without a target (NaN ground-truth rows) and with one it reported los
 writes robustness.py's format, which ``robustness.py --merge`` reads. ``--speed NAME`` tracks
 nothing else: it times each variant on that sequence's frames in memory
 (:func:`jvtrack.api.track_timed`, unpadded, tracking only), the variants alternating, ``--repeats``
-rounds, and prints each variant's median FPS and its ratio to the first.
+rounds, and prints each variant's median FPS and its ratio to the first. ``--summary FILE``
+tracks nothing: it reads a ``--json`` file and prints, per variant beside the first, the mean
+OPE AUC over the 19 sequences shared before issue 30 (the 28 less :data:`ADDED`), over each part
+of the originals and of the gray versions, and over the people, small-target and occlusion
+groups, with the sequences up and down by more than ``UP_DOWN`` in each part.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -44,6 +50,47 @@ from sequence_groups import attribute_groups, mean_saturation  # noqa: E402
 
 from jvtrack import api, robustness, sequences, shared_data  # noqa: E402
 from jvtrack.trackers import driver, vote  # noqa: E402
+
+# the 9 sequences issue 30 added to ../shared/data/train; the other 19 were shared before
+ADDED = ("tld_pedestrian2", "uav123_group3_2", "uav123_truck4_1", "uav123_group2_2",
+         "uav123_person12_1", "uav123_bike1", "uav123_car14", "uavdt_S1301", "uavdt_S1606")
+SUMMARY_GROUPS = ("people", "small target", "occlusion")
+UP_DOWN = 0.02  # an AUC change larger than this counts a sequence up or down
+
+
+def summary(path: str) -> int:
+    """Print the ``--summary`` tables of a ``--json`` file (the module docstring)."""
+    per = json.loads(Path(path).read_text())["results"]["sequences"]
+    methods = [k for k in next(iter(per.values())) if k.startswith("vote")]
+    auc = {m: {n: r[m]["OPE"]["auc"] for n, r in per.items()} for m in methods}
+    gray = {n for n in per if n.endswith(sequences.GRAY_SUFFIX)}
+    sets = {"19 before": [n for n in per if n not in gray and n not in ADDED]}
+    for kind, members in (("originals", [n for n in per if n not in gray]),
+                          ("gray", sorted(gray))):
+        for part in PARTS:
+            sets[f"{kind} {part}"] = [n for n in members if per[n]["part"] == part]
+    for g in SUMMARY_GROUPS:
+        sets[f"{g} (both)"] = [n for n in per if g in per[n]["groups"]]
+    print("mean OPE AUC (n sequences); up / down: sequences beside the first variant by more "
+          f"than {UP_DOWN}")
+    print(f"{'set':26s}" + "".join(f"{m:<22s}" for m in methods))
+    first = methods[0]
+    for name, members in sets.items():
+        row = f"{name + f' ({len(members)})':26s}"
+        for m in methods:
+            mean = np.mean([auc[m][n] for n in members]) if members else float("nan")
+            up = sum(auc[m][n] > auc[first][n] + UP_DOWN for n in members)
+            down = sum(auc[m][n] < auc[first][n] - UP_DOWN for n in members)
+            row += f"{mean:<7.3f}" + (f"{f'+{up} / -{down}':<15s}" if m != first else " " * 15)
+        print(row)
+    for m in methods[1:]:
+        for part in PARTS:
+            moved = sorted((n for n in per if per[n]["part"] == part),
+                           key=lambda n: auc[m][n] - auc[first][n])
+            print(f"{m} {part}: lowest " + ", ".join(
+                f"{n} {auc[first][n]:.3f}->{auc[m][n]:.3f}" for n in moved[:3]) + "; highest "
+                + ", ".join(f"{n} {auc[first][n]:.3f}->{auc[m][n]:.3f}" for n in moved[-3:]))
+    return 0
 
 
 def padded_track(config, params, pad_hw, lost_flags: list):
@@ -109,7 +156,10 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE")
     parser.add_argument("--speed", metavar="NAME", help="time the variants on this sequence")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--summary", metavar="FILE", help="summarize a --json file")
     args = parser.parse_args(argv)
+    if args.summary:
+        return summary(args.summary)
     record = run_record.start()
     variants = dict([("default", {})] + args.variant)
     setups = {f"vote:{n}" if n != "default" else "vote": tracker_variants.setup(o, vote.TRACKER)
