@@ -12,8 +12,10 @@ variants ``default`` (the current defaults) and those given (benchmarks/tracker_
 ``VoteParams``). benchmarks/robustness.py compiles each method once per frame size (28
 sequences, about ten sizes); here every frame is zero-padded to ``--pad`` (default 720 x 1280,
 the largest shared frame) and tracked with its real size as ``image_hw`` (the trackers' contract:
-samples outside it replicate the real image's edge, so the boxes are those of the unpadded
-frames), in chunks of :data:`jvtrack.api.CHUNK` frames through
+samples outside it replicate the real image's edge, so the logic is that of the unpadded
+frames; the compiled program is not, and the chaotic tracker's boxes can differ: vot15_bag's
+OPE is 0.517 at 720 x 1280 and 0.740 unpadded or at 736 x 1296, record 37), in chunks of
+:data:`jvtrack.api.CHUNK` frames through
 :func:`jvtrack.trackers.driver.track_chunk`, so a variant compiles once for all sequences. One
 OPE run per sequence, scored by :func:`jvtrack.robustness.evaluate` (absent-target rows left
 out). Prints one line per sequence (OPE AUC and the frames reported lost), then
