@@ -16,6 +16,9 @@ parentheses are its equations:
 - :mod:`~jvtrack.trackers.vote.appearance`: a correlation filter, a further observation of
   center and scale in 5.9 (not in the dissertation; ``VoteConfig.appearance``, on by default;
   ``appearance=False`` is chapter 5's tracker alone).
+- :mod:`~jvtrack.trackers.vote.redetect`: after ``redetect_after`` lost frames, the first
+  frame's model searches a wider window and the target is found again where it passes the
+  step's gates (not in chapter 5; ``VoteConfig.redetect_after``, off by default).
 - :mod:`~jvtrack.trackers.vote.config`: :class:`VoteConfig`, :class:`VoteParams` and the presets.
 
 The readings chosen where the text is open, each stated in full in its module: the
@@ -38,7 +41,7 @@ import jax.numpy as jnp
 from jvtrack.kernels import boxes, correlation_filter, hough
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker
 from jvtrack.trackers.trackability import Trackability, from_score, prefers_gradients
-from jvtrack.trackers.vote import appearance, model, search, voting, window
+from jvtrack.trackers.vote import appearance, model, redetect, search, voting, window
 from jvtrack.trackers.vote.config import DEFAULT, PAPER, VoteConfig, VoteParams, default_params
 
 
@@ -56,6 +59,10 @@ class VoteState(NamedTuple):
     count: jax.Array  # () int32 valid rows of ``history``
     trackability: jax.Array  # () float32 track-ability score at initialization
     lost: jax.Array  # () bool the target was occluded / lost in the last frame
+    lost_count: jax.Array  # () int32 consecutive lost frames up to the last
+    # the first frame's counts (re-detection's model; zero-length without redetect_after)
+    first: model.Counts
+    redetect_ref: jax.Array  # () float32 the first model's peak on its first wide window
     # () bool the descriptors are intensity and gradients, not HSV (chosen on the first frame)
     gray: jax.Array
     # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
@@ -91,13 +98,14 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     box = jnp.asarray(box, jnp.float32)
     rgb, inside = window.crop(frame, box, image_hw, config)
     feats = appearance.features(rgb, config)
-    center, size = window.center(config), jnp.full((2,), config.box_px, jnp.float32)
+    center, size = window.center(config), window.box_size(box, config)
 
     def first_model(gray):
         bins = model.descriptors(rgb, gray, config)
         counts = model.learn(bins, inside, center, size, config)
         table = model.partition(counts.target, counts.background, config, params)
-        return bins, counts, table, model.trackability_score(table, bins, inside, config, params)
+        return bins, counts, table, model.trackability_score(table, bins, inside, size, config,
+                                                             params)
 
     # HSV, or intensity and gradients where colors cannot be tracked and these do better:
     # both first models are built once, and the chosen one is selected
@@ -108,9 +116,15 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
     history = jnp.tile(jnp.concatenate([boxes.center(box), box[2:]])[None], (config.history, 1))
     filt = appearance.train(feats, inside, center, size, config, params)
     maps = model.pixel_maps(table, counts.codebook, bins, inside, config, params)
-    ref = hough.peak(voting.scores(maps, config, params)).score
-    core, contrast = search.core(search.confidence(maps, inside, center, config, params), inside,
-                                 config)
+    ref = hough.peak(voting.scores(maps, size, config, params)).score
+    core, contrast = search.core(search.confidence(maps, inside, center, size, config, params),
+                                 inside, size, config)
+    if config.redetect_after is None:
+        first = jax.tree.map(lambda x: x[:0], counts)
+        redetect_ref = jnp.float32(1.0)
+    else:
+        first = counts
+        redetect_ref = redetect.reference(frame, box, image_hw, counts, gray, config, params)
     return VoteState(
         box=box,
         target=counts.target,
@@ -123,6 +137,9 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         count=jnp.int32(1),
         trackability=score,
         lost=jnp.bool_(False),
+        lost_count=jnp.int32(0),
+        first=first,
+        redetect_ref=redetect_ref,
         gray=gray,
         appearance=filt,
     )
@@ -159,11 +176,12 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     rgb, inside = window.crop(frame, state.box, image_hw, config)
     feats = appearance.features(rgb, config)
     bins = model.descriptors(rgb, state.gray, config)
+    size = window.box_size(state.box, config)  # the previous box, window px
     maps = model.pixel_maps(table, state.codebook, bins, inside, config, params)
     motion = search.motion(state.history, state.count, state.box, config, params)
     predicted = window.center(config) + motion.mean[:2]
     # center voting (5.3-5.6) with the vote threshold theta_v
-    scores = voting.scores(maps, config, params)
+    scores = voting.scores(maps, size, config, params)
     peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
@@ -183,9 +201,9 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
                                                        image_hw, response.peak.score, config,
                                                        params)
     # confidence map (5.8) and MAP state (5.9)
-    found = search.map_state(search.confidence(maps, inside, voted, config, params), inside,
-                             centers, motion, state.core, state.contrast, center_ll, scale_ll,
-                             config, params)
+    found = search.map_state(search.confidence(maps, inside, voted, size, config, params),
+                             inside, centers, size, motion, state.core, state.contrast,
+                             center_ll, scale_ll, config, params)
     # performance measure (5.10) and update (5.11) with cell trust (5.7)
     old = model.Counts(target=state.target, background=state.background, codebook=state.codebook)
     updated = model.update(old, model.learn(bins, inside, found.center, found.size, config),
@@ -201,6 +219,20 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     size_img = state.box[2:] * scale
     box = boxes.from_center(center_img, size_img)
     history = jnp.concatenate([state.history[1:], jnp.concatenate([center_img, size_img])[None]])
+    count = jnp.minimum(state.count + 1, config.history)
+    lost = updated.lost
+    if config.redetect_after is not None:  # the first model searches a wider window
+        found = jax.lax.cond(
+            state.lost_count >= config.redetect_after,
+            lambda: redetect.detect(frame, state.box, image_hw, state.first, state.redetect_ref,
+                                    state.gray, config, params),
+            redetect.nothing)
+        again = lost & found.found  # found again: the last size, a new motion history
+        box = jnp.where(again, boxes.from_center(found.center, state.box[2:]), box)
+        row = jnp.concatenate([found.center, state.box[2:]])
+        history = jnp.where(again, jnp.tile(row[None], (config.history, 1)), history)
+        count = jnp.where(again, 1, count)
+        lost = lost & ~again
     new_state = VoteState(
         box=box,
         target=updated.counts.target,
@@ -210,15 +242,18 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         core=state.core,
         contrast=state.contrast,
         history=history,
-        count=jnp.minimum(state.count + 1, config.history),
+        count=count,
         trackability=state.trackability,
-        lost=updated.lost,
+        lost=lost,
+        lost_count=jnp.where(lost, state.lost_count + 1, 0).astype(jnp.int32),
+        first=state.first,
+        redetect_ref=state.redetect_ref,
         gray=state.gray,
         appearance=filt,
     )
-    status = jnp.where(updated.lost, LOST, TRACKED).astype(jnp.int32)
-    return new_state, VoteOutput(box=box, score=updated.performance, lost=updated.lost,
-                                 status=status, vote=vote, trackability=state.trackability)
+    status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)
+    return new_state, VoteOutput(box=box, score=updated.performance, lost=lost, status=status,
+                                 vote=vote, trackability=state.trackability)
 
 
 TRACKER = Tracker(name="vote", init=init, step=step, default_config=DEFAULT,

@@ -23,6 +23,11 @@ class VoteConfig:
 
     window: int = 96  # side of the normalized search window, px
     window_ratio: float = 2.8  # window side / box side, per axis (5.3.1)
+    # True: one resampling scale for both axes, the window square in image px, window_ratio x
+    # the box's geometric-mean side, so the box keeps its aspect and spans box_px^2 window px
+    # of area (DSST's and CSRT's canonical template area; decision record 37); False:
+    # window_ratio x the box per axis, the box stretched to box_px x box_px (5.3.1 per axis)
+    isotropic: bool = False
     base: int = 16  # first grid of the HSV space per axis (5.3.1)
     depth: int = 1  # maximum number of 2^3 splits of a cell
     codebook: int = 5  # R-table: codebook x codebook displacement entries per cell
@@ -43,11 +48,19 @@ class VoteConfig:
     # only with appearance)
     filter_scales: tuple[float, ...] | None = (0.95, 1.0, 1.05)
     filter_cell: int = 4  # the filter's feature cells, window px (HOG's and KCF's 4)
+    # consecutive lost frames after which the first frame's model also searches a window
+    # redetect_zoom times wider (redetect; None: never; the color tracker's 4.2.5 waits 5)
+    redetect_after: int | None = None
+    redetect_zoom: float = 3.0  # the re-detection window / the step's window, per axis
 
     def __post_init__(self):
         if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
                 or self.filter_cell < 1 or self.window % self.filter_cell):
             raise ValueError(f"VoteConfig: invalid {self}")
+        if self.redetect_after is not None and (self.redetect_after < 1
+                                                or self.redetect_zoom <= 1):
+            raise ValueError(f"VoteConfig: redetect_after must be >= 1 and redetect_zoom > 1, "
+                             f"got {self.redetect_after}, {self.redetect_zoom}")
         if self.filter_scales is not None and (len(self.filter_scales) < 2
                                                or min(self.filter_scales) <= 0):
             raise ValueError(f"VoteConfig: filter_scales must be two or more positive scales, got "
@@ -55,7 +68,7 @@ class VoteConfig:
 
     @property
     def box_px(self) -> float:
-        """Side of the target box in window px."""
+        """Side of the target box in window px (its geometric-mean side when ``isotropic``)."""
         return self.window / self.window_ratio
 
 
@@ -107,7 +120,7 @@ def default_params(**overrides) -> VoteParams:
     return params_from(VoteParams, values, overrides)
 
 
-# 5.3.1: window 2.8 x the box, 16^3 cells, scales 0.9..1.1, 10 frames of motion
+# 5.3.1: window 2.8 x the box per axis, 16^3 cells, scales 0.9..1.1, 10 frames of motion
 PAPER = VoteConfig(appearance=False)  # chapter 5's observations only (5.3.1's setup)
 DEFAULT = VoteConfig()  # with the correlation filter (decision record 17)
 
