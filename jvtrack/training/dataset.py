@@ -121,6 +121,34 @@ def index_batches(n: int, size: int):
             for i in range(0, n, size)]
 
 
+class SequencePairs(NamedTuple):
+    """One sequence's frames with a target and frame pairs drawn among them."""
+
+    frames: np.ndarray  # (K, H, W, 3) uint8 the frames with a valid box
+    boxes: np.ndarray  # (K, 4) float32 their boxes
+    image_hw: jax.Array  # (2,) int32 the frame size
+    first: np.ndarray  # (M,) int the pairs' target (exemplar) frames, indices into ``frames``
+    second: np.ndarray  # (M,) int their search frames
+
+
+def sequence_pairs(seqs, key, *, per_frame, max_gap, static_fraction):
+    """Yield a :class:`SequencePairs` per sequence, loading one sequence's frames at a time;
+    the pairs (:func:`~jvtrack.training.sampler.frame_pairs`) come from a numpy generator
+    seeded from ``key`` folded with the sequence's index."""
+    for index, seq in enumerate(seqs):
+        frames = sequences.load_frames(seq)
+        keep = np.flatnonzero(valid_boxes(seq.boxes))
+        seed = int(jax.random.randint(jax.random.fold_in(key, index), (), 0, 2**31 - 1))
+        first, second = sampler.frame_pairs(np.random.default_rng(seed), len(keep),
+                                            per_frame=per_frame, max_gap=max_gap,
+                                            static_fraction=static_fraction)
+        pairs = SequencePairs(frames[keep], seq.boxes[keep].astype(np.float32),
+                              jnp.asarray(frames.shape[1:3], jnp.int32), first, second)
+        del frames
+        yield pairs
+        del pairs  # the caller drops its frames too: one sequence's frames in memory
+
+
 def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, max_gap: int = 10,
           static_fraction: float = 0.25, batch: int = 4, desc: str = "samples") -> Samples:
     """Samples of the sequences (see the module docstring), sequence by sequence (only one
@@ -136,18 +164,10 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
     offset = 0
     total = sum(int(valid_boxes(s.boxes).sum()) * (per_frame + 1) for s in seqs)
     bar = tqdm(total=total, desc=desc, unit="window", leave=False)
-    for index, seq in enumerate(seqs):
-        frames = sequences.load_frames(seq)
-        hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        keep = np.flatnonzero(valid_boxes(seq.boxes))
-        gt = seq.boxes[keep].astype(np.float32)
-        kept = frames[keep]
-        seed = int(jax.random.randint(jax.random.fold_in(key, index), (), 0, 2**31 - 1))
-        t_idx, s_idx = sampler.frame_pairs(np.random.default_rng(seed), len(keep),
-                                           per_frame=per_frame, max_gap=max_gap,
-                                           static_fraction=static_fraction)
+    for index, (kept, gt, hw, t_idx, s_idx) in enumerate(sequence_pairs(
+            seqs, key, per_frame=per_frame, max_gap=max_gap, static_fraction=static_fraction)):
         t_rgb, t_heat, t_concept = [], [], []
-        for b, real in index_batches(len(keep), batch):
+        for b, real in index_batches(len(gt), batch):
             wboxes = jax.vmap(lambda x: concept.window_box(x, config))(gt[b])
             big, small = _crops(kept[b], wboxes, hw, config=config)
             r, h, c = _targets(backbone, big, small, config=config)
@@ -169,8 +189,8 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 3, ma
         parts.append(Samples(np.concatenate(t_rgb), np.concatenate(t_heat),
                              np.concatenate(s_rgb), np.concatenate(s_heat),
                              np.concatenate(rects), (t_idx + offset).astype(np.int32)))
-        offset += len(keep)
-        del frames, kept
+        offset += len(gt)
+        del kept
     bar.close()
     return concatenated(parts, Samples)
 

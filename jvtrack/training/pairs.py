@@ -24,7 +24,6 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from jvtrack import sequences
 from jvtrack.kernels import boxes as boxes_lib
 from jvtrack.networks import efficientnet
 from jvtrack.trackers import concept
@@ -102,18 +101,10 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 2,
     parts, offset = [], 0
     total = sum(int(dataset.valid_boxes(s.boxes).sum()) * (per_frame + 1) for s in seqs)
     bar = tqdm(total=total, desc=desc, unit="window", leave=False)
-    for index, seq in enumerate(seqs):
-        frames = sequences.load_frames(seq)
-        hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-        keep = np.flatnonzero(dataset.valid_boxes(seq.boxes))
-        gt = seq.boxes[keep].astype(np.float32)
-        kept = frames[keep]
-        seed = int(jax.random.randint(jax.random.fold_in(key, index), (), 0, 2**31 - 1))
-        t_idx, s_idx = sampler.frame_pairs(np.random.default_rng(seed), len(keep),
-                                           per_frame=per_frame, max_gap=max_gap,
-                                           static_fraction=static_fraction)
+    for index, (kept, gt, hw, t_idx, s_idx) in enumerate(dataset.sequence_pairs(
+            seqs, key, per_frame=per_frame, max_gap=max_gap, static_fraction=static_fraction)):
         exemplar = []
-        for b, real in dataset.index_batches(len(keep), batch):
+        for b, real in dataset.index_batches(len(gt), batch):
             wboxes = jax.vmap(lambda x: concept.window_box(x, config))(gt[b])
             exemplar.append(np.asarray(_maps(backbone, _crops(kept[b], wboxes, hw,
                                                               config=config)))[:real])
@@ -131,7 +122,7 @@ def build(seqs, key, backbone, *, config=concept.DEFAULT, per_frame: int = 2,
             bar.update(real)
         parts.append(Pairs(np.concatenate(exemplar), np.concatenate(search),
                            np.concatenate(centers), (t_idx + offset).astype(np.int32)))
-        offset += len(keep)
-        del frames, kept
+        offset += len(gt)
+        del kept
     bar.close()
     return dataset.concatenated(parts, Pairs)
