@@ -29,7 +29,7 @@ from jvtrack import api, online
 from jvtrack.sequences.decoding import read_image
 
 
-def serve(method: api.Method = "color", *, config: Any = None, params: Any = None,
+def serve(*, method: api.Method = "color", config: Any = None, params: Any = None,
           weights: Any = None, name: str | None = None) -> int:
     """Serve TraX requests on stdin/stdout until the client quits; returns the frames tracked.
 
