@@ -16,6 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from jvtrack.sequences import bgr_to_rgb
+
 PRED_BGR = (0, 0, 255)  # tracked box: red
 GT_BGR = (0, 255, 0)  # ground truth: green
 LEGEND = (("tracker", PRED_BGR), ("ground truth", GT_BGR))
@@ -147,7 +149,7 @@ class LiveFrames:
             hint = " (no such camera, or it is in use)" if isinstance(source, int) else ""
             problem = "gives no frame" if opened else f"cannot open the video source{hint}"
             raise OSError(f"{what}: {problem}")
-        self.first = (0, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))  # (index, (H, W, 3) uint8 RGB)
+        self.first = (0, bgr_to_rgb(bgr))  # (index, (H, W, 3) uint8 RGB)
         fps = self._cap.get(cv2.CAP_PROP_FPS)
         self.fps = fps if fps and fps > 0 else None  # frames per second the source states
         is_file = isinstance(source, str) and Path(source).is_file()
@@ -172,7 +174,7 @@ class LiveFrames:
                     delay = start + self.read_count / self.fps - time.perf_counter()
                     if delay > 0:
                         time.sleep(delay)
-                rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+                rgb = bgr_to_rgb(bgr)
                 with self._ready:
                     if self._slot is not None:
                         self.dropped += 1
