@@ -1,10 +1,29 @@
 """Shared test fixtures."""
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import jax
 import pytest
+from jax.experimental.compilation_cache import compilation_cache
 
 from jvtrack import shared_data as data_rule
+
+# `jvtrack ba` and `jvtrack calibrate` switch on jax's persistent compilation cache; a test that
+# runs them must neither write into the user's ~/.cache nor leave the cache on for later tests.
+os.environ["JVTRACK_CACHE_DIR"] = tempfile.mkdtemp(prefix="jvtrack-test-cache-")
+atexit.register(shutil.rmtree, os.environ["JVTRACK_CACHE_DIR"], True)
+
+
+@pytest.fixture(autouse=True)
+def no_persistent_cache_after_test():
+    """Switch jax's persistent compilation cache back off after a test that switched it on."""
+    yield
+    if jax.config.jax_compilation_cache_dir is not None:
+        jax.config.update("jax_compilation_cache_dir", None)
+        compilation_cache.reset_cache()
 
 
 @pytest.fixture
