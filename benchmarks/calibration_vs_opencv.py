@@ -4,16 +4,17 @@
 
 DATA_DIR defaults to the shared data's calibration/opencv_stereo_9x6 (9x6 inner corners, square
 1.0). Prints, for each camera and for the stereo pair, the parameters of both, their
-differences, and wall times: jvtrack's first call (compile + solve) apart from the mean of
-later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
-(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); then the compile times of
-``mono.calibrate`` and ``stereo_calibration.calibrate`` with jvtrack's XLA options and with
-XLA's defaults. With ``--options``, also the LM alone for the left camera and for the stereo
-pair under each of jaxopt's LevenbergMarquardt options tried (compile, solve, steps, cost):
-the one ``least_squares.solve`` uses (the materialized Jacobian of residuals whose JVP is the
-per-view block Jacobian, ``least_squares.view_blocks``; Cholesky), the materialized
-``jax.jacfwd`` Jacobian of the plainly vmapped residuals (Cholesky), and jaxopt's matrix-free
-``J^T J`` products of the block residuals with conjugate gradients.
+differences, and wall times: the first call of ``mono.calibrate`` (left) and of
+``stereo_calibration.calibrate`` step by step (trace + lower, XLA compile, first run), then the
+mean of later calls (solve only), against cv2.calibrateCamera / cv2.stereoCalibrate
+(CALIB_USE_INTRINSIC_GUESS from cv2's own mono results); then the compile times (lower +
+compile, the trace cached) of ``mono.calibrate`` and ``stereo_calibration.calibrate`` with
+jvtrack's XLA options and with XLA's defaults. With ``--options``, also the LM alone for the
+left camera and for the stereo pair under each of jaxopt's LevenbergMarquardt options tried
+(compile, solve, steps, cost): the one ``least_squares.solve`` uses (the materialized Jacobian
+of residuals whose JVP is the per-view block Jacobian, ``least_squares.view_blocks``; Cholesky),
+the materialized ``jax.jacfwd`` Jacobian of the plainly vmapped residuals (Cholesky), and
+jaxopt's matrix-free ``J^T J`` products of the block residuals with conjugate gradients.
 """
 
 import sys
@@ -45,6 +46,22 @@ def _compile_seconds(jitted, args, options):
     start = time.perf_counter()
     jitted.lower(*args).compile(compiler_options=options)
     return time.perf_counter() - start
+
+
+def _first_call(name, jitted, args):
+    """Print the wall seconds of a jitted entry point's first call, step by step: tracing and
+    lowering, XLA's compile (jvtrack's options), then the first run. Call it before any other
+    call of ``jitted`` with these shapes, or the trace comes from jax's cache."""
+    start = time.perf_counter()
+    lowered = jitted.trace(*args).lower()
+    lowered_at = time.perf_counter()
+    compiled = lowered.compile()
+    compiled_at = time.perf_counter()
+    _block(compiled(*args))
+    end = time.perf_counter()
+    print(f"  {name} first call: trace + lower {lowered_at - start:.2f} s, XLA compile "
+          f"{compiled_at - lowered_at:.2f} s, first run {end - compiled_at:.2f} s; "
+          f"{end - start:.2f} s in all")
 
 
 def _cg(matvec, b, ridge, init=None):
@@ -94,7 +111,7 @@ def _print_lm_options(name, module, x0, args):
         start = time.perf_counter()
         compiled = jax.jit(run).lower(x0, *args).compile()
         compile_s = time.perf_counter() - start
-        (_, steps, cost), _, seconds = _timed(lambda c=compiled: _block(c(x0, *args)), REPEATS)
+        (_, steps, cost), seconds = _timed(lambda c=compiled: _block(c(x0, *args)), REPEATS)
         print(f"  {name} LM alone, {option}: compile {compile_s:.2f} s, solve "
               f"{seconds * 1e3:.1f} ms, {int(steps)} steps ({seconds * 1e3 / int(steps):.2f} ms "
               f"a step), cost {float(cost):.12e}")
@@ -113,13 +130,12 @@ def _print_compiles(jobj, cl, cr, jsize):
 
 
 def _timed(fn, repeats):
-    start = time.perf_counter()
+    """(the result of a first, untimed call of ``fn``, mean wall seconds of ``repeats`` more)."""
     first = fn()
-    first_s = time.perf_counter() - start
     start = time.perf_counter()
     for _ in range(repeats):
         fn()
-    return first, first_s, (time.perf_counter() - start) / repeats
+    return first, (time.perf_counter() - start) / repeats
 
 
 def _block(result):
@@ -146,10 +162,12 @@ def main(data_dir, options=False):
         jobj, jsize = jnp.asarray(obj), jnp.asarray(size, dtype=jnp.float64)
         for side in ("left", "right"):
             corners = jnp.asarray(det[side].corners)
-            ours, first_s, solve_s = _timed(
+            if side == "left":
+                _first_call("mono.calibrate", mono.calibrate, (jobj, corners, jsize))
+            ours, solve_s = _timed(
                 lambda c=corners: _block(mono.calibrate(jobj, c, jsize)), REPEATS
             )
-            ref, _, cv_s = _timed(
+            ref, cv_s = _timed(
                 lambda s=side: cv2.calibrateCamera(o32, c32[s], size, None, None), REPEATS
             )
             rms, k, d = ref[0], ref[1], ref[2]
@@ -169,8 +187,7 @@ def main(data_dir, options=False):
                 f"LM iterations {int(ours.iterations)}, converged {bool(ours.converged)}"
             )
             print(
-                f"  time: jvtrack first call {first_s:.2f} s (compile + solve), "
-                f"solve {solve_s * 1e3:.1f} ms; "
+                f"  time: jvtrack solve {solve_s * 1e3:.1f} ms; "
                 f"cv2 {cv_s * 1e3:.1f} ms; ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
             )
             if side == "left" and options:
@@ -181,10 +198,13 @@ def main(data_dir, options=False):
 
         cl, cr = jnp.asarray(det["left"].corners), jnp.asarray(det["right"].corners)
 
+        _first_call("stereo_calibration.calibrate", stereo_calibration.calibrate,
+                    (jobj, cl, cr, jsize))
+
         def ours_stereo():
             return _block(stereo_calibration.calibrate(jobj, cl, cr, jsize))
 
-        ours, first_s, solve_s = _timed(ours_stereo, REPEATS)
+        ours, solve_s = _timed(ours_stereo, REPEATS)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
     def cv_stereo():
@@ -203,7 +223,7 @@ def main(data_dir, options=False):
             criteria=criteria,
         )
 
-    ref, _, cv_s = _timed(cv_stereo, REPEATS)
+    ref, cv_s = _timed(cv_stereo, REPEATS)
     rms, r, t = ref[0], ref[5], ref[6].ravel()
     angle = np.degrees(np.arccos(np.clip((np.trace(ours.R @ r.T) - 1) / 2, -1, 1)))
     base, base_cv = np.linalg.norm(ours.T), np.linalg.norm(t)
@@ -222,8 +242,7 @@ def main(data_dir, options=False):
     print(
         f"  time (cv2: both mono calibrations + stereo; "
         f"jvtrack: the one jitted stereo_calibration.calibrate): "
-        f"jvtrack first call {first_s:.2f} s "
-        f"(compile + solve), solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
+        f"jvtrack solve {solve_s * 1e3:.1f} ms; cv2 {cv_s * 1e3:.1f} ms; "
         f"ratio jvtrack/cv2 {solve_s / cv_s:.2f}"
     )
     with jax.enable_x64(True):
