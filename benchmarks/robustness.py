@@ -31,6 +31,13 @@ stopped early). ``--json`` writes ``{"run": ..., "results": {"sequences": {NAME:
 {"groups": [...], "part": ..., METHOD: {PROTOCOL: metrics}}}, "means": {METHOD: {PROTOCOL:
 {SET: AUC}}}}}`` (benchmarks/run_record.py; SET as the tables' columns).
 
+``--ray [ADDRESS]`` tracks every run (jvtrack's and OpenCV's) on Ray actors instead
+(:mod:`jvtrack.distributed`: a local Ray started for the run, or the cluster at ADDRESS;
+``--ray-workers N`` actors), each task's boxes written under ``--ray-out`` as it finishes, so a
+stopped run resumes where it stopped; the tables are then made as below from those boxes (the
+same tables; MIL's excepted, whose results depend on the runs before it in its process), and
+the seconds are the actors' tracking time.
+
 jvtrack's runs are tracked as streams in threads (``jvtrack.robustness.track_runs``), so each
 frame size compiles once per method; OpenCV's run one after another in this process (one
 OpenCV thread, as in benchmarks/opencv_trackers.py; MIL's results depend on the runs before
@@ -40,6 +47,8 @@ it in the same process, see there).
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
 import json
 import signal
 import sys
@@ -73,6 +82,49 @@ def opencv_track(method):
         return [track_opencv(method, bgr[s:], box)[0] for s, box in zip(runs.starts, runs.boxes)]
 
     return track
+
+
+def opencv_run(method, frames, box):
+    """One run of an OpenCV tracker on RGB frames from its start (a --ray setting: a Ray
+    actor calls it, on one OpenCV thread)."""
+    cv2.setNumThreads(1)
+    return track_opencv(method, [cv2.cvtColor(f, cv2.COLOR_RGB2BGR) for f in frames], box)[0]
+
+
+def track_on_ray(args, seqs, methods, options):
+    """Every run of every (sequence, method, protocol) tracked on Ray (``--ray``), each task's
+    boxes written under ``--ray-out``; returns ``track(name, method, protocol)``: the
+    ``track(frames, runs)`` of :func:`jvtrack.robustness.evaluate` that hands back those boxes,
+    and ``seconds[method][protocol]``, the actors' tracking time."""
+    from jvtrack import distributed
+
+    settings = [functools.partial(opencv_run, m) if m in args.opencv
+                else dict(method=m.partition(":")[0], **options.get(m, {})) for m in methods]
+    labels = [hashlib.sha1(repr(options.get(m, {})).encode()).hexdigest()[:12] for m in methods]
+    runs = []
+    for i, seq in enumerate(seqs):
+        image_hw = next(iter(sequences.iter_frames(seq, prefetch=1))).shape[:2]
+        for j, m in enumerate(methods):
+            for p in args.protocols:
+                runs += robustness.cluster_runs(
+                    robustness.protocol_runs(p, seq.boxes, image_hw=image_hw),
+                    key=f"{seq.name}/{m}/{labels[j]}/{p}", sequence=i, setting=j)
+    with distributed.connect(args.ray, workers=args.ray_workers,
+                             python_path=[Path(__file__).resolve().parent]) as cluster:
+        outcome = cluster.run(seqs, settings, runs, folder=args.ray_out, desc="robustness")
+    print(f"Ray: {outcome.ran} of {outcome.tasks} tasks tracked, the others read from "
+          f"{args.ray_out}", file=sys.stderr)
+    seconds = {m: dict.fromkeys(args.protocols, 0.0) for m in methods}
+    for run in runs:
+        _, m, _, p, _ = run.key.rsplit("/", 4)
+        seconds[m][p] += outcome.tracked[run.key].seconds
+
+    def track(name, m, p):
+        key = f"{name}/{m}/{labels[methods.index(m)]}/{p}"
+        return lambda frames, runs: [outcome.tracked[f"{key}/{r}"].boxes
+                                     for r in range(len(runs.starts))]
+
+    return track, seconds
 
 
 def mean_auc(results, names) -> float:
@@ -265,6 +317,14 @@ def main(argv=None) -> int:
                         type=lambda text: tracker_variants.parse(text, concept.TRACKER),
                         help="also the concept tracker with these overrides (repeat)")
     parser.add_argument("--json", metavar="FILE", help="also write per-sequence metrics here")
+    parser.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                        help="track on Ray: a local Ray started for the run (no ADDRESS) or the "
+                             "cluster at ADDRESS (jvtrack.distributed); each task's boxes are "
+                             "written under --ray-out, so a stopped run resumes there")
+    parser.add_argument("--ray-workers", type=int, metavar="N",
+                        help="with --ray: Ray actors, one CPU each (default: every CPU)")
+    parser.add_argument("--ray-out", default="robustness-ray", metavar="DIR",
+                        help="with --ray: the tasks' results folder (default: robustness-ray)")
     parser.add_argument("--merge", nargs="+", metavar="FILE",
                         help="track nothing: print the tables of earlier runs' --json files, "
                              "their methods side by side (and write them as one to --json)")
@@ -314,6 +374,16 @@ def main(argv=None) -> int:
     done, groups = {}, {}
     seconds = {m: dict.fromkeys(args.protocols, 0.0) for m in methods}
     partial = False
+    if args.ray is not None:
+        try:
+            on_ray, seconds = track_on_ray(args, seqs, methods, options)
+        except KeyboardInterrupt:
+            print(f"stopped: the tasks done are in {args.ray_out}; run the same command again "
+                  "to go on", file=sys.stderr)
+            return 1
+        except ValueError as error:  # no ray, no cluster at ADDRESS, --ray-workers < 1
+            print(f"error: {error}", file=sys.stderr)
+            return 2
     try:
         for seq in tqdm(seqs, desc="sequences", file=sys.stderr):
             frames = sequences.load_frames(seq)
@@ -324,9 +394,11 @@ def main(argv=None) -> int:
                 for p in args.protocols:
                     start = time.perf_counter()
                     _, _, pooled = robustness.evaluate(
-                        p, frames, seq.boxes, method=m.partition(":")[0], track=track,
+                        p, frames, seq.boxes, method=m.partition(":")[0],
+                        track=track if args.ray is None else on_ray(seq.name, m, p),
                         **options.get(m, {}))
-                    seconds[m][p] += time.perf_counter() - start
+                    if args.ray is None:
+                        seconds[m][p] += time.perf_counter() - start
                     result[m][p] = pooled
             done[seq.name] = result
             groups[seq.name] = attribute_groups(seq.name, seq.boxes, frames.shape[1:3],

@@ -263,6 +263,20 @@ def track_runs(frames: np.ndarray, runs: Runs, *, method: str = "color", config=
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def cluster_runs(runs: Runs, *, key: str, sequence: int, setting: int) -> list:
+    """The :class:`jvtrack.distributed.Run` of each run of ``runs`` for a Ray cluster, tracked
+    as :func:`track_runs` tracks it (a stream from its start frame), named ``f"{key}/{r}"``.
+
+    Args:
+      key: names the (sequence, tracker, protocol), e.g. ``"Girl/color/TRE"``.
+      sequence, setting: the indices the cluster's sequences and settings have them at.
+    """
+    from jvtrack import distributed
+
+    return [distributed.Run(f"{key}/{r}", sequence, setting, int(s), tuple(map(float, b)),
+                            "stream") for r, (s, b) in enumerate(zip(runs.starts, runs.boxes))]
+
+
 def evaluate(protocol: str, frames: np.ndarray, gt, *, method: str = "color",
              track: Callable | None = None, segments: int = TRE_SEGMENTS,
              min_length: int = TRE_MIN_LENGTH, **options):
@@ -297,6 +311,7 @@ __all__ = [
     "SRE_SHIFTS",
     "TRE_MIN_LENGTH",
     "TRE_SEGMENTS",
+    "cluster_runs",
     "evaluate",
     "pool_runs",
     "protocol_runs",

@@ -17,6 +17,7 @@ of AUC per setting (decision record: "Sweeps: the unbatched step in threads").
 from __future__ import annotations
 
 import concurrent.futures
+import hashlib
 import itertools
 import json
 from collections.abc import Iterable, Sequence
@@ -82,7 +83,8 @@ def param_grid(params: Any, grid: dict[str, Sequence[float]]) -> tuple[tuple[Any
 
 def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarray]],
           grid: dict[str, Sequence[float]], *, method: Method = "color", config: Any = None,
-          params: Any = None, weights: Any = None, workers: int | None = None) -> SweepResult:
+          params: Any = None, weights: Any = None, workers: int | None = None,
+          cluster: Any = None, folder=None) -> SweepResult:
     """AUC of every combination of parameter values on every sequence.
 
     Each (setting, sequence) run is :func:`jvtrack.track` on the sequence's frames from its
@@ -101,6 +103,9 @@ def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarr
       weights: the tracker's weights (default: its ``load_weights()``, or None), loaded once
         and shared by every run, not swept.
       workers: runs at once in threads (default: the usable cores + 1), longest sequence first.
+      cluster: a :class:`jvtrack.distributed.Cluster`: the runs are tracked there instead, with
+        the same calls (so the same boxes), each task's boxes written to ``folder`` (a resumed
+        sweep tracks only the tasks not there).
     Returns:
       :class:`SweepResult`.
     """
@@ -130,8 +135,11 @@ def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarr
         return track(frames, gt[0], method=tracker, config=options["config"], params=each[p],
                      weights=options["weights"])
 
-    with concurrent.futures.ThreadPoolExecutor(min(workers, len(runs))) as pool:
-        done = dict(zip(runs, pool.map(tracked, runs)))
+    if cluster is None:
+        with concurrent.futures.ThreadPoolExecutor(min(workers, len(runs))) as pool:
+            done = dict(zip(runs, pool.map(tracked, runs)))
+    else:
+        done = _cluster_runs(cluster, folder, items, tracker, options, each, settings)
     auc = np.zeros((len(settings), len(items)))
     prec = np.zeros_like(auc)
     for (p, b), boxes in done.items():
@@ -139,6 +147,25 @@ def sweep(seqs: Iterable[sequences_io.Sequence | tuple[str, np.ndarray, np.ndarr
         auc[p, b], prec[p, b] = float(metrics.auc), float(metrics.precision20)
     boxes = tuple(tuple(done[p, b] for b in range(len(items))) for p in range(len(settings)))
     return SweepResult(tracker.name, tuple(n for n, _, _ in items), settings, auc, prec, boxes)
+
+
+def _cluster_runs(cluster, folder, items, tracker, options, each, settings) -> dict:
+    """``{(p, b): boxes}`` of every (setting, sequence) run, tracked on ``cluster`` as
+    :func:`sweep` tracks them in threads (:func:`jvtrack.track` on the array)."""
+    from jvtrack import distributed
+
+    seqs = [sequences_io.Sequence(name, (), None, gt, frames=frames)
+            for name, frames, gt in items]
+    setups = [dict(method=tracker, config=options["config"], params=p,
+                   weights=options["weights"]) for p in each]
+    config = hashlib.sha1(repr(options["config"]).encode()).hexdigest()[:12]
+    keys = {(p, b): f"{name}/{tracker.name}/{config}/"
+                    + ",".join(f"{k}={v!r}" for k, v in settings[p].items())
+            for p in range(len(settings)) for b, (name, _, _) in enumerate(items)}
+    runs = [distributed.Run(key, b, p, 0, tuple(items[b][2][0])) for (p, b), key in keys.items()]
+    tracked = cluster.run(seqs, setups, runs, folder=folder,
+                          desc=f"sweep {tracker.name}").tracked
+    return {run: tracked[key].boxes for run, key in keys.items()}
 
 
 def _setting_label(setting: dict) -> str:

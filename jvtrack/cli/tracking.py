@@ -37,6 +37,7 @@ BOX_FORMAT_WORDS = {"otb": "1-based, as OTB ground-truth rows", "zero": "0-based
 
 REPORT_FILES = ("success.png", "precision.png", "metrics.md", "metrics.json")
 SWEEP_FILES = ("sweep.md", "sweep.json", "sweep.png")
+RAY_TASKS = "ray-tasks"  # --ray: the folder under --out of each task's results
 VIDEO_BOXES = ("The video shows the tracker's box in red and the ground truth in green, named "
                "in a legend in its top-left corner.")
 
@@ -95,6 +96,7 @@ def register(subparsers) -> None:
                         "always 0-based) or pysot (pysot-toolkit's results and dataset JSON)")
     _add_box_format(p, "the box files (not --format vot: VOT's are 0-based)", default=None)
     add_method(p)
+    add_ray(p)
     p.set_defaults(func=run_eval)
 
     p = subparsers.add_parser(
@@ -108,6 +110,7 @@ def register(subparsers) -> None:
                    help="a numeric parameter of the tracker and its values (repeatable)")
     p.add_argument("--out", default="jvtrack-sweep", help="output folder")
     add_method(p)
+    add_ray(p)
     p.set_defaults(func=run_sweep)
 
 
@@ -125,6 +128,35 @@ def add_method(p):
                    help="the trained localizer's weights (--method concept --localizer "
                         "regression or siamese), e.g. OUT/localizer.npz or OUT/siamese.npz of "
                         "train-localizer; default: the shipped ones in networks/weights/")
+
+
+def add_ray(p):
+    """--ray [ADDRESS] and --ray-workers (:mod:`jvtrack.distributed`)."""
+    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="track on Ray (pip install \"jvtrack[ray]\"): on a local Ray started "
+                        "for the run (no ADDRESS) or on the running cluster at ADDRESS (auto, "
+                        "HOST:PORT, ray://HOST:10001); each task's boxes are written under "
+                        f"OUT/{RAY_TASKS}/ as it finishes, so a stopped run resumes there")
+    p.add_argument("--ray-workers", type=int, metavar="N",
+                   help="with --ray: Ray actors, one CPU each (default: every CPU of the "
+                        "local Ray or the cluster)")
+
+
+def ray_cluster(args):
+    """The :class:`jvtrack.distributed.Cluster` of ``--ray``, or None without it (ray is then
+    never imported).
+
+    Raises:
+      ValueError: ``--ray-workers`` without ``--ray``, ray not installed, or no cluster at
+        ADDRESS (:class:`jvtrack.distributed.RayUnavailable`).
+    """
+    if args.ray is None:
+        if args.ray_workers is not None:
+            raise ValueError("--ray-workers sets the Ray actors: add --ray")
+        return None
+    from jvtrack import distributed
+
+    return distributed.connect(args.ray, workers=args.ray_workers)
 
 
 def _add_box_format(p, what, *, default="otb"):
@@ -429,11 +461,23 @@ def run_eval(args) -> int:
     else:
         names = sum((result_files.result_paths(args.format, tracker, seq.name) for seq in seqs),
                     result_files.shared_paths(args.format))
-    out = outputs.check_folder(args.out, names=REPORT_FILES + names)
+    out = outputs.check_folder(args.out, names=REPORT_FILES + names + (RAY_TASKS,))
+    cluster = ray_cluster(args)
+    if cluster is None:
+        each = (api.track_timed(sequences.load_frames(seq), seq.boxes[0], **options)
+                for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"))
+    else:
+        from jvtrack import distributed
+
+        runs = [distributed.Run(f"{seq.name}/{args.method}/{_options_label(args)}", i, 0, 0,
+                                tuple(seq.boxes[0]), "timed") for i, seq in enumerate(seqs)]
+        with cluster:
+            tracked = cluster.run(seqs, [options], runs, folder=out / RAY_TASKS,
+                                  desc=f"eval {args.method}").tracked
+        each = (api.Timed(tracked[run.key].boxes, 0.0, tracked[run.key].seconds)
+                for run in runs)
     results = []
-    for seq in progress.bar(seqs, desc=f"eval {args.method}", unit="sequence"):
-        frames = sequences.load_frames(seq)
-        timed = api.track_timed(frames, seq.boxes[0], **options)
+    for seq, timed in zip(seqs, each):
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
@@ -452,6 +496,12 @@ def run_eval(args) -> int:
     written = f" ({args.format} layout under {out / tracker})" if args.format != "jvtrack" else ""
     print(f"wrote {out}{written}")
     return 0
+
+
+def _options_label(args) -> str:
+    """The concept tracker's --localizer and --weights as they name a Ray task's runs (a rerun
+    with others is other work)."""
+    return f"{args.localizer}:{args.weights}" if args.method == concept.TRACKER.name else ""
 
 
 def parse_params(items) -> dict[str, list[float]]:
@@ -480,15 +530,21 @@ def run_sweep(args) -> int:
 
     grid = parse_params(args.param)
     _, settings = sweeps.param_grid(get_tracker(args.method).default_params(), grid)
-    out = outputs.check_folder(args.out, names=SWEEP_FILES)
+    out = outputs.check_folder(args.out, names=SWEEP_FILES + (RAY_TASKS,))
     options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
     loaded = [(seq.name, sequences.load_frames(seq), seq.boxes)
               for seq in progress.bar(seqs, desc="loading", unit="sequence")]
     frames = sum(len(boxes) for _, _, boxes in loaded)
-    with progress.ticking(f"sweep: {len(settings)} settings x {len(loaded)} sequences "
-                          f"({len(settings) * frames} frames), compiling and tracking"):
-        result = sweeps.sweep(loaded, grid, **options)
+    cluster = ray_cluster(args)
+    if cluster is None:
+        with progress.ticking(f"sweep: {len(settings)} settings x {len(loaded)} sequences "
+                              f"({len(settings) * frames} frames), compiling and tracking"):
+            result = sweeps.sweep(loaded, grid, **options)
+    else:
+        with cluster:
+            result = sweeps.sweep(loaded, grid, **options, cluster=cluster,
+                                  folder=out / RAY_TASKS)
     paths = sweeps.write_sweep(result, out)
     print(sweeps.markdown_table(result))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
