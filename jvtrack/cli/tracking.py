@@ -461,7 +461,7 @@ def run_eval(args) -> int:
     else:
         names = sum((result_files.result_paths(args.format, tracker, seq.name) for seq in seqs),
                     result_files.shared_paths(args.format))
-    out = outputs.check_folder(args.out, names=REPORT_FILES + names + (RAY_TASKS,))
+    out = outputs.check_folder(args.out, names=REPORT_FILES + names)
     cluster = ray_cluster(args)
     if cluster is None:
         each = (api.track_timed(sequences.load_frames(seq), seq.boxes[0], **options)
@@ -530,7 +530,7 @@ def run_sweep(args) -> int:
 
     grid = parse_params(args.param)
     _, settings = sweeps.param_grid(get_tracker(args.method).default_params(), grid)
-    out = outputs.check_folder(args.out, names=SWEEP_FILES + (RAY_TASKS,))
+    out = outputs.check_folder(args.out, names=SWEEP_FILES)
     options = tracker_options(args)
     seqs = sequences.find_sequences(args.dirs)
     loaded = [(seq.name, sequences.load_frames(seq), seq.boxes)
