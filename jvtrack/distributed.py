@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import shutil
 import socket
 import tempfile
 import time
@@ -117,13 +118,16 @@ def connect(address: str | None = None, *, workers: int | None = None,
             reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise RayUnavailable(f"--ray {address}: no Ray cluster answers there ({reason})"
                                  ) from None
+        temp_dir = None
     else:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+        temp_dir = tempfile.mkdtemp(prefix="jvtrack-ray-")  # its logs, removed by close()
         with warnings.catch_warnings():  # Ray starts its processes with fork + exec
             warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)
-            ray.init(num_cpus=workers or cores or os.cpu_count() or 1,
-                     _temp_dir=tempfile.mkdtemp(prefix="jvtrack-ray-"), **options)
-    return Cluster(workers or max(1, int(ray.cluster_resources().get("CPU", 1))))
+            ray.init(num_cpus=workers or cores or os.cpu_count() or 1, _temp_dir=temp_dir,
+                     **options)
+    return Cluster(workers or max(1, int(ray.cluster_resources().get("CPU", 1))),
+                   temp_dir=temp_dir)
 
 
 def _check_reachable(address: str, *, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -257,9 +261,10 @@ class Cluster:
     :meth:`run` and kept warm for the next; a context manager that shuts Ray down at its end
     (:meth:`close`)."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, *, temp_dir: str | None = None):
         self.workers = workers
         self._actors = []
+        self._temp_dir = temp_dir  # a local Ray's session folder
 
     def run(self, sequences: Sequence, settings: Sequence[dict[str, Any] | Callable],
             runs: Sequence[Run], *, folder=None, desc: str = "tracking",
@@ -307,7 +312,8 @@ class Cluster:
             refs = [ray.put(seqs)], [ray.put(list(settings))]
             finished = self._finished(todo, *refs)
             for task, results in progress.bar(finished, total=len(todo), unit="task",
-                                              desc=f"{desc} on Ray ({self.workers} workers)",
+                                              desc=f"{desc} on Ray ({self.workers} worker"
+                                                   f"{'s' if self.workers > 1 else ''})",
                                               first_compiles=True):
                 if folder is not None:
                     _write(task_file(folder, task), task, results)
@@ -352,6 +358,8 @@ class Cluster:
 
         self._actors = []
         ray.shutdown()
+        if self._temp_dir is not None:
+            shutil.rmtree(self._temp_dir, ignore_errors=True)
 
     def __enter__(self):
         return self

@@ -4,8 +4,10 @@ Output files (a contract): ``demo`` writes ``demo.mp4``, ``boxes.txt`` and the r
 :func:`jvtrack.evaluation_report.write_report` (``success.png``, ``precision.png``,
 ``metrics.json``, ``metrics.md``) into ``--out``; ``track`` writes ``<name>_<method>.txt`` and
 ``<name>_<method>.mp4``; ``eval`` writes ``<name>_<method>.txt`` per sequence and the report;
-``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``. Every output path is checked
-before the work starts, and files are written only once the work is done.
+``sweep`` writes ``sweep.md``, ``sweep.json`` and ``sweep.png``; with ``--ray``, ``eval`` and
+``sweep`` also write each task's boxes under ``ray-tasks/`` as it finishes (the results a
+stopped run resumes from, :mod:`jvtrack.distributed`). Every output path is checked before the
+work starts, and the other files are written only once the work is done.
 
 One box convention on the command line, ``--box-format`` (:data:`BOX_FORMATS`): ``otb`` (the
 default) is 1-based, as the rows of an OTB ``groundtruth_rect.txt``, so a ground-truth row
