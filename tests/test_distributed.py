@@ -157,6 +157,19 @@ def test_eval_on_ray_gives_the_local_scores_and_reruns_nothing(capsys, counted, 
 
 
 @needs_ray
+def test_sweep_command_on_ray_writes_the_local_table(capsys, counted, otb_root, tmp_path):
+    local, on_ray = tmp_path / "local", tmp_path / "ray"
+    grid = ("--param", "count_prior=0.005,0.05")
+    assert _cli(capsys, "sweep", otb_root, *grid, "--out", local)[0] == 0
+    assert _cli(capsys, "sweep", otb_root, *grid, "--ray", "--out", on_ray)[0] == 0
+    assert counted[-1].ran == counted[-1].tasks >= 1
+    assert len(list((on_ray / "ray-tasks").glob("*.npz"))) == counted[-1].tasks
+    table = json.loads((local / "sweep.json").read_text())
+    assert len(table["auc"]) == 2 and table["mean_auc"][0] > 0.1
+    assert json.loads((on_ray / "sweep.json").read_text()) == table
+
+
+@needs_ray
 def test_sweep_on_ray_gives_the_local_boxes(cluster, seqs, tmp_path):
     tuples = [(s.name, s.frames, s.boxes) for s in seqs]
     grid = {"count_prior": [0.005, 0.05]}

@@ -479,7 +479,7 @@ def run_eval(args) -> int:
         each = (api.Timed(tracked[run.key].boxes, 0.0, tracked[run.key].seconds)
                 for run in runs)
     results = []
-    for seq, timed in zip(seqs, each):
+    for timed, seq in zip(each, seqs):  # each first: its bar counts the last sequence
         metrics = evaluation.sequence_metrics(timed.boxes, seq.boxes)
         results.append(evaluation_report.SequenceResult(seq.name, timed.boxes, seq.boxes, metrics,
                                              timed.fps))
