@@ -109,7 +109,7 @@ def track_on_ray(args, seqs, methods, options):
                 runs += robustness.cluster_runs(
                     robustness.protocol_runs(p, seq.boxes, image_hw=image_hw),
                     key=f"{seq.name}/{m}/{labels[j]}/{p}", sequence=i, setting=j)
-    with distributed.connect(args.ray, workers=args.ray_workers,
+    with distributed.connect(address=args.ray, workers=args.ray_workers,
                              python_path=[Path(__file__).resolve().parent]) as cluster:
         outcome = cluster.run(seqs, settings, runs, folder=args.ray_out, desc="robustness")
     print(f"Ray: {outcome.ran} of {outcome.tasks} tasks tracked, the others read from "

@@ -77,7 +77,7 @@ class RayUnavailable(ValueError):
     """``--ray`` where ray is not installed, or an ADDRESS where no cluster answers."""
 
 
-def connect(address: str | None = None, *, workers: int | None = None,
+def connect(*, address: str | None = None, workers: int | None = None,
             python_path: Sequence[str] = ()) -> Cluster:
     """Connect to Ray: a local one started for this run (``address`` None or ``""``) or the
     running cluster at ``address`` (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:10001"``).

@@ -158,7 +158,7 @@ def ray_cluster(args):
         return None
     from jvtrack import distributed
 
-    return distributed.connect(args.ray, workers=args.ray_workers)
+    return distributed.connect(address=args.ray, workers=args.ray_workers)
 
 
 def _add_box_format(p, what, *, default="otb"):
