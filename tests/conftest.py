@@ -5,10 +5,12 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import cv2
 import jax
 import pytest
 from jax.experimental.compilation_cache import compilation_cache
 
+from jvtrack import sequences
 from jvtrack import shared_data as data_rule
 
 # `jvtrack ba` and `jvtrack calibrate` switch on jax's persistent compilation cache; a test that
@@ -49,3 +51,22 @@ def shared_data():
             pytest.skip(f"{wanted}: {missing}")
 
     return locate
+
+
+@pytest.fixture(scope="session")
+def write_otb():
+    """``write_otb(root, name, frames, boxes, ext="jpg")``: a sequence as an OTB folder,
+    ``root/name/img/0001.<ext>`` ... (frames (T, H, W, 3) uint8 RGB, written by cv2) and a
+    1-based ``groundtruth_rect.txt`` of boxes (T, 4) 0-based; returns the folder. Session-scoped,
+    so fixtures of any scope may use it."""
+
+    def write(root, name, frames, boxes, *, ext="jpg"):
+        folder = Path(root) / name
+        (folder / "img").mkdir(parents=True)
+        for i, frame in enumerate(frames):
+            cv2.imwrite(str(folder / "img" / f"{i + 1:04d}.{ext}"),
+                        cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        sequences.write_boxes(folder / "groundtruth_rect.txt", boxes)
+        return folder
+
+    return write

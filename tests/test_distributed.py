@@ -8,7 +8,6 @@ One local Ray with two CPUs and two actors for the module; the sequences share o
 import json
 import sys
 
-import cv2
 import numpy as np
 import pytest
 
@@ -39,15 +38,11 @@ def seqs():
 
 
 @pytest.fixture(scope="module")
-def otb_root(tmp_path_factory, seqs):
+def otb_root(tmp_path_factory, seqs, write_otb):
     """The sequences as OTB folders (PNG frames: decoded exactly as written)."""
     root = tmp_path_factory.mktemp("otb")
     for s in seqs:
-        (root / s.name / "img").mkdir(parents=True)
-        for i, frame in enumerate(s.frames):
-            cv2.imwrite(str(root / s.name / "img" / f"{i + 1:04d}.png"),
-                        cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-        sequences.write_boxes(root / s.name / "groundtruth_rect.txt", s.boxes)
+        write_otb(root, s.name, s.frames, s.boxes, ext="png")
     return root
 
 

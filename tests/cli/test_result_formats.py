@@ -19,13 +19,9 @@ def small():
 
 
 @pytest.fixture(scope="module")
-def otb_root(tmp_path_factory, small):
+def otb_root(tmp_path_factory, small, write_otb):
     root = tmp_path_factory.mktemp("otb")
-    (root / NAME / "img").mkdir(parents=True)
-    for i, frame in enumerate(small.frames):
-        cv2.imwrite(str(root / NAME / "img" / f"{i + 1:04d}.jpg"),
-                    cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-    sequences.write_boxes(root / NAME / "groundtruth_rect.txt", small.boxes)
+    write_otb(root, NAME, small.frames, small.boxes)
     return root
 
 

@@ -20,14 +20,10 @@ def small():
 
 
 @pytest.fixture(scope="module")
-def otb_folder(tmp_path_factory, small):
+def otb_folder(tmp_path_factory, small, write_otb):
     """The small sequence as an OTB folder (img/NNNN.jpg, 1-based groundtruth_rect.txt)."""
     root = tmp_path_factory.mktemp("otb")
-    seq = root / "Small"
-    (seq / "img").mkdir(parents=True)
-    for i, frame in enumerate(small.frames):
-        cv2.imwrite(str(seq / "img" / f"{i + 1:04d}.jpg"), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-    sequences.write_boxes(seq / "groundtruth_rect.txt", small.boxes)
+    write_otb(root, "Small", small.frames, small.boxes)
     return root
 
 

@@ -13,7 +13,7 @@ from got10k.experiments import ExperimentOTB  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import jvtrack  # noqa: E402
-from jvtrack import evaluation, sequences, synthetic  # noqa: E402
+from jvtrack import evaluation, synthetic  # noqa: E402
 from jvtrack.integrations import got10k as adapter  # noqa: E402
 
 # Two sequences named as OTB-2013's (got10k keeps only its version's names); the others of the
@@ -23,15 +23,12 @@ METHOD = "vote"
 
 
 @pytest.fixture(scope="module")
-def otb_root(tmp_path_factory):
+def otb_root(tmp_path_factory, write_otb):
     """A tiny OTB-2013 layout: <name>/img/0001.jpg ..., groundtruth_rect.txt 1-based."""
     root = tmp_path_factory.mktemp("OTB")
     for seed, name in enumerate(NAMES):
         seq = synthetic.make_sequence(num_frames=30, height=96, width=128, seed=seed)
-        (root / name / "img").mkdir(parents=True)
-        for i, frame in enumerate(seq.frames):
-            Image.fromarray(frame).save(root / name / "img" / f"{i + 1:04d}.jpg", quality=90)
-        sequences.write_boxes(root / name / "groundtruth_rect.txt", seq.boxes)  # 1-based
+        write_otb(root, name, seq.frames, seq.boxes)
     return root
 
 
