@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
 import json
 import signal
 import sys
@@ -100,7 +99,7 @@ def track_on_ray(args, seqs, methods, options):
 
     settings = [functools.partial(opencv_run, m) if m in args.opencv
                 else dict(method=m.partition(":")[0], **options.get(m, {})) for m in methods]
-    labels = [hashlib.sha1(repr(options.get(m, {})).encode()).hexdigest()[:12] for m in methods]
+    labels = [distributed.label(options.get(m, {})) for m in methods]
     runs = []
     for i, seq in enumerate(seqs):
         image_hw = next(iter(sequences.iter_frames(seq, prefetch=1))).shape[:2]

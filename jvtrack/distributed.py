@@ -170,6 +170,12 @@ def tasks_of(runs: Sequence[Run], lengths: Sequence[int], *,
     return tasks
 
 
+def label(value: Any) -> str:
+    """A short stable name of a setting for :attr:`Run.key`: the first 12 hex digits of the
+    SHA-1 of ``repr(value)`` (a config or options that differ name other runs)."""
+    return hashlib.sha1(repr(value).encode()).hexdigest()[:12]
+
+
 def task_file(folder: Path, task: Sequence[Run]) -> Path:
     """The results file of ``task``: named by the SHA-1 of its runs' keys, starts, boxes and
     modes, so a changed run is another task."""
@@ -216,7 +222,6 @@ class _Worker:
         import ray
 
         if ref.hex() not in self._inputs:
-            self._inputs = {k: v for k, v in self._inputs.items() if k in self._keep}
             self._inputs[ref.hex()] = ray.get(ref)
         return self._inputs[ref.hex()]
 
@@ -236,7 +241,8 @@ class _Worker:
         from jvtrack import api
 
         sequences_ref, settings_ref = sequences_ref[0], settings_ref[0]
-        self._keep = {sequences_ref.hex(), settings_ref.hex()}
+        keep = {sequences_ref.hex(), settings_ref.hex()}  # an earlier Cluster.run's are dropped
+        self._inputs = {k: v for k, v in self._inputs.items() if k in keep}
         settings = self._get(settings_ref)
         out = []
         for run in task:
@@ -385,6 +391,7 @@ __all__ = [
     "Run",
     "Tracked",
     "connect",
+    "label",
     "task_file",
     "tasks_of",
 ]

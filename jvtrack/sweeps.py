@@ -17,7 +17,6 @@ of AUC per setting (decision record: "Sweeps: the unbatched step in threads").
 from __future__ import annotations
 
 import concurrent.futures
-import hashlib
 import itertools
 import json
 from collections.abc import Iterable, Sequence
@@ -158,7 +157,7 @@ def _cluster_runs(cluster, folder, items, tracker, options, each, settings) -> d
             for name, frames, gt in items]
     setups = [dict(method=tracker, config=options["config"], params=p,
                    weights=options["weights"]) for p in each]
-    config = hashlib.sha1(repr(options["config"]).encode()).hexdigest()[:12]
+    config = distributed.label(options["config"])
     keys = {(p, b): f"{name}/{tracker.name}/{config}/"
                     + ",".join(f"{k}={v!r}" for k, v in settings[p].items())
             for p in range(len(settings)) for b, (name, _, _) in enumerate(items)}
