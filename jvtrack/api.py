@@ -152,7 +152,8 @@ def _with_first_row(box, outs):
 
 def trackability(frame: np.ndarray, box: ArrayLike, *, method: Method = "color",
                  config: Any = None, params: Any = None, weights: Any = None) -> TrackabilityCheck:
-    """The track-ability check of ``method`` on a first frame (eqs. 4.3, 4.4; 5.2.1).
+    """The track-ability check of ``method`` on a first frame (eqs. 4.3, 4.4; 5.2.1), compiled
+    once per method, config and frame shape (:func:`jvtrack.trackers.driver.check_trackability`).
 
     Args:
       frame: (H, W, 3) uint8 RGB; box: ``[x, y, w, h]`` 0-based px.
@@ -171,7 +172,7 @@ def trackability(frame: np.ndarray, box: ArrayLike, *, method: Method = "color",
     hw = jnp.asarray(frame.shape[:2], jnp.int32)
     if tracker.trackability is None:
         raise ValueError(f"tracker {tracker.name!r} has no trackability check")
-    return describe(tracker.trackability(frame, box, hw, **options))
+    return describe(driver.check_trackability(tracker, frame, box, hw, **options))
 
 
 def _chunk_length(frame_bytes: int) -> int:

@@ -246,6 +246,15 @@ def pad_batch(frame_list, box_list):
 
 
 @functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def check_trackability(tracker: Tracker, frame, box, image_hw, *, config, params, weights=None):
+    """``tracker.trackability`` on a first frame (H, W, 3) with box (4,), compiled once per
+    tracker, config and frame shape (a first call compiles faster than the check runs op by op:
+    the concept tracker's network most of all)."""
+    return tracker.trackability(frame, box, image_hw, config=config, params=params,
+                                weights=weights)
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
 def init_state(tracker: Tracker, frame, box, image_hw, *, config, params, weights=None) -> Carry:
     """The carry for :func:`track_chunk` after the first frame (H, W, 3) with box (4,)."""
     return _initial_carry(tracker, frame, box, image_hw, _options(config, params, weights))

@@ -17,6 +17,11 @@ TRACKER = get_tracker("concept")
 CFG = concept.DEFAULT
 SYNTHETIC_AUC = 0.35  # measured 0.410 (30 frames of make_sequence(), correlation localizer)
 
+# compiled once for the module (per config and shape): params and weights are arguments
+JIT_INIT = jax.jit(concept.init, static_argnames="config")
+JIT_STEP = jax.jit(concept.step, static_argnames="config")
+JIT_TRACKABILITY = jax.jit(concept.trackability, static_argnames="config")
+
 
 @pytest.fixture(scope="module")
 def weights():
@@ -49,9 +54,8 @@ def test_synthetic_accuracy(sequence, weights):
     assert out.score.shape == (29,) and out.lost.dtype == bool and out.status.dtype == jnp.int32
     # the gate is relative to the first frame's quality q0 (6.3.3)
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-    state = jax.jit(lambda f, b: concept.init(f, b, hw, config=CFG,
-                                              params=concept.default_params(),
-                                              weights=weights))(frames[0], boxes[0])
+    state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=concept.default_params(),
+                     weights=weights)
     assert float(state.first_quality) == float(state.quality) > 0
     threshold = float(concept.default_params().quality_threshold * state.first_quality)
     np.testing.assert_array_equal(np.asarray(out.lost), np.asarray(out.score) < threshold)
@@ -63,12 +67,11 @@ def test_trackability(sequence, weights):
     frames, boxes = sequence
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     kw = dict(config=CFG, params=concept.default_params(), weights=weights)
-    result = jax.jit(lambda f, b: concept.trackability(f, b, hw, **kw))(frames[0], boxes[0])
-    state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
+    result = JIT_TRACKABILITY(frames[0], boxes[0], hw, **kw)
+    state = JIT_INIT(frames[0], boxes[0], hw, **kw)
     assert float(result.score) == pytest.approx(float(state.quality))
     check = jvtrack.api.trackability(frames[0], boxes[0], method="concept")
-    # the API calls the check eagerly: float32 CNN sums in another order than under jit
-    assert check.score == pytest.approx(float(result.score), abs=1e-5)
+    assert check.score == pytest.approx(float(result.score), abs=1e-5)  # the API's own jit
     assert check.verdict == trackability.VERDICTS[int(result.verdict)]
 
 
@@ -88,10 +91,11 @@ def test_concept_update_rule(sequence, weights):
     """(6.7) concept = a old + (1 - a) current: a = 1 keeps the first concept."""
     frames, boxes = sequence
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-    step = jax.jit(lambda s, f, p: concept.step(s, f, hw, config=CFG, params=p, weights=weights))
+    def step(s, f, p):
+        return JIT_STEP(s, f, hw, config=CFG, params=p, weights=weights)
+
     params = concept.default_params(quality_threshold=-1.0)
-    state = jax.jit(lambda f, b: concept.init(f, b, hw, config=CFG, params=params,
-                                              weights=weights))(frames[0], boxes[0])
+    state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
     kept, _ = step(state, frames[1], params._replace(update_rate=jnp.float32(1.0)))
     np.testing.assert_array_equal(kept.concept, state.concept)
     half, out = step(state, frames[1], params)
@@ -108,9 +112,11 @@ def test_template_update_under_the_gate(sequence, weights):
     (the default) keeps the first frame's template."""
     frames, boxes = sequence
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
-    step = jax.jit(lambda s, f, p: concept.step(s, f, hw, config=CFG, params=p, weights=weights))
+    def step(s, f, p):
+        return JIT_STEP(s, f, hw, config=CFG, params=p, weights=weights)
+
     params = concept.default_params(template_rate=0.5)
-    state = concept.init(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
+    state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
     frozen, _ = step(state, frames[3], concept.default_params(quality_threshold=-1.0))
     np.testing.assert_array_equal(frozen.template, state.template)
     trusted, out = step(state, frames[3], params._replace(quality_threshold=jnp.float32(-1.0)))
@@ -150,7 +156,7 @@ def test_correlated_box(sequence, weights):
     frames, boxes = sequence
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     params = concept.default_params()
-    state = concept.init(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
+    state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
     win = concept.observe(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
                           CFG)
     heat = class_activation.heat_map(win.feats, state.concept)
@@ -178,8 +184,7 @@ def test_regression_localizer(sequence, weights):
     cfg = dataclasses.replace(CFG, localizer="regression")
     params = concept.default_params()
     state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
-    _, out = jax.jit(lambda s, f: concept.step(s, f, hw, config=cfg, params=params,
-                                               weights=weights))(state, frames[1])
+    _, out = JIT_STEP(state, frames[1], hw, config=cfg, params=params, weights=weights)
     wbox = concept.window_box(state.box, cfg)
     win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
     heat = class_activation.heat_map(win.feats, state.concept)
@@ -206,8 +211,7 @@ def test_siamese_localizer(sequence, weights):
     np.testing.assert_allclose(
         state.template, correlation.template(siamese.adjust(weights.siamese, first.mid)),
         atol=1e-5)
-    _, out = jax.jit(lambda s, f: concept.step(s, f, hw, config=cfg, params=params,
-                                               weights=weights))(state, frames[1])
+    _, out = JIT_STEP(state, frames[1], hw, config=cfg, params=params, weights=weights)
     wbox = concept.window_box(state.box, cfg)
     win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
     heat = class_activation.heat_map(win.feats, state.concept)
@@ -232,8 +236,8 @@ def test_jit_equals_eager(sequence, weights):
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     params = concept.default_params(quality_threshold=-1.0)
     kw = dict(config=CFG, params=params, weights=weights)
-    jit_state = jax.jit(lambda f, b: concept.init(f, b, hw, **kw))(frames[0], boxes[0])
-    jit_next, jit_out = jax.jit(lambda s, f: concept.step(s, f, hw, **kw))(jit_state, frames[1])
+    jit_state = JIT_INIT(frames[0], boxes[0], hw, **kw)
+    jit_next, jit_out = JIT_STEP(jit_state, frames[1], hw, **kw)
     eager_state = concept.init(frames[0], boxes[0], hw, **kw)
     eager_next, eager_out = concept.step(eager_state, frames[1], hw, **kw)
     np.testing.assert_array_equal(eager_state.classes, jit_state.classes)

@@ -49,8 +49,9 @@ def test_api_returns_the_trackers_score_and_verdict():
 
     seq = synthetic.make_sequence(num_frames=2, height=96, width=128, seed=0)
     hw = jnp.asarray(seq.frames.shape[1:3], jnp.int32)
-    want = color.trackability(seq.frames[0], seq.boxes[0], hw, config=color.DEFAULT,
-                              params=color.default_params(), weights=None)
+    check = jax.jit(color.trackability, static_argnames="config")  # the API's check is jitted
+    want = check(seq.frames[0], seq.boxes[0], hw, config=color.DEFAULT,
+                 params=color.default_params(), weights=None)
     for method in ("color", color.TRACKER):
         got = api.trackability(seq.frames[0], seq.boxes[0], method=method)
         assert type(got.score) is float and got.score == float(want.score)
