@@ -19,6 +19,12 @@ parentheses are its equations:
 - :mod:`~jvtrack.trackers.vote.redetect`: after ``redetect_after`` lost frames, the first
   frame's model searches a wider window and the target is found again where it passes the
   step's gates (not in chapter 5; ``VoteConfig.redetect_after``, off by default).
+- :mod:`~jvtrack.trackers.vote.reliability`: each level-0 cell's votes weighed by how well
+  they agreed with the found center, for deforming targets (not in chapter 5;
+  ``VoteConfig.vote_reliability``, off by default).
+- :mod:`~jvtrack.trackers.vote.sharpness`: the votes' and the filter's center terms weighed by
+  their per-frame peak-to-sidelobe ratios (not in chapter 5; ``VoteConfig.sharpness_weighting``,
+  off by default).
 - :mod:`~jvtrack.trackers.vote.config`: :class:`VoteConfig`, :class:`VoteParams` and the presets.
 
 The readings chosen where the text is open, each stated in full in its module: the
@@ -41,7 +47,16 @@ import jax.numpy as jnp
 from jvtrack.kernels import boxes, correlation_filter, hough
 from jvtrack.trackers.driver import LOST, TRACKED, Tracker
 from jvtrack.trackers.trackability import Trackability, from_score, prefers_gradients
-from jvtrack.trackers.vote import appearance, model, redetect, search, voting, window
+from jvtrack.trackers.vote import (
+    appearance,
+    model,
+    redetect,
+    reliability,
+    search,
+    sharpness,
+    voting,
+    window,
+)
 from jvtrack.trackers.vote.config import DEFAULT, PAPER, VoteConfig, VoteParams, default_params
 
 
@@ -67,6 +82,11 @@ class VoteState(NamedTuple):
     gray: jax.Array
     # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
     appearance: correlation_filter.Filter
+    # (C0,) float32 vote reliability per level-0 cell (zero-length without vote_reliability)
+    reliability: jax.Array
+    # (2,) float32 running mean PSR of the votes and the filter (0 before the first step;
+    # zero-length without sharpness_weighting)
+    sharpness_ref: jax.Array
 
 
 class VoteOutput(NamedTuple):
@@ -142,6 +162,8 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         redetect_ref=redetect_ref,
         gray=gray,
         appearance=filt,
+        reliability=reliability.initial(config),
+        sharpness_ref=jnp.zeros((2 if config.sharpness_weighting else 0,), jnp.float32),
     )
 
 
@@ -180,8 +202,11 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     maps = model.pixel_maps(table, state.codebook, bins, inside, config, params)
     motion = search.motion(state.history, state.count, state.box, config, params)
     predicted = window.center(config) + motion.mean[:2]
-    # center voting (5.3-5.6) with the vote threshold theta_v
-    scores = voting.scores(maps, size, config, params)
+    # center voting (5.3-5.6) with the vote threshold theta_v, each cell's votes weighed by its
+    # reliability with vote_reliability
+    weighed = (reliability.of_pixels(state.reliability, bins, config) if config.vote_reliability
+               else None)
+    scores = voting.scores(maps, size, config, params, reliability=weighed)
     peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
@@ -191,11 +216,20 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         response = appearance.locate(state.appearance, feats, config, params)
         centers = jnp.concatenate([centers, appearance.candidates(response, config)])
     # the votes as a second observation of the center in 5.9 (none when they are not trusted)
-    center_ll = jnp.where(trusted, voting.log_likelihood(scores, peak, centers, params), 0.0)
+    vote_ll = voting.log_likelihood(scores, peak, centers, params)
+    sharp_ref = state.sharpness_ref
+    if config.sharpness_weighting:  # each term weighed by its map's sharpness on this frame
+        sharp = sharpness.of_maps(scores, peak, response, config)
+        sharp_ref = sharpness.reference(state.sharpness_ref, sharp)
+        w_votes, w_filter = sharpness.weights(sharp, sharp_ref, trusted)
+        vote_ll = w_votes * vote_ll
+    center_ll = jnp.where(trusted, vote_ll, 0.0)
     scale_ll = None
     if config.appearance:
-        center_ll = center_ll + appearance.center_log_likelihood(response, centers, config,
-                                                                 params)
+        filter_ll = appearance.center_log_likelihood(response, centers, config, params)
+        if config.sharpness_weighting:
+            filter_ll = w_filter * filter_ll
+        center_ll = center_ll + filter_ll
         if config.filter_scales:
             scale_ll = appearance.scale_log_likelihood(state.appearance, state.box, frame,
                                                        image_hw, response.peak.score, config,
@@ -208,6 +242,10 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     old = model.Counts(target=state.target, background=state.background, codebook=state.codebook)
     updated = model.update(old, model.learn(bins, inside, found.center, found.size, config),
                            table, config, params)
+    agreed = state.reliability
+    if config.vote_reliability:  # with the R-tables the votes used, at the learning factor
+        agreed = reliability.update(state.reliability, maps, bins, found.center, found.size,
+                                    updated.rate, config, params)
     filt = state.appearance
     if config.appearance:
         filt = appearance.update(filt, feats, inside, found.center, found.size, updated.lost,
@@ -250,6 +288,9 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         redetect_ref=state.redetect_ref,
         gray=state.gray,
         appearance=filt,
+        reliability=agreed,
+        sharpness_ref=(model.blend(sharp_ref, sharp, jnp.where(lost, 0.0, params.filter_rate))
+                       if config.sharpness_weighting else sharp_ref),
     )
     status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)
     return new_state, VoteOutput(box=box, score=updated.performance, lost=lost, status=status,

@@ -52,6 +52,14 @@ class VoteConfig:
     # redetect_zoom times wider (redetect; None: never; the color tracker's 4.2.5 waits 5)
     redetect_after: int | None = None
     redetect_zoom: float = 3.0  # the re-detection window / the step's window, per axis
+    # each level-0 cell's votes weighed by its reliability, a running mean (at 5.11's learning
+    # factor) of how well its pixels' R-table entries agreed with the found center (reliability;
+    # decision record 49)
+    vote_reliability: bool = False
+    # the votes' and the filter's center log-likelihoods weighed by their per-frame sharpness
+    # (peak-to-sidelobe ratio / the first frame's), equal sharpness giving vote_weight and
+    # filter_weight (sharpness; used only with appearance; decision record 49)
+    sharpness_weighting: bool = False
 
     def __post_init__(self):
         if (self.window < 16 or self.window_ratio <= 1 or self.codebook < 1 or self.history < 2
@@ -61,6 +69,9 @@ class VoteConfig:
                                                 or self.redetect_zoom <= 1):
             raise ValueError(f"VoteConfig: redetect_after must be >= 1 and redetect_zoom > 1, "
                              f"got {self.redetect_after}, {self.redetect_zoom}")
+        if self.sharpness_weighting and not self.appearance:
+            raise ValueError("VoteConfig: sharpness_weighting weighs the votes against the "
+                             "filter and needs appearance=True")
         if self.filter_scales is not None and (len(self.filter_scales) < 2
                                                or min(self.filter_scales) <= 0):
             raise ValueError(f"VoteConfig: filter_scales must be two or more positive scales, got "
