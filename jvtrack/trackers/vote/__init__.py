@@ -19,9 +19,6 @@ parentheses are its equations:
 - :mod:`~jvtrack.trackers.vote.redetect`: after ``redetect_after`` lost frames, the first
   frame's model searches a wider window and the target is found again where it passes the
   step's gates (not in chapter 5; ``VoteConfig.redetect_after``, off by default).
-- :mod:`~jvtrack.trackers.vote.reliability`: each level-0 cell's votes weighed by how well
-  they agreed with the found center, for deforming targets (not in chapter 5;
-  ``VoteConfig.vote_reliability``, off by default).
 - :mod:`~jvtrack.trackers.vote.sharpness`: the votes' and the filter's center terms weighed by
   their per-frame peak-to-sidelobe ratios (not in chapter 5; ``VoteConfig.sharpness_weighting``,
   off by default).
@@ -51,7 +48,6 @@ from jvtrack.trackers.vote import (
     appearance,
     model,
     redetect,
-    reliability,
     search,
     sharpness,
     voting,
@@ -82,8 +78,6 @@ class VoteState(NamedTuple):
     gray: jax.Array
     # (C, n, n // 2 + 1) filter on n = N / filter_cell cells (C = 0 without it)
     appearance: correlation_filter.Filter
-    # (C0,) float32 vote reliability per level-0 cell (zero-length without vote_reliability)
-    reliability: jax.Array
     # (2,) float32 running mean PSR of the votes and the filter (0 before the first step;
     # zero-length without sharpness_weighting)
     sharpness_ref: jax.Array
@@ -162,7 +156,6 @@ def init(frame, box, image_hw, *, config: VoteConfig, params: VoteParams,
         redetect_ref=redetect_ref,
         gray=gray,
         appearance=filt,
-        reliability=reliability.initial(config),
         sharpness_ref=jnp.zeros((2 if config.sharpness_weighting else 0,), jnp.float32),
     )
 
@@ -202,11 +195,8 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     maps = model.pixel_maps(table, state.codebook, bins, inside, config, params)
     motion = search.motion(state.history, state.count, state.box, config, params)
     predicted = window.center(config) + motion.mean[:2]
-    # center voting (5.3-5.6) with the vote threshold theta_v, each cell's votes weighed by its
-    # reliability with vote_reliability
-    weighed = (reliability.of_pixels(state.reliability, bins, config) if config.vote_reliability
-               else None)
-    scores = voting.scores(maps, size, config, params, reliability=weighed)
+    # center voting (5.3-5.6) with the vote threshold theta_v
+    scores = voting.scores(maps, size, config, params)
     peak = hough.peak(scores)
     vote = peak.score / state.vote_ref
     trusted = vote >= params.theta_v
@@ -242,10 +232,6 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
     old = model.Counts(target=state.target, background=state.background, codebook=state.codebook)
     updated = model.update(old, model.learn(bins, inside, found.center, found.size, config),
                            table, config, params)
-    agreed = state.reliability
-    if config.vote_reliability:  # with the R-tables the votes used, at the learning factor
-        agreed = reliability.update(state.reliability, maps, bins, found.center, found.size,
-                                    updated.rate, config, params)
     filt = state.appearance
     if config.appearance:
         filt = appearance.update(filt, feats, inside, found.center, found.size, updated.lost,
@@ -288,7 +274,6 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         redetect_ref=state.redetect_ref,
         gray=state.gray,
         appearance=filt,
-        reliability=agreed,
         sharpness_ref=(model.blend(sharp_ref, sharp, jnp.where(lost, 0.0, params.filter_rate))
                        if config.sharpness_weighting else sharp_ref),
     )

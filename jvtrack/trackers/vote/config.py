@@ -52,10 +52,6 @@ class VoteConfig:
     # redetect_zoom times wider (redetect; None: never; the color tracker's 4.2.5 waits 5)
     redetect_after: int | None = None
     redetect_zoom: float = 3.0  # the re-detection window / the step's window, per axis
-    # each level-0 cell's votes weighed by its reliability, a running mean (at 5.11's learning
-    # factor) of how well its pixels' R-table entries agreed with the found center (reliability;
-    # decision record 49)
-    vote_reliability: bool = False
     # the votes' and the filter's center log-likelihoods weighed by their per-frame sharpness
     # (peak-to-sidelobe ratio / the first frame's), equal sharpness giving vote_weight and
     # filter_weight (sharpness; used only with appearance; decision record 49)

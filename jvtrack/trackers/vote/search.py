@@ -54,11 +54,11 @@ def shifts(config: VoteConfig, *, step: int = 1) -> np.ndarray:
     return np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1)
 
 
-def entry_distances(center, size, config: VoteConfig):
-    """(N, N, K) float32 squared distance of each window pixel's displacement from the
-    window-px (2,) ``center`` to each R-table entry's rectangle (0 inside it), for a box of (2,)
-    window-px ``size`` (the entries follow its aspect when ``isotropic``; per axis they are
-    static on the ``B x B`` box)."""
+def confidence(maps: model.PixelMaps, inside, center, size, config: VoteConfig,
+               params: VoteParams):
+    """(N, N) float32 confidence map (5.8) of a window around the window-px (2,) ``center`` for
+    a box of (2,) window-px ``size`` (see the module docstring; ``inside``: (N, N) bool
+    in-image mask, outside it 0)."""
     p = jnp.arange(config.window, dtype=jnp.float32)
     if config.isotropic:  # the entries follow the box's aspect
         entry = jnp.asarray(model.entry_fractions(config), jnp.float32) * size  # (K, 2)
@@ -68,15 +68,7 @@ def entry_distances(center, size, config: VoteConfig):
         half = jnp.full((2,), config.box_px / (2 * config.codebook))
     dx = jnp.maximum(jnp.abs((p - center[0])[:, None] - entry[None, :, 0]) - half[0], 0.0)
     dy = jnp.maximum(jnp.abs((p - center[1])[:, None] - entry[None, :, 1]) - half[1], 0.0)
-    return dy[:, None, :] ** 2 + dx[None, :, :] ** 2
-
-
-def confidence(maps: model.PixelMaps, inside, center, size, config: VoteConfig,
-               params: VoteParams):
-    """(N, N) float32 confidence map (5.8) of a window around the window-px (2,) ``center`` for
-    a box of (2,) window-px ``size`` (see the module docstring; ``inside``: (N, N) bool
-    in-image mask, outside it 0)."""
-    dist2 = entry_distances(center, size, config)
+    dist2 = dy[:, None, :] ** 2 + dx[None, :, :] ** 2  # (N, N, K)
     present = maps.entries >= 0.5
     nearest = jnp.min(jnp.where(present, dist2, jnp.inf), axis=-1)
     sigma = params.conf_sigma * config.box_px
@@ -139,5 +131,4 @@ def map_state(confidence_map, inside, centers, size, motion_model: scale_search.
         scale_log_likelihood=scale_log_likelihood)
 
 
-__all__ = ["LIKELIHOOD_FLOOR", "confidence", "core", "entry_distances", "log_ratio", "map_state",
-           "motion", "shifts"]
+__all__ = ["LIKELIHOOD_FLOOR", "confidence", "core", "log_ratio", "map_state", "motion", "shifts"]

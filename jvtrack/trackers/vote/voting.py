@@ -35,16 +35,11 @@ def static_offsets(config: VoteConfig, *, zoom: float = 1.0) -> tuple[tuple[int,
                  for dx, dy in model.entry_fractions(config) * (config.box_px / zoom))
 
 
-def weights(maps: model.PixelMaps, reliability=None):
+def weights(maps: model.PixelMaps):
     """(N, N, K) float32 vote weight of each pixel for each R-table entry: ``d`` of its unique
-    cell times the entry's share of the cell's R-table (0 for pixels of other cells), times the
-    (N, N) float32 ``reliability`` of its cell where given
-    (:mod:`~jvtrack.trackers.vote.reliability`)."""
+    cell times the entry's share of the cell's R-table (0 for pixels of other cells)."""
     share = maps.entries / jnp.maximum(jnp.sum(maps.entries, axis=-1, keepdims=True), 1e-6)
-    d = jnp.where(maps.unique, maps.uniqueness, 0.0)
-    if reliability is not None:
-        d = d * reliability
-    return d[..., None] * share
+    return jnp.where(maps.unique, maps.uniqueness, 0.0)[..., None] * share
 
 
 def vote_map(weights, offsets, *, reach: int):
@@ -60,18 +55,16 @@ def vote_map(weights, offsets, *, reach: int):
 
 
 def scores(maps: model.PixelMaps, size, config: VoteConfig, params: VoteParams, *,
-           zoom: float = 1.0, reliability=None):
+           zoom: float = 1.0):
     """(N, N) float32 Gaussian-weighted center vote scores (5.3, 5.5, 5.6) of a window for a
     box of (2,) window-px ``size`` (the step's own window), the Gaussian's sigma ``vote_sigma``
     box sides (B) and its reach ``vote_radius`` px. ``zoom`` (static): the window read covers
     ``zoom`` times the step's window, so the box is ``size / zoom`` in it (the re-detection's
-    wide window). ``reliability``: (N, N) float32 factor of each pixel's votes, or None
-    (:func:`weights`)."""
-    w = weights(maps, reliability)
+    wide window)."""
     if config.isotropic:
-        votes = vote_map(w, offsets(size / zoom, config), reach=config.window // 2)
+        votes = vote_map(weights(maps), offsets(size / zoom, config), reach=config.window // 2)
     else:
-        votes = hough.vote_map(w, offsets=static_offsets(config, zoom=zoom))
+        votes = hough.vote_map(weights(maps), offsets=static_offsets(config, zoom=zoom))
     return hough.gaussian_scores(votes, sigma=params.vote_sigma * config.box_px / zoom,
                                  radius=config.vote_radius)
 
