@@ -274,7 +274,7 @@ def step(state: VoteState, frame, image_hw, *, config: VoteConfig, params: VoteP
         redetect_ref=state.redetect_ref,
         gray=state.gray,
         appearance=filt,
-        sharpness_ref=(model.blend(sharp_ref, sharp, jnp.where(lost, 0.0, params.filter_rate))
+        sharpness_ref=(sharpness.next_reference(sharp_ref, sharp, lost, params)
                        if config.sharpness_weighting else sharp_ref),
     )
     status = jnp.where(lost, LOST, TRACKED).astype(jnp.int32)

@@ -53,7 +53,7 @@ class VoteConfig:
     redetect_after: int | None = None
     redetect_zoom: float = 3.0  # the re-detection window / the step's window, per axis
     # the votes' and the filter's center log-likelihoods weighed by their per-frame sharpness
-    # (peak-to-sidelobe ratio / the first frame's), equal sharpness giving vote_weight and
+    # (peak-to-sidelobe ratio / its running mean), equal sharpness giving vote_weight and
     # filter_weight (sharpness; used only with appearance; decision record 49)
     sharpness_weighting: bool = False
 

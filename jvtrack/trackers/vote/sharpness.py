@@ -25,8 +25,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from jvtrack.kernels import hough
-from jvtrack.trackers.vote import appearance
-from jvtrack.trackers.vote.config import VoteConfig
+from jvtrack.trackers.vote import appearance, model
+from jvtrack.trackers.vote.config import VoteConfig, VoteParams
 
 EXCLUDE = 0.25  # half side of the peak's square left out of the sidelobe, in box sides
 _FLOOR = 1e-3  # sharpness floor (a flat map), so that two flat maps weigh the same
@@ -79,4 +79,11 @@ def reference(previous, sharp):
     return jnp.where(previous > 0, previous, sharp)
 
 
-__all__ = ["EXCLUDE", "of_maps", "peak_to_sidelobe", "reference", "weights"]
+def next_reference(reference, sharp, lost, params: VoteParams):
+    """(2,) float32 running mean PSR for the next frame: this frame's ``reference`` blended
+    with its (2,) ``sharp`` at ``filter_rate``, kept as it is on a lost frame (() bool
+    ``lost``)."""
+    return model.blend(reference, sharp, jnp.where(lost, 0.0, params.filter_rate))
+
+
+__all__ = ["EXCLUDE", "next_reference", "of_maps", "peak_to_sidelobe", "reference", "weights"]
