@@ -2,7 +2,7 @@
 the tip and LED errors per scene beside OpenCV's plain pipeline.
 
     python benchmarks/stereo_precision.py [--spacing 15] [--stops 14]
-    python benchmarks/stereo_precision.py --scenes [--pairs 60]
+    python benchmarks/stereo_precision.py --scenes [--pairs 60] [--registration subpix edges]
 
 Nine straight tracks over the table (a 3 x 3 grid of centers, 100 mm apart), two tilts of the
 holder (40 and 10 degrees from vertical), 14 stops 15 mm apart on each track (the text's 20 cm
@@ -20,6 +20,12 @@ per scene: the tip and LED RMS errors (tracked pairs), the fraction tracked and 
 reported ok (off by more than the demo's WRONG_TIP_MM), for jvtrack and for the plain numpy +
 cv2 pipeline of issue 32 (benchmarks/stereo_vs_opencv.py's OpenCVTracker on the whole frame,
 centers weighted by the value above the threshold: center floor = threshold), in one run.
+``--registration``: the fiducial corners the registration uses (``table.register``'s
+corner_refinement: "edges", the default, or "subpix", cv2's corners as before record 50); with
+both, each scene's same frames are tracked with either registration, and the registration's
+own error is printed too: the LED positions of the path's truth taken to the left camera and
+back through the registered transform (the error it alone adds to the LEDs, mm), the angle
+and the camera center's offset of the registered transform against the true one.
 """
 import argparse
 import dataclasses
@@ -79,40 +85,66 @@ def _errors(ok, tip, leds, truth):
                                                                             WRONG_TIP_MM)))}
 
 
-def run_scenes(pairs, seed):
-    """Track every scene with jvtrack and OpenCV's plain pipeline; returns {scene: {..}}."""
-    out = {}
+def registration_error(scene, reg, truth):
+    """What the registration alone adds: the true LEDs (T, 3, 3) taken to the left camera
+    and back through reg.T_table_left (RMS mm), and the transform's rotation error (degrees)
+    and camera-center error (mm) against the simulator's pose."""
+    r, t = scene.poses[0]
+    leds = truth.leds.reshape(-1, 3)
+    led = np.linalg.norm(table.apply(reg.T_table_left, leds @ r.T + t) - leds, axis=-1)
+    m = reg.T_table_left
+    cos = (np.trace(m[:3, :3] @ r) - 1.0) / 2.0
+    return {"led_rmse_mm": float(np.sqrt(np.mean(led**2))),
+            "rotation_deg": float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))),
+            "center_mm": float(np.linalg.norm(m[:3, 3] + r.T @ t))}
+
+
+def run_scenes(pairs, seed, registrations=("edges",)):
+    """Track every scene with jvtrack and OpenCV's plain pipeline, registered each way in
+    ``registrations`` (the same frames); returns {registration: {scene: {..}}}."""
+    out = {k: {} for k in registrations}
     for name, (scene, extra_tilt) in tqdm(scenes().items(), desc="scenes", file=sys.stderr):
         renderer = simulate.Renderer(scene, seed=seed)
-        reg = table.register(scene.rig, *renderer.registration_pair(), layout=scene.layout)
+        reg_pair = renderer.registration_pair()
         rot, tips = tilted_path(pairs, extra_tilt)
         truth = simulate.truth(scene, rot, tips)
         lefts, rights = renderer.sequence(rot, tips)
         d = scene.holder.tip_offset
-        geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left, tip_offset=d)
-        pose = pipeline.track_sequence(lefts, rights, geom)
-        plain = stereo_vs_opencv.OpenCVTracker(scene.rig, reg.T_table_left, d, windows=False,
-                                               center_floor=stereo_vs_opencv.THRESH)
-        res = [plain(lefts[i], rights[i]) for i in range(len(tips))]
-        ok = np.array([r is not None for r in res])
-        nan3 = np.full(3, np.nan)
-        cv_tip = np.array([nan3 if r is None else r[1] for r in res])
-        cv_leds = np.array([np.full((3, 3), np.nan) if r is None else r[0] for r in res])
-        out[name] = {"jvtrack": _errors(pose.ok, pose.tip, pose.leds, truth),
-                     "opencv_plain": _errors(ok, cv_tip, cv_leds, truth)}
+        for how in registrations:
+            reg = table.register(scene.rig, *reg_pair, layout=scene.layout,
+                                 corner_refinement=how)
+            geom = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left,
+                                          tip_offset=d)
+            pose = pipeline.track_sequence(lefts, rights, geom)
+            plain = stereo_vs_opencv.OpenCVTracker(scene.rig, reg.T_table_left, d,
+                                                   windows=False,
+                                                   center_floor=stereo_vs_opencv.THRESH)
+            res = [plain(lefts[i], rights[i]) for i in range(len(tips))]
+            ok = np.array([r is not None for r in res])
+            nan3 = np.full(3, np.nan)
+            cv_tip = np.array([nan3 if r is None else r[1] for r in res])
+            cv_leds = np.array([np.full((3, 3), np.nan) if r is None else r[0] for r in res])
+            out[how][name] = {"jvtrack": _errors(pose.ok, pose.tip, pose.leds, truth),
+                              "opencv_plain": _errors(ok, cv_tip, cv_leds, truth),
+                              "registration": registration_error(scene, reg, truth)}
     return out
 
 
 def print_scenes(results, pairs):
     print(f"{pairs} pairs per scene (tracing path, true D, registered rig); errors over "
-          "tracked pairs, mm")
-    print(f"{'scene':<18} {'tip jvtrack':>11} {'tip plain':>10} {'LED jvtrack':>11} "
-          f"{'LED plain':>10} {'tracked':>15} {'wrong ok':>9}")
-    for name, r in results.items():
-        j, c = r["jvtrack"], r["opencv_plain"]
-        print(f"{name:<18} {j['tip_rmse_mm']:11.3f} {c['tip_rmse_mm']:10.3f} "
-              f"{j['led_rmse_mm']:11.3f} {c['led_rmse_mm']:10.3f} "
-              f"{j['tracked']:7.3f}/{c['tracked']:.3f} {j['wrong_tip_ok']:4d}/{c['wrong_tip_ok']}")
+          "tracked pairs, mm; reg.: the registration's own LED error, rotation (deg) and "
+          "camera center (mm) errors")
+    print(f"{'registration':<12} {'scene':<18} {'tip jvtrack':>11} {'tip plain':>10} "
+          f"{'LED jvtrack':>11} {'LED plain':>10} {'tracked':>15} {'wrong ok':>9} "
+          f"{'reg. LED':>8} {'reg. rot':>8} {'reg. ctr':>8}")
+    for how, per_scene in results.items():
+        for name, r in per_scene.items():
+            j, c, g = r["jvtrack"], r["opencv_plain"], r["registration"]
+            print(f"{how:<12} {name:<18} {j['tip_rmse_mm']:11.3f} {c['tip_rmse_mm']:10.3f} "
+                  f"{j['led_rmse_mm']:11.3f} {c['led_rmse_mm']:10.3f} "
+                  f"{j['tracked']:7.3f}/{c['tracked']:.3f} "
+                  f"{j['wrong_tip_ok']:4d}/{c['wrong_tip_ok']:<4d} "
+                  f"{g['led_rmse_mm']:8.3f} {g['rotation_deg']:8.4f} {g['center_mm']:8.3f}")
 
 
 def main():
@@ -124,15 +156,18 @@ def main():
     ap.add_argument("--scenes", action="store_true",
                     help="the errors per scene beside OpenCV's plain pipeline instead")
     ap.add_argument("--pairs", type=int, default=60, help="pairs per scene (--scenes)")
+    ap.add_argument("--registration", nargs="+", choices=table.CORNER_REFINEMENTS,
+                    default=["edges"], help="fiducial corners of the registration (--scenes; "
+                    "edges, the default, or subpix: cv2's alone; both: side by side)")
     args = ap.parse_args()
     run = run_record.start()
     t0 = time.perf_counter()
     if args.scenes:
-        results = run_scenes(args.pairs, args.seed)
+        results = run_scenes(args.pairs, args.seed, args.registration)
         print_scenes(results, args.pairs)
         print(f"({time.perf_counter() - t0:.0f} s)")
         if args.json:
-            run_record.write(args.json, run, {"pairs": args.pairs, "scenes": results})
+            run_record.write(args.json, run, {"pairs": args.pairs, "registrations": results})
         return
     scene = simulate.default_scene()
     renderer = simulate.Renderer(scene, seed=args.seed)

@@ -5,7 +5,10 @@ Z up out of the table (towards the cameras), Y = Z x X, so the bottom fiducials 
 (Figure 7.4's drawing is not in the text; this is the right-handed frame with heights above
 the table positive.) The fiducials are four ArUco markers (``cv2.aruco`` DICT_4X4_50, ids
 0..3 = top-left, top-right, bottom-right, bottom-left), found automatically where the paper
-clicked their centers by hand. Each camera's pose is the LM solution of the collinearity
+clicked their centers by hand. Each marker's corners, found by ``cv2.aruco``, are refined as
+the intersections of its four sides' edge lines (``refine_corners``: sub-pixel edge samples
+across each side, lines fitted in undistorted coordinates, where the sides are straight).
+Each camera's pose is the LM solution of the collinearity
 equations (``calibration.registration.register_camera``) on the 16 marker corners (4 per
 fiducial; their centers are the paper's ground control points); the residuals and the
 disagreement between the two poses and the stereo calibration are reported. The transform the
@@ -77,6 +80,77 @@ def detect_fiducials(image_rgb, *, layout: FiducialLayout = DEFAULT_LAYOUT) -> n
     return np.stack([found[i] for i in layout.ids]).astype(np.float64)
 
 
+EDGE_HALF_WIDTH = 3.0  # px sampled either side of a marker side, across it
+EDGE_STEP = 0.25  # px between samples across a side
+EDGE_SPACING = 0.5  # px between the profiles along a side
+EDGE_TRIM = 0.15  # fraction of a side left out at each end (the other sides' edges)
+CORNER_REFINEMENTS = ("edges", "subpix")
+
+
+def refine_corners(image_rgb, corners, intrinsics, *, iterations=2) -> np.ndarray:
+    """Marker corners refined as the intersections of their sides' edge lines.
+
+    image_rgb: (H, W, 3) uint8 RGB (or (H, W) gray); corners: (M, 4, 2) px, each marker's
+    corners in order around it (``detect_fiducials``); intrinsics: (9,) the camera's. Each side
+    is sampled by profiles across it (every EDGE_SPACING px, its ends trimmed by EDGE_TRIM,
+    bilinear, EDGE_STEP apart over +-EDGE_HALF_WIDTH px); a profile's edge is the centroid of
+    its derivative, signed so that the side's dark-to-bright step is positive (the noise of
+    the flat parts then averages out instead of pulling the centroid to the profile's middle,
+    and a partly covered pixel moves it continuously; profiles with less than half the side's
+    median contrast, crossed by something else, are left out). The edge points are
+    undistorted, where a marker's straight sides stay straight, a total-least-squares line is
+    fitted per side, and adjacent lines are intersected and distorted back; ``iterations``
+    times, each around the previous corners. (cv2's CORNER_REFINE_SUBPIX refines each corner
+    within one small window; the lines use the whole length of each side.) Returns
+    (M, 4, 2) float64 px. Raises ValueError for a side shorter than 8 px or without an edge.
+    """
+    img = np.asarray(image_rgb)
+    gray = (cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if img.ndim == 3 else img).astype(np.float32)
+    k, dist = (np.asarray(a, np.float64) for a in camera.to_opencv(np.asarray(intrinsics)))
+    offsets = np.arange(-EDGE_HALF_WIDTH, EDGE_HALF_WIDTH + 1e-9, EDGE_STEP)
+    mids = (offsets[:-1] + offsets[1:]) / 2.0
+    out = np.array(corners, np.float64)
+    for m in range(out.shape[0]):
+        for _ in range(iterations):
+            lines = [_side_line(gray, out[m, s], out[m, (s + 1) % 4], offsets, mids, k, dist)
+                     for s in range(4)]
+            xy = np.array([_intersect(lines[s - 1], lines[s]) for s in range(4)])
+            pts = np.concatenate([xy, np.ones((4, 1))], -1).reshape(-1, 1, 3)
+            out[m] = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), k, dist)[0].reshape(4, 2)
+    return out
+
+
+def _side_line(gray, a, b, offsets, mids, k, dist):
+    """Line (3,) (n . x + c = 0, |n| = 1) in undistorted normalized coordinates through the
+    edge points of the side from pixel a (2,) to b (2,)."""
+    length = float(np.linalg.norm(b - a))
+    if length < 8.0:
+        raise ValueError(f"refine_corners: a marker side is {length:.1f} px long (at least 8)")
+    d = (b - a) / length
+    n = np.array([-d[1], d[0]])
+    ts = np.arange(EDGE_TRIM * length, (1.0 - EDGE_TRIM) * length, EDGE_SPACING)
+    grid = (a + ts[:, None, None] * d + offsets[None, :, None] * n).astype(np.float32)
+    prof = cv2.remap(gray, grid[..., 0], grid[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)  # (S, O)
+    g = np.diff(prof, axis=1)
+    g = g * np.sign(np.sum(g))  # dark to bright positive, for the side as a whole
+    w = g.sum(axis=1)
+    keep = (w > 0) & (w > 0.5 * np.median(w))
+    if keep.sum() < 2:
+        raise ValueError("refine_corners: no edge across a marker side")
+    off = (g[keep] @ mids) / w[keep]
+    pts = a + ts[keep, None] * d + off[:, None] * n
+    q = cv2.undistortPoints(pts.reshape(-1, 1, 2), k, dist).reshape(-1, 2)
+    center = q.mean(axis=0)
+    normal = np.linalg.svd(q - center)[2][1]
+    return np.array([normal[0], normal[1], -normal @ center])
+
+
+def _intersect(l1, l2):
+    p = np.cross(l1, l2)
+    return p[:2] / p[2]
+
+
 class CameraRegistration(NamedTuple):
     """One camera's pose in the table frame (numpy float64)."""
 
@@ -135,18 +209,27 @@ def _matrix(rvec, tvec):
     return m
 
 
-def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT) -> TableRegistration:
+def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT,
+             corner_refinement="edges") -> TableRegistration:
     """Register a calibrated rig to the table from one image per camera (fiducials visible).
 
     The tracker's transform comes from the left camera (triangulated points are in its frame);
     the right camera's registration checks it against the stereo calibration.
+    corner_refinement: "edges" (``refine_corners``) or "subpix" (cv2's corners as found, the
+    registration before record 50, for comparison).
     """
+    if corner_refinement not in CORNER_REFINEMENTS:
+        raise ValueError(f"corner_refinement must be one of {CORNER_REFINEMENTS}, got "
+                         f"{corner_refinement!r}")
     regs, corners = [], []
     for side, img, intr in zip(("left", "right"), (left_rgb, right_rgb), stereo_rig.intrinsics):
         try:
-            corners.append(detect_fiducials(img, layout=layout))
+            found = detect_fiducials(img, layout=layout)
+            if corner_refinement == "edges":
+                found = refine_corners(img, found, intr)
         except ValueError as e:
             raise ValueError(f"{side} image: {e}") from None
+        corners.append(found)
         regs.append(register_camera(corners[-1], intr, layout=layout))
     m_l, m_r = _matrix(regs[0].rvec, regs[0].tvec), _matrix(regs[1].rvec, regs[1].tvec)
     rel = m_r @ np.linalg.inv(m_l)  # left camera -> right camera, from the registration

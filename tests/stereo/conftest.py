@@ -19,9 +19,14 @@ def renderer(scene):
 
 
 @pytest.fixture(scope="session")
-def registration(scene, renderer):
-    left, right = renderer.registration_pair()
-    return table.register(scene.rig, left, right, layout=scene.layout)
+def registration_pair(renderer):
+    """(left, right) registration images of the scene (the table, no scalpel)."""
+    return renderer.registration_pair()
+
+
+@pytest.fixture(scope="session")
+def registration(scene, registration_pair):
+    return table.register(scene.rig, *registration_pair, layout=scene.layout)
 
 
 @pytest.fixture(scope="session")
