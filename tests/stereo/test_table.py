@@ -34,6 +34,15 @@ def test_fiducials_missing():
         table.detect_fiducials(np.full((120, 160, 3), 90, np.uint8))
 
 
+def test_edge_refinement_of_no_marker():
+    intr = np.array([500.0, 500.0, 80.0, 60.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    square = np.array([[[40.0, 30.0], [80.0, 30.0], [80.0, 70.0], [40.0, 70.0]]])
+    with pytest.raises(ValueError, match="no edge"):
+        table.refine_corners(np.full((120, 160, 3), 90, np.uint8), square, intr)
+    with pytest.raises(ValueError, match="px long"):
+        table.refine_corners(np.full((120, 160), 90, np.uint8), square / 8, intr)
+
+
 def test_fit_transform_display_and_arm():
     rng = np.random.default_rng(0)
     src = rng.uniform(-100, 100, (6, 3))
