@@ -3,19 +3,23 @@ by views whose Jacobian is built from per-view blocks, the covariance at an opti
 homogeneous linear least squares.
 
 ``solve`` holds ``jaxopt.LevenbergMarquardt`` (the solver of mono and stereo calibration) and
-sets every option it uses explicitly: a materialized Jacobian (``materialize_jac=True``, jaxopt's
-``jax.jacfwd``) and the damped normal equations ``(J^T J + mu I) dx = -J^T r`` solved by
-Cholesky (initial ``mu = 1e-6 max diag(J^T J)``), Madsen and Nielsen's stopping rule (``max
+sets every option it uses explicitly: a materialized Jacobian (``materialize_jac=True``,
+jaxopt's ``jax.jacfwd``) and the damped normal equations ``(J^T J + mu I) dx = -J^T r`` solved
+by Cholesky (initial ``mu = 1e-6 max diag(J^T J)``), Madsen and Nielsen's stopping rule (``max
 |J^T r| <= gradient_tolerance`` or ``||dx|| <= parameter_tolerance * (||x|| -
-parameter_tolerance)``, as jaxopt writes it), ``maxiter``, and implicit differentiation with a
-dense Hessian solve (``lm.implicit_solve``). Residuals in views (S shared parameters, P per view,
-each residual depending on the shared ones and one view's) go through :func:`view_blocks`, whose
-JVP is the per-view block Jacobian: ``jax.jacfwd`` then differentiates each view in its S + P
-unknowns instead of pushing all S + V P tangents through every residual. The arrays go to
-``run(x0, *args)`` positionally: jaxopt's implicit differentiation (``custom_root``, reverse mode
-only) reaches the arrays of ``args`` and nothing captured in a closure. The wrapper's contract
-(residual function, positional arrays, tolerances in; parameters, cost, ``J^T J``, steps and a
-convergence flag out) is narrow enough for another LM (optimistix) to stand behind it.
+parameter_tolerance)``, as jaxopt writes it), ``maxiter``. Gradients come by implicit
+differentiation (jaxopt's ``custom_root``, reverse mode only) of the optimality condition ``grad
+cost(x*) = 0`` with a dense Hessian solve (``lm.implicit_solve``). Residuals in views (S shared
+parameters, P per view, each residual depending on the shared ones and one view's) go through
+:func:`view_blocks`, whose JVP is the per-view block Jacobian: ``jax.jacfwd`` then
+differentiates each view in its S + P unknowns instead of pushing all S + V P tangents through
+every residual. Their cost's gradient, :func:`view_gradient`, given as the optimality condition,
+is differentiated once more view by view in S + P unknowns, where jaxopt's own (``J^T r`` by
+reverse mode) would be differentiated through the block JVP's rule. The arrays go to ``run(x0,
+*args)`` positionally: implicit differentiation reaches the arrays of ``args`` and nothing
+captured in a closure. The wrapper's contract (residual function, positional arrays, tolerances
+in; parameters, cost, ``J^T J``, steps and a convergence flag out) is narrow enough for another
+LM (optimistix) to stand behind it.
 
 The decision record "Calibration on jaxopt's Levenberg-Marquardt" keeps the measured options
 (``python benchmarks/calibration_vs_opencv.py --options`` prints them): the materialized
@@ -31,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import jaxopt
 from jax.custom_derivatives import SymbolicZero
+from jaxopt import implicit_diff
 
 from jvtrack.calibration import lm
 
@@ -49,13 +54,17 @@ class Solution(NamedTuple):
 
 
 def solve(residual_fn: Callable[..., jax.Array], x0: jax.Array, *args, maxiter: int = 100,
-          gradient_tolerance: float = 1e-10, parameter_tolerance: float = 1e-12) -> Solution:
+          gradient_tolerance: float = 1e-10, parameter_tolerance: float = 1e-12,
+          gradient_fn: Callable[..., jax.Array] | None = None) -> Solution:
     """Minimize ``0.5 * ||residual_fn(x, *args)||^2`` by jaxopt's LM (module docstring).
 
     residual_fn: pure ``(x (n,), *args) -> (m,)`` (for residuals in views, built on
     :func:`view_blocks`); x0: (n,) start (float64 for calibration); args: the arrays
     residual_fn needs, positionally (gradients reach them); maxiter, tolerances: static Python
-    numbers (jaxopt keeps them as solver fields: changing them recompiles).
+    numbers (jaxopt keeps them as solver fields: changing them recompiles); gradient_fn: the
+    cost's gradient ``(x, *args) -> (n,)``, the optimality condition that implicit
+    differentiation differentiates (for residuals in views, :func:`view_gradient`'s), or None
+    for jaxopt's own (``J^T r`` by reverse mode through residual_fn).
     """
     # built outside the trace: its __post_init__ makes arrays (the damping caps) that would
     # otherwise be tracers of the enclosing jit, captured by its own jitted update
@@ -64,8 +73,12 @@ def solve(residual_fn: Callable[..., jax.Array], x0: jax.Array, *args, maxiter: 
             residual_fun=residual_fn, materialize_jac=True, solver="cholesky",
             stop_criterion="madsen-nielsen", gtol=gradient_tolerance, xtol=parameter_tolerance,
             tol=0.0, maxiter=maxiter, damping_parameter=DAMPING, geodesic=False,
-            implicit_diff=True, implicit_diff_solve=lm.implicit_solve, jit=True, unroll=False)
-    params, state = solver.run(x0, *args)
+            implicit_diff=gradient_fn is None, implicit_diff_solve=lm.implicit_solve, jit=True,
+            unroll=False)
+    run = solver.run
+    if gradient_fn is not None:
+        run = implicit_diff.custom_root(gradient_fn, has_aux=True, solve=lm.implicit_solve)(run)
+    params, state = run(x0, *args)
     state = jax.lax.stop_gradient(state)  # custom_root gives its auxiliary outputs no gradient
     # jaxopt's own stopping rule at the last step (its _cond_fun negated)
     met = ((jnp.max(jnp.abs(state.gradient)) <= gradient_tolerance)
@@ -124,6 +137,25 @@ def view_blocks(view_residuals: Callable[..., jax.Array], shared_size: int, view
         return split_blocks(x[:shared_size], own, *data)
 
     return blocks
+
+
+def view_gradient(view_residuals: Callable[..., jax.Array], shared_size: int, view_size: int,
+                  data_axes: tuple[int | None, ...]) -> Callable[..., jax.Array]:
+    """The gradient of ``0.5 * sum(r ** 2)`` over the residuals of :func:`view_blocks` (same
+    arguments), view by view: ``gradient(x (S + V P,), *data) -> (S + V P,)``, the shared
+    part summed over the views. As ``solve``'s ``gradient_fn``, implicit differentiation
+    differentiates each view's cost in its S + P unknowns."""
+    def view_cost(shared, own, *data):
+        return 0.5 * jnp.sum(view_residuals(shared, own, *data) ** 2)
+
+    per_view = jax.vmap(jax.grad(view_cost, argnums=(0, 1)), (None, 0, *data_axes))
+
+    def gradient(x, *data):
+        d_shared, d_own = per_view(x[:shared_size], x[shared_size:].reshape(-1, view_size),
+                                   *data)  # (V, S), (V, P)
+        return jnp.concatenate([d_shared.sum(axis=0), d_own.ravel()])
+
+    return gradient
 
 
 def covariance(residual: jax.Array, jtj: jax.Array, size: int, *,

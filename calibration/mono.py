@@ -180,9 +180,12 @@ def _view_residuals(intrinsics, pose, object_points, corners):
     return (camera.project(object_points, pose[:3], pose[3:], intrinsics) - corners).ravel()
 
 
-# (V, 2N) residuals of ``pack``-ed x (S = 9 intrinsics, P = 6 per view), block Jacobian
+# (V, 2N) residuals of ``pack``-ed x (S = 9 intrinsics, P = 6 per view), block Jacobian, and
+# their cost's gradient view by view
 _view_blocks = least_squares.view_blocks(_view_residuals, camera.INTRINSICS_SIZE,
                                          camera.POSE_SIZE, data_axes=(None, 0))
+_view_gradient = least_squares.view_gradient(_view_residuals, camera.INTRINSICS_SIZE,
+                                             camera.POSE_SIZE, data_axes=(None, 0))
 
 
 def residuals(x, object_points, corners):
@@ -206,7 +209,8 @@ def calibrate(object_points, corners, image_size, *, maxiter=100):
         raise ValueError(f"corners: need at least {MIN_VIEWS} views, got {corners.shape[0]}")
     intrinsics0, rvecs0, tvecs0, homographies = initial_estimate(object_points, corners, image_size)
     x0 = pack(intrinsics0, rvecs0, tvecs0)
-    result = least_squares.solve(residuals, x0, object_points, corners, maxiter=maxiter)
+    result = least_squares.solve(residuals, x0, object_points, corners, maxiter=maxiter,
+                                 gradient_fn=_view_gradient)
     intrinsics, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape(corners.shape) ** 2, axis=-1)  # (V, N)
     cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,

@@ -80,9 +80,12 @@ def _view_residuals(shared, pose, object_points, corners_left, corners_right):
     return jnp.concatenate([left.ravel(), right.ravel()])
 
 
-# (V, 4N) residuals of ``pack``-ed x (S = 24 shared, P = 6 per view), block Jacobian
+# (V, 4N) residuals of ``pack``-ed x (S = 24 shared, P = 6 per view), block Jacobian, and
+# their cost's gradient view by view
 _view_blocks = least_squares.view_blocks(_view_residuals, _N_CAMERA, camera.POSE_SIZE,
                                          data_axes=(None, 0, 0))
+_view_gradient = least_squares.view_gradient(_view_residuals, _N_CAMERA, camera.POSE_SIZE,
+                                             data_axes=(None, 0, 0))
 
 
 def residuals(x, object_points, corners_left, corners_right):
@@ -120,7 +123,7 @@ def refine(x0, object_points, corners_left, corners_right, degenerate, *, maxite
     carried into the result. Returns StereoCalibration.
     """
     result = least_squares.solve(residuals, x0, object_points, corners_left, corners_right,
-                                 maxiter=maxiter)
+                                 maxiter=maxiter, gradient_fn=_view_gradient)
     il, ir, rvec, tvec, rvecs, tvecs = unpack(result.params)
     sq = jnp.sum(result.residual.reshape((2,) + corners_left.shape) ** 2, axis=-1)  # (2, V, N)
     cov = least_squares.covariance(jax.lax.stop_gradient(result.residual), result.jtj,

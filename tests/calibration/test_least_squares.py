@@ -1,7 +1,7 @@
 """calibration.least_squares: the jaxopt LM wrapper (exact fits, implicit gradients against
-finite differences, the convergence flag, on plain residuals and on residuals by views), the
-block Jacobian of residuals by views against plain autodiff, and the Schur-complement
-covariance against numpy."""
+finite differences, the convergence flag, on plain residuals and on residuals by views, with
+the views' own cost gradient), the block Jacobian and the cost gradient of residuals by views
+against plain autodiff, and the Schur-complement covariance against numpy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,15 +34,20 @@ def _blocks_residuals(x, t, y):
     return _blocks(x, t, y).ravel()
 
 
-@pytest.mark.parametrize("residual_fn", [_views_residuals, _blocks_residuals])
-def test_solve_recovers_an_exact_fit_and_its_gradient(residual_fn):
+_gradient = least_squares.view_gradient(_one_view, 1, 2, data_axes=(None, 0))
+
+
+@pytest.mark.parametrize("residual_fn, gradient_fn", [
+    (_views_residuals, None), (_blocks_residuals, None), (_blocks_residuals, _gradient)],
+    ids=["plain", "view-blocks", "view-blocks-and-gradient"])
+def test_solve_recovers_an_exact_fit_and_its_gradient(residual_fn, gradient_fn):
     t = jnp.linspace(0.0, 1.0, 20)
     truth = jnp.array([2.0, -1.5, 0.3, -0.5, -0.2, 0.7, 0.1])
     y = _views_residuals(truth, t, 0.0).reshape(3, -1)
     start = jnp.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
     def fit(y):
-        return least_squares.solve(residual_fn, start, t, y, maxiter=100)
+        return least_squares.solve(residual_fn, start, t, y, maxiter=100, gradient_fn=gradient_fn)
 
     out = jax.jit(fit)(y)
     np.testing.assert_allclose(np.asarray(out.params), truth, rtol=1e-9, atol=1e-10)
@@ -104,6 +109,25 @@ def test_view_blocks_derivatives_are_plain_autodiff():
         np.testing.assert_allclose(
             np.asarray(jax.grad(cost(_blocks_residuals), argnum)(x, y)),
             np.asarray(jax.grad(cost(_views_residuals), argnum)(x, y)), rtol=1e-12, atol=1e-15)
+
+
+def test_view_gradient_is_the_cost_gradient():
+    """view_gradient sums the shared part over the views: jax.grad of the whole cost, in the
+    unknowns and (differentiated once more, as implicit differentiation does) in the data."""
+    rng = np.random.default_rng(3)
+    t = jnp.linspace(0.0, 1.0, 5)
+    x = jnp.asarray(rng.normal(size=7))
+    y = jnp.asarray(rng.normal(size=(3, 5)))
+
+    def cost_gradient(x, t, y):
+        return jax.grad(lambda x: 0.5 * jnp.sum(_views_residuals(x, t, y) ** 2))(x)
+
+    np.testing.assert_allclose(np.asarray(_gradient(x, t, y)),
+                               np.asarray(cost_gradient(x, t, y)), rtol=1e-12)
+    for argnum in (0, 2):
+        np.testing.assert_allclose(np.asarray(jax.jacfwd(_gradient, argnum)(x, t, y)),
+                                   np.asarray(jax.jacfwd(cost_gradient, argnum)(x, t, y)),
+                                   rtol=1e-11, atol=1e-13)
 
 
 def test_covariance_by_schur_complement_is_the_inverse_block():
