@@ -39,15 +39,17 @@ def test_one_step_lowers_the_loss():
     params = siamese.init(jax.random.key(0))
     # the residual branch on, so that every parameter has a gradient
     params = dict(params, V=jax.random.normal(jax.random.key(1), params["V"].shape) * 0.01)
-    loss, grads = jax.value_and_grad(siamese_training.batch_loss)(params, data, index)
+    # jitted, as train_step runs them; one compiled loss serves both steps below
+    batch_loss = jax.jit(siamese_training.batch_loss)
+    loss, grads = jax.jit(jax.value_and_grad(siamese_training.batch_loss))(params, data, index)
     assert all(float(jnp.abs(g).max()) > 0 for g in jax.tree.leaves(grads))
     optimizer = optax.adam(1e-3)
     updates, _ = optimizer.update(grads, optimizer.init(params), params)
-    after = siamese_training.batch_loss(optax.apply_updates(params, updates), data, index)
+    after = batch_loss(optax.apply_updates(params, updates), data, index)
     assert float(after) < float(loss)
     # a step the other way raises it
     against = jax.tree.map(lambda p, u: p - u, params, updates)
-    assert float(siamese_training.batch_loss(against, data, index)) > float(loss)
+    assert float(batch_loss(against, data, index)) > float(loss)
 
 
 def test_color_jitter():
