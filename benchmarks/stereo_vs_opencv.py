@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
 
 THRESH, MIN_AREA, MAX_AREA, EPI_TOL, WINDOW = 100.0, 6, 1500, 2.0, 48
-CENTER_FLOOR = 70.0  # jvtrack's theta_C (pipeline.default_params); THRESH: the plain pipeline's
+CENTER_FLOOR = float(pipeline.default_params().center_floor)  # jvtrack's theta_C, as it ships
 HEIGHT = (-5.0, 600.0)
 SPREAD = 120.0
 
