@@ -19,6 +19,29 @@ os.environ["JVTRACK_CACHE_DIR"] = tempfile.mkdtemp(prefix="jvtrack-test-cache-")
 atexit.register(shutil.rmtree, os.environ["JVTRACK_CACHE_DIR"], True)
 
 
+# The files that take minutes (the notebooks, whole trackers compiled many ways, a local Ray,
+# the docs' examples, the training runs), longest first by a profile of the suite: pytest-xdist
+# hands whole files to its two workers in collection order, so these start first and the run
+# does not end with one worker in a long file while the other has nothing left.
+LONGEST_FIRST = (
+    "notebooks/test_notebooks.py", "trackers/test_concept.py", "test_distributed.py",
+    "test_docs.py", "training/test_loop.py", "test_online.py", "training/test_siamese.py",
+    "trackers/test_vote.py", "trackers/test_color.py", "calibration/test_stereo_single_jit.py",
+)
+
+
+def pytest_collection_modifyitems(items):
+    """Collect LONGEST_FIRST's files first, in its order; the order within each file, and of
+    the other files, stays as collected."""
+    tests = Path(__file__).parent
+
+    def rank(item):
+        name = Path(item.fspath).relative_to(tests).as_posix()
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=rank)
+
+
 @pytest.fixture(autouse=True)
 def no_persistent_cache_after_test():
     """Switch jax's persistent compilation cache back off after a test that switched it on."""
