@@ -93,9 +93,8 @@ def registration_error(scene, reg, truth):
     leds = truth.leds.reshape(-1, 3)
     led = np.linalg.norm(table.apply(reg.T_table_left, leds @ r.T + t) - leds, axis=-1)
     m = reg.T_table_left
-    cos = (np.trace(m[:3, :3] @ r) - 1.0) / 2.0
     return {"led_rmse_mm": float(np.sqrt(np.mean(led**2))),
-            "rotation_deg": float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))),
+            "rotation_deg": table.rotation_angle_deg(m[:3, :3], r.T),
             "center_mm": float(np.linalg.norm(m[:3, 3] + r.T @ t))}
 
 

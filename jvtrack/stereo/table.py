@@ -201,6 +201,13 @@ def _refine_stereo(x0, world, obs_l, obs_r, intr_l, intr_r, r_lr, t_lr):
                     maxiter=50).params
 
 
+def rotation_angle_deg(r_a, r_b) -> float:
+    """The angle (degrees) of the rotation between two (3, 3) rotation matrices (float64
+    numpy): ``arccos((trace(r_a r_b^T) - 1) / 2)``."""
+    cos = (np.trace(np.asarray(r_a) @ np.asarray(r_b).T) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
 def _matrix(rvec, tvec):
     with jax.enable_x64(True):
         r = np.asarray(rotation.rodrigues_to_matrix(np.asarray(rvec, np.float64)))
@@ -233,7 +240,6 @@ def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT,
         regs.append(register_camera(corners[-1], intr, layout=layout))
     m_l, m_r = _matrix(regs[0].rvec, regs[0].tvec), _matrix(regs[1].rvec, regs[1].tvec)
     rel = m_r @ np.linalg.inv(m_l)  # left camera -> right camera, from the registration
-    cos = (np.trace(rel[:3, :3] @ stereo_rig.R.T) - 1.0) / 2.0
     # the tracker's pose: the left camera's, refined by LM on both cameras' corners with the
     # right camera tied to it by the calibration (the baseline fixes the depth that one
     # camera's 16 corners leave uncertain)
@@ -248,7 +254,7 @@ def register(stereo_rig, left_rgb, right_rgb, *, layout=DEFAULT_LAYOUT,
         left=regs[0],
         right=regs[1],
         T_table_left=np.linalg.inv(_matrix(x[:3], x[3:])),
-        stereo_rotation_deg=float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))),
+        stereo_rotation_deg=rotation_angle_deg(rel[:3, :3], stereo_rig.R),
         stereo_translation=float(np.linalg.norm(rel[:3, 3] - stereo_rig.T)),
         calibration=rig.fingerprint(stereo_rig),
     )
