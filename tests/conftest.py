@@ -36,7 +36,7 @@ def pytest_collection_modifyitems(items):
     tests = Path(__file__).parent
 
     def rank(item):
-        name = Path(item.fspath).relative_to(tests).as_posix()
+        name = item.path.relative_to(tests).as_posix()
         return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
 
     items.sort(key=rank)
