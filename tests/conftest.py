@@ -13,10 +13,27 @@ from jax.experimental.compilation_cache import compilation_cache
 from jvtrack import sequences
 from jvtrack import shared_data as data_rule
 
-# `jvtrack ba` and `jvtrack calibrate` switch on jax's persistent compilation cache; a test that
-# runs them must neither write into the user's ~/.cache nor leave the cache on for later tests.
-os.environ["JVTRACK_CACHE_DIR"] = tempfile.mkdtemp(prefix="jvtrack-test-cache-")
-atexit.register(shutil.rmtree, os.environ["JVTRACK_CACHE_DIR"], True)
+# One persistent compilation cache for the whole run, in a temporary folder: most of the suite's
+# time is XLA compiling, and the run's processes (the two pytest-xdist workers, the notebooks'
+# kernels, the command lines the tests start) compile many of the same programs; each is
+# compiled once and loaded from the cache elsewhere (the same executable, so the same
+# arithmetic). The folder is made by the first process (pytest's, before it starts its
+# workers; xdist's workers have PYTEST_XDIST_WORKER set) and inherited by every process the run
+# starts, through JAX_COMPILATION_CACHE_DIR; JVTRACK_CACHE_DIR points there too, so `jvtrack ba`
+# and `jvtrack calibrate` never write into the user's ~/.cache. A size cap makes jax lock the
+# folder around each read and write (a file being written is never read half-written).
+if "PYTEST_XDIST_WORKER" not in os.environ:
+    os.environ["JVTRACK_CACHE_DIR"] = tempfile.mkdtemp(prefix="jvtrack-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["JVTRACK_CACHE_DIR"], True)
+SUITE_CACHE = {
+    "jax_compilation_cache_dir": os.environ["JVTRACK_CACHE_DIR"],
+    "jax_persistent_cache_min_compile_time_secs": 1.0,  # jax's default: 0.2-1 s compiles stay
+    "jax_persistent_cache_min_entry_size_bytes": 0,
+    "jax_compilation_cache_max_size": 8 * 2**30,
+}
+for _name, _value in SUITE_CACHE.items():
+    os.environ[_name.upper()] = str(_value)  # for the processes the tests start
+    jax.config.update(_name, _value)
 
 
 # The files that take minutes (the notebooks, whole trackers compiled many ways, a local Ray,
@@ -43,11 +60,14 @@ def pytest_collection_modifyitems(items):
 
 
 @pytest.fixture(autouse=True)
-def no_persistent_cache_after_test():
-    """Switch jax's persistent compilation cache back off after a test that switched it on."""
+def suite_compilation_cache():
+    """Put the run's persistent compilation cache back after a test that changed it (the command
+    lines' ``enable_compilation_cache`` sets its own thresholds)."""
     yield
-    if jax.config.jax_compilation_cache_dir is not None:
-        jax.config.update("jax_compilation_cache_dir", None)
+    changed = {k: v for k, v in SUITE_CACHE.items() if getattr(jax.config, k) != v}
+    for name, value in changed.items():
+        jax.config.update(name, value)
+    if "jax_compilation_cache_dir" in changed:
         compilation_cache.reset_cache()
 
 
