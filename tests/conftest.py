@@ -27,7 +27,8 @@ if "PYTEST_XDIST_WORKER" not in os.environ:
     atexit.register(shutil.rmtree, os.environ["JVTRACK_CACHE_DIR"], True)
 SUITE_CACHE = {
     "jax_compilation_cache_dir": os.environ["JVTRACK_CACHE_DIR"],
-    "jax_persistent_cache_min_compile_time_secs": 1.0,  # jax's default: 0.2-1 s compiles stay
+    # jax's default: a program that compiles faster is compiled again in each process
+    "jax_persistent_cache_min_compile_time_secs": 1.0,
     "jax_persistent_cache_min_entry_size_bytes": 0,
     "jax_compilation_cache_max_size": 8 * 2**30,
 }
