@@ -21,6 +21,7 @@ SYNTHETIC_AUC = 0.35  # measured 0.410 (30 frames of make_sequence(), correlatio
 JIT_INIT = jax.jit(concept.init, static_argnames="config")
 JIT_STEP = jax.jit(concept.step, static_argnames="config")
 JIT_TRACKABILITY = jax.jit(concept.trackability, static_argnames="config")
+JIT_OBSERVE = jax.jit(concept.observe, static_argnames="config")  # the backbone, not op by op
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +100,7 @@ def test_concept_update_rule(sequence, weights):
     kept, _ = step(state, frames[1], params._replace(update_rate=jnp.float32(1.0)))
     np.testing.assert_array_equal(kept.concept, state.concept)
     half, out = step(state, frames[1], params)
-    win = concept.observe(frames[1], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
+    win = JIT_OBSERVE(frames[1], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
     fc = weights.backbone["fc"]["kernel"].T
     current, _ = class_activation.target_concept(win.feats, fc[state.classes],
                                             concept.to_fractions(out.box, concept.window_box(
@@ -122,7 +123,7 @@ def test_template_update_under_the_gate(sequence, weights):
     trusted, out = step(state, frames[3], params._replace(quality_threshold=jnp.float32(-1.0)))
     assert not bool(out.lost)
     wbox = concept.window_box(state.box, CFG)
-    win = concept.observe(frames[3], wbox, hw, weights.backbone, CFG)
+    win = JIT_OBSERVE(frames[3], wbox, hw, weights.backbone, CFG)
     cells = correlation.box_template(win.mid, concept.to_fractions(out.box, wbox), (6, 6))
     np.testing.assert_allclose(trusted.template, 0.5 * state.template + 0.5 * cells, atol=2e-3)
     assert np.abs(np.asarray(trusted.template - state.template)).max() > 0.1
@@ -157,7 +158,7 @@ def test_correlated_box(sequence, weights):
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     params = concept.default_params()
     state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
-    win = concept.observe(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
+    win = JIT_OBSERVE(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
                           CFG)
     heat = class_activation.heat_map(win.feats, state.concept)
     got = np.asarray(concept.correlated(win, heat, state.template, params, CFG))
@@ -178,7 +179,7 @@ def test_correlated_box(sequence, weights):
     for bad in (dict(scales=4), dict(scales=1), dict(scale_fit="mean")):
         with pytest.raises(ValueError, match="scales odd"):
             dataclasses.replace(CFG, **bad)
-    first = concept.observe(frames[0], concept.window_box(state.box, CFG), hw, weights.backbone,
+    first = JIT_OBSERVE(frames[0], concept.window_box(state.box, CFG), hw, weights.backbone,
                             CFG)
     resp = correlation.response(first.mid, state.template)
     np.testing.assert_allclose(correlation.peak(resp, window_influence=0.0), [0.5, 0.5])
@@ -196,7 +197,7 @@ def test_regression_localizer(sequence, weights):
     state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
     _, out = JIT_STEP(state, frames[1], hw, config=cfg, params=params, weights=weights)
     wbox = concept.window_box(state.box, cfg)
-    win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
+    win = JIT_OBSERVE(frames[1], wbox, hw, weights.backbone, cfg)
     heat = class_activation.heat_map(win.feats, state.concept)
     search = localizer.embed(weights.localizer, concept.localizer_input(win, heat)[None],
                              weights.backbone)
@@ -216,14 +217,15 @@ def test_siamese_localizer(sequence, weights):
     cfg = dataclasses.replace(CFG, localizer="siamese")
     params = concept.default_params()
     state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
-    first = concept.observe(frames[0], concept.window_box(state.box, cfg), hw, weights.backbone,
-                            cfg)
+    # op by op, as the init above: jitted, the network rounds differently (4.6e-4 here)
+    first = concept.observe(frames[0], concept.window_box(state.box, cfg), hw,
+                            weights.backbone, cfg)
     np.testing.assert_allclose(
         state.template, correlation.template(siamese.adjust(weights.siamese, first.mid)),
         atol=1e-5)
     _, out = JIT_STEP(state, frames[1], hw, config=cfg, params=params, weights=weights)
     wbox = concept.window_box(state.box, cfg)
-    win = concept.observe(frames[1], wbox, hw, weights.backbone, cfg)
+    win = JIT_OBSERVE(frames[1], wbox, hw, weights.backbone, cfg)
     heat = class_activation.heat_map(win.feats, state.concept)
     rect = concept.correlated(win._replace(mid=siamese.adjust(weights.siamese, win.mid)), heat,
                               state.template, params, cfg)
