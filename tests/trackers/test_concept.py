@@ -158,8 +158,7 @@ def test_correlated_box(sequence, weights):
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     params = concept.default_params()
     state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
-    win = JIT_OBSERVE(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone,
-                          CFG)
+    win = JIT_OBSERVE(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
     heat = class_activation.heat_map(win.feats, state.concept)
     got = np.asarray(concept.correlated(win, heat, state.template, params, CFG))
     resp = correlation.response(win.mid, state.template)
@@ -180,7 +179,7 @@ def test_correlated_box(sequence, weights):
         with pytest.raises(ValueError, match="scales odd"):
             dataclasses.replace(CFG, **bad)
     first = JIT_OBSERVE(frames[0], concept.window_box(state.box, CFG), hw, weights.backbone,
-                            CFG)
+                        CFG)
     resp = correlation.response(first.mid, state.template)
     np.testing.assert_allclose(correlation.peak(resp, window_influence=0.0), [0.5, 0.5])
     assert float(correlation.scale_change(first.mid, state.template, resp, step=params.scale_step,
@@ -218,8 +217,8 @@ def test_siamese_localizer(sequence, weights):
     params = concept.default_params()
     state = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
     # op by op, as the init above: jitted, the network rounds differently (4.6e-4 here)
-    first = concept.observe(frames[0], concept.window_box(state.box, cfg), hw,
-                            weights.backbone, cfg)
+    first = concept.observe(frames[0], concept.window_box(state.box, cfg), hw, weights.backbone,
+                            cfg)
     np.testing.assert_allclose(
         state.template, correlation.template(siamese.adjust(weights.siamese, first.mid)),
         atol=1e-5)
