@@ -1,6 +1,6 @@
 """Where the concept tracker's time goes: milliseconds per frame per stage, and throughput.
 
-    python benchmarks/concept_speed.py [--sequences DIR] [--repeats 50] [--json FILE]
+    python benchmarks/concept_speed.py [--sequences DIR] [--repeats 50] [--rounds 3] [--json FILE]
 
 Prints the median time (ms) of each stage of one step, each jitted on its own with the inputs
 of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
@@ -12,7 +12,8 @@ regression) and the concept update with the quality check; beside them the whole
 and the grouped convolution the backbone avoids (the same network with
 ``feature_group_count`` depthwise convolutions). Then the OTB AUC and tracking-only FPS of
 :func:`jvtrack.track_timed` per sequence, and the aggregate FPS of :func:`jvtrack.track_many`
-over all of them against tracking them one by one.
+over all of them against a loop of :func:`jvtrack.track` over them, timed one right after the
+other in each of ``--rounds`` rounds (benchmarks/throughput.py).
 For the other trackers in the same run: ``python benchmarks/trackers.py``. ``--json FILE``
 writes the same numbers with the run's context (``run_record``).
 """
@@ -41,6 +42,7 @@ from jvtrack.trackers import concept  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import run_record  # noqa: E402
+import throughput  # noqa: E402
 
 
 def median_ms(fn, *args, repeats: int) -> float:
@@ -126,6 +128,8 @@ def main() -> int:
     parser.add_argument("--sequences", default=str(ROOT / ".." / "shared" / "data" / "tracking"))
     parser.add_argument("--repeats", type=int, default=50, help="timed calls per stage")
     parser.add_argument("--track-repeats", type=int, default=3, help="timed runs per sequence")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of a loop of track and one track_many call")
     parser.add_argument("--json", metavar="FILE", help="also write the numbers and the run here")
     args = parser.parse_args()
     run = run_record.start()
@@ -152,19 +156,18 @@ def main() -> int:
         count += len(f) - 1
     print(f"one by one: mean AUC {np.mean(aucs):.3f}, {count / total:.1f} FPS aggregate over "
           f"{len(seqs)} sequences")
-    boxes = [s.boxes[0] for s in seqs]
-    api.track_many(frames, boxes, method="concept")  # compiled already; warms the threads
-    t = time.perf_counter()
-    api.track_many(frames, boxes, method="concept")
-    many = count / (time.perf_counter() - t)
-    print(f"track_many: {many:.1f} FPS aggregate ({api.thread_count()} threads), "
-          f"{many / (count / total):.2f}x one by one")
+    many = throughput.interleaved("concept", seqs, frames, rounds=args.rounds, vmapped=False)
+    print(f"track_many ({api.thread_count()} threads), in {args.rounds} rounds each right after "
+          "a loop of track over the sequences: "
+          + ", ".join(f"{m:.1f} FPS against {o:.1f}" for m, o in
+                      zip(many["track_many_fps"], many["one_by_one_fps"]))
+          + f"; median {many['track_many_ratio']:.2f}x")
     if args.json:
         run.update(repeats=args.repeats, track_repeats=args.track_repeats,
                    backbone_size=cfg.backbone_size, stage_sequence=seqs[0].name)
         run_record.write(args.json, run, {
             "stages_ms": {name: float(np.mean([r[name] for r in rows])) for name in rows[0]},
-            "sequences": tracked, "one_by_one_fps": count / total, "track_many_fps": many,
+            "sequences": tracked, "tracking_only_fps": count / total, **many,
             "track_many_threads": api.thread_count()})
     return 0
 

@@ -1,13 +1,15 @@
 """jvtrack's trackers beside OpenCV's, on the same sequences, in one run.
 
     python benchmarks/trackers.py [--sequences DIR...] [--methods color vote] \
-        [--opencv CSRT KCF ...] [--repeats N] [--out DIR] [--json FILE]
+        [--opencv CSRT KCF ...] [--repeats N] [--rounds R] [--out DIR] [--json FILE]
 
 Prints, per method, mean AUC, precision@20 and tracking-only FPS (frames in memory, after
 compilation, the median of N timed runs per sequence, for OpenCV's trackers too; compile time
 reported apart), the speed ratios to each OpenCV tracker measured in this run, the aggregate FPS
 of tracking all sequences at once (``jvtrack.track_many``, in threads on all cores, and one
-vmapped ``driver.track_batch``) against tracking them one by one, and end-to-end FPS from the
+vmapped ``driver.track_batch``) against a loop of ``jvtrack.track`` over them, in R rounds of
+the three (benchmarks/throughput.py: each ratio within a round, the median printed), and
+end-to-end FPS from the
 JPEG folder against decode-only on the sequence of largest frames. ``--json FILE`` writes the
 same numbers with the run's context (``run_record``): the source of the docs' results page.
 """
@@ -19,16 +21,13 @@ import sys
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import run_record  # noqa: E402
+import throughput  # noqa: E402
 from opencv_trackers import OPENCV_METHODS, format_table, run_opencv, to_results  # noqa: E402
 
 from jvtrack import api, evaluation, evaluation_report, sequences  # noqa: E402
-from jvtrack.trackers import METHODS, driver, get_tracker  # noqa: E402
+from jvtrack.trackers import METHODS  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "tracking"
 
@@ -50,35 +49,6 @@ def run_jvtrack(method, seqs, frames, repeats):
     return results, compile_s
 
 
-def batch_fps(method, seqs, frames):
-    """Aggregate FPS of one ``track_many`` call over all sequences (second call, compiled)."""
-    boxes = [s.boxes[0] for s in seqs]
-    api.track_many(frames, boxes, method=method)
-    start = time.perf_counter()
-    api.track_many(frames, boxes, method=method)
-    seconds = time.perf_counter() - start
-    return sum(len(f) - 1 for f in frames) / seconds
-
-
-def vmapped_fps(method, seqs, frames):
-    """Aggregate FPS of one ``driver.track_batch`` call: every sequence in one ``vmap``, all
-    zero-padded to the longest and largest (second call, compiled)."""
-    tracker = get_tracker(method)
-    batch, _, lengths, hws = driver.pad_batch(frames, [s.boxes for s in seqs])
-    args = (
-        tracker,
-        jnp.asarray(batch),
-        jnp.asarray(np.stack([s.boxes[0] for s in seqs]), jnp.float32),
-        jnp.asarray(lengths),
-        jnp.asarray(hws),
-    )
-    _, options = api.tracker_options(method, None, None, None)  # with the weights, if any
-    jax.block_until_ready(driver.track_batch(*args, **options))
-    start = time.perf_counter()
-    jax.block_until_ready(driver.track_batch(*args, **options))
-    return sum(len(f) - 1 for f in frames) / (time.perf_counter() - start)
-
-
 def end_to_end(method, seq):
     """(decode-only FPS, end-to-end FPS) streaming the sequence from its files (decoding in
     threads, tracking in compiled chunks)."""
@@ -89,6 +59,10 @@ def end_to_end(method, seq):
     start = time.perf_counter()
     api.track(sequences.iter_frames(seq), seq.boxes[0], method=method)
     return decode, n / (time.perf_counter() - start)
+
+
+def _fps_list(values) -> str:
+    return " / ".join(f"{v:.0f}" for v in values)
 
 
 def _without_curves(row: dict) -> dict:
@@ -107,6 +81,8 @@ def main(argv=None) -> int:
         default=3,
         help="timed runs per tracker and sequence, the median reported (default 3)",
     )
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of one by one, track_many and vmapped (default 3)")
     parser.add_argument("--out", metavar="DIR", help="also write plots and tables here")
     parser.add_argument("--json", metavar="FILE", help="also write the numbers and the run here")
     args = parser.parse_args(argv)
@@ -133,7 +109,7 @@ def main(argv=None) -> int:
     fps = {m: row["mean"]["fps"] for m, row in table.items()}
     largest = max(range(len(seqs)), key=lambda i: frames[i][0].size)  # decoding costs most here
     print()
-    throughput = {}
+    at_once = {}
     for method in args.methods:
         seq_fps = [r.fps for r in results[method]]
         ratios = ", ".join(f"{fps[method] / fps[o]:.1f}x {o}" for o in args.opencv)
@@ -142,17 +118,18 @@ def main(argv=None) -> int:
             f"(per sequence {min(seq_fps):.0f}-{max(seq_fps):.0f}); {ratios}"
         )
         print(f"{method}: compile {max(compile_s[method]):.1f} s at most per new shape")
-        b = batch_fps(method, seqs, frames)
+        many = throughput.interleaved(method, seqs, frames, rounds=args.rounds)
         print(
-            f"{method}: track_many of {len(seqs)} sequences in {api.thread_count()} threads "
-            f"{b:.0f} FPS aggregate "
-            f"= {b / fps[method]:.2f}x one-by-one"
+            f"{method}: a loop of track over the {len(seqs)} sequences "
+            f"{_fps_list(many['one_by_one_fps'])} FPS in {args.rounds} rounds; in each round "
+            f"then track_many in {api.thread_count()} threads "
+            f"{_fps_list(many['track_many_fps'])} FPS, median "
+            f"{many['track_many_ratio']:.2f}x the round's loop"
         )
-        v = vmapped_fps(method, seqs, frames)
         print(
             f"{method}: one vmapped batch of {len(seqs)} sequences (padded to "
-            f"{max(len(f) for f in frames)} frames each) {v:.0f} FPS aggregate = "
-            f"{v / fps[method]:.2f}x one-by-one"
+            f"{max(len(f) for f in frames)} frames each) {_fps_list(many['vmapped_fps'])} FPS, "
+            f"median {many['vmapped_ratio']:.2f}x the round's loop"
         )
         decode, e2e = end_to_end(method, seqs[largest])
         track_fps = results[method][largest].fps
@@ -163,9 +140,9 @@ def main(argv=None) -> int:
             f"{track_fps:.0f} FPS, end-to-end {e2e:.0f} FPS = {e2e / decode:.0%} of decode-only, "
             f"{e2e / serial:.0%} of 1 / (1/decode + 1/track)"
         )
-        throughput[method] = {
-            "compile_s_max": max(compile_s[method]), "track_many_fps": b,
-            "track_many_threads": api.thread_count(), "vmapped_fps": v,
+        at_once[method] = {
+            "compile_s_max": max(compile_s[method]), **many,
+            "track_many_threads": api.thread_count(),
             "stream": {"sequence": seqs[largest].name, "decode_fps": decode,
                        "track_fps": track_fps, "end_to_end_fps": e2e},
         }
@@ -174,7 +151,7 @@ def main(argv=None) -> int:
                     "sequences": {n: _without_curves(r) for n, r in row["sequences"].items()}}
                 for m, row in table.items()}
         run["repeats"] = args.repeats
-        run_record.write(args.json, run, {"methods": rows, "throughput": throughput})
+        run_record.write(args.json, run, {"methods": rows, "throughput": at_once})
     if args.out:
         evaluation_report.write_report(args.out, results, title="jvtrack vs OpenCV")
     return 0

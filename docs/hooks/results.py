@@ -112,17 +112,19 @@ def _trackers(data: dict) -> str:
     through = res.get("throughput", {})
     if through:
         out += ["", "jvtrack's trackers over all sequences at once and streamed from files "
-                "(ratios to tracking the sequences one by one, same run):", "",
+                "(`track_many` and vmapped: ratios to a loop of `track` over the sequences, "
+                "timed one right after the other in each round, the median over the rounds):",
+                "",
                 "| method | compile (s, at most) | `track_many` | vmapped `track_batch` "
                 "| stream: end to end / decode only |", "|---|---:|---:|---:|---:|"]
         for m in order:
             if m not in through:
                 continue
-            t, fps = through[m], methods[m]["mean"]["fps"]
+            t = through[m]
             s = t["stream"]
             out.append(f"| {_label(m)} | {t['compile_s_max']:.1f} | "
-                       f"{t['track_many_fps'] / fps:.2f}x ({t['track_many_threads']} threads) | "
-                       f"{t['vmapped_fps'] / fps:.2f}x | "
+                       f"{t['track_many_ratio']:.2f}x ({t['track_many_threads']} threads) | "
+                       f"{t['vmapped_ratio']:.2f}x | "
                        f"{s['end_to_end_fps'] / s['decode_fps']:.2f} ({s['sequence']}) |")
     return "\n".join(out)
 
@@ -159,8 +161,9 @@ def _concept_speed(data: dict) -> str:
     for name, ms in res["stages_ms"].items():
         out.append(f"| {name} | {ms:.2f} | {ms / step:.2f} |")
     out += ["", f"Tracking all sequences in {res['track_many_threads']} threads "
-            f"(`track_many`): {res['track_many_fps'] / res['one_by_one_fps']:.2f}x the aggregate "
-            "FPS of tracking them one by one.", "",
+            f"(`track_many`): {res['track_many_ratio']:.2f}x the aggregate FPS of a loop of "
+            f"`track` over them (the median of {res['rounds']} rounds, the two timed one right "
+            "after the other in each).", "",
             "| sequence | AUC | FPS | compile (s) |", "|---|---:|---:|---:|"]
     for name, row in res["sequences"].items():
         out.append(f"| {name} | {_f(row['auc'])} | {row['fps']:.1f} | {row['compile_s']:.1f} |")
