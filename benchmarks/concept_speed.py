@@ -157,8 +157,8 @@ def main() -> int:
     print(f"one by one: mean AUC {np.mean(aucs):.3f}, {count / total:.1f} FPS aggregate over "
           f"{len(seqs)} sequences")
     many = throughput.interleaved("concept", seqs, frames, rounds=args.rounds, vmapped=False)
-    print(f"track_many ({api.thread_count()} threads), in {args.rounds} rounds each right after "
-          "a loop of track over the sequences: "
+    print(f"track_many ({many['track_many_threads']} threads), in {args.rounds} rounds each "
+          "right after a loop of track over the sequences: "
           + ", ".join(f"{m:.1f} FPS against {o:.1f}" for m, o in
                       zip(many["track_many_fps"], many["one_by_one_fps"]))
           + f"; median {many['track_many_ratio']:.2f}x")
@@ -167,8 +167,7 @@ def main() -> int:
                    backbone_size=cfg.backbone_size, stage_sequence=seqs[0].name)
         run_record.write(args.json, run, {
             "stages_ms": {name: float(np.mean([r[name] for r in rows])) for name in rows[0]},
-            "sequences": tracked, "tracking_only_fps": count / total, **many,
-            "track_many_threads": api.thread_count()})
+            "sequences": tracked, "tracking_only_fps": count / total, **many})
     return 0
 
 

@@ -40,7 +40,7 @@ def interleaved(method, seqs, frames, *, rounds: int = 3, vmapped: bool = True) 
     """FPS per round of the three ways (frames counted after each first frame) and the
     median ratios to one by one.
 
-    Returns ``{"rounds", "one_by_one_fps": [R], "track_many_fps": [R],
+    Returns ``{"rounds", "track_many_threads", "one_by_one_fps": [R], "track_many_fps": [R],
     "track_many_ratio"}``, plus ``"vmapped_fps": [R], "vmapped_ratio"`` when ``vmapped``.
     """
     if rounds < 1:
@@ -59,7 +59,8 @@ def interleaved(method, seqs, frames, *, rounds: int = 3, vmapped: bool = True) 
     for _ in range(rounds):
         for name, run in ways.items():
             fps[name].append(count / _timed(run))
-    out = {"rounds": rounds, **{f"{name}_fps": values for name, values in fps.items()}}
+    out = {"rounds": rounds, "track_many_threads": api.thread_count(),
+           **{f"{name}_fps": values for name, values in fps.items()}}
     for name in ways:
         if name != "one_by_one":
             out[f"{name}_ratio"] = float(np.median(np.divide(fps[name], fps["one_by_one"])))

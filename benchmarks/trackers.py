@@ -9,9 +9,9 @@ reported apart), the speed ratios to each OpenCV tracker measured in this run, t
 of tracking all sequences at once (``jvtrack.track_many``, in threads on all cores, and one
 vmapped ``driver.track_batch``) against a loop of ``jvtrack.track`` over them, in R rounds of
 the three (benchmarks/throughput.py: each ratio within a round, the median printed), and
-end-to-end FPS from the
-JPEG folder against decode-only on the sequence of largest frames. ``--json FILE`` writes the
-same numbers with the run's context (``run_record``): the source of the docs' results page.
+end-to-end FPS from the JPEG folder against decode-only on the sequence of largest frames.
+``--json FILE`` writes the same numbers with the run's context (``run_record``): the source of
+the docs' results page.
 """
 
 from __future__ import annotations
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
         print(
             f"{method}: a loop of track over the {len(seqs)} sequences "
             f"{_fps_list(many['one_by_one_fps'])} FPS in {args.rounds} rounds; in each round "
-            f"then track_many in {api.thread_count()} threads "
+            f"then track_many in {many['track_many_threads']} threads "
             f"{_fps_list(many['track_many_fps'])} FPS, median "
             f"{many['track_many_ratio']:.2f}x the round's loop"
         )
@@ -142,7 +142,6 @@ def main(argv=None) -> int:
         )
         at_once[method] = {
             "compile_s_max": max(compile_s[method]), **many,
-            "track_many_threads": api.thread_count(),
             "stream": {"sequence": seqs[largest].name, "decode_fps": decode,
                        "track_fps": track_fps, "end_to_end_fps": e2e},
         }
