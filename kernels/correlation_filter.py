@@ -17,6 +17,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from jvtrack.kernels import hough
+
 
 class Filter(NamedTuple):
     """Filter state in the Fourier domain (``rfft2`` layout, M = W // 2 + 1)."""
@@ -84,6 +86,24 @@ def sample(response, points):
     top = (1 - fx) * response[y0, x0] + fx * response[y0, x0 + 1]
     bottom = (1 - fx) * response[y0 + 1, x0] + fx * response[y0 + 1, x0 + 1]
     return (1 - fy) * top + fy * bottom
+
+
+def refined_peak(response) -> hough.VotePeak:
+    """The arg max of a (h, w) response, refined per axis by the vertex of the parabola through
+    it and its two neighbours (taken cyclically, as the transform wraps), within half a cell;
+    its score is the response at the arg max."""
+    peak = hough.peak(response)
+    x, y = peak.center.astype(jnp.int32)
+    h, w = response.shape
+
+    def offset(left, mid, right):
+        curvature = left - 2.0 * mid + right
+        shift = 0.5 * (left - right) / jnp.where(curvature < 0, curvature, -1.0)
+        return jnp.clip(jnp.where(curvature < 0, shift, 0.0), -0.5, 0.5)
+
+    dx = offset(response[y, (x - 1) % w], peak.score, response[y, (x + 1) % w])
+    dy = offset(response[(y - 1) % h, x], peak.score, response[(y + 1) % h, x])
+    return hough.VotePeak(center=peak.center + jnp.stack([dx, dy]), score=peak.score)
 
 
 def train(feats, label) -> Filter:

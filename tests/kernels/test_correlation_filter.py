@@ -124,3 +124,19 @@ def test_blend_is_the_running_mean(scene):
         np.testing.assert_allclose(np.asarray(got.denominator),
                                    (1 - rate) * np.asarray(a.denominator)
                                    + rate * np.asarray(b.denominator), rtol=1e-5)
+
+
+@pytest.mark.parametrize("x0, y0", [(10.3, 7.75), (4.5, 12.0), (0.2, 19.6), (23.0, 0.0)])
+def test_refined_peak_is_the_vertex_of_a_parabola(x0, y0):
+    """On a separable parabola peaked at fractional (x0, y0) the refinement is exact (the
+    vertex through three samples); wrapped at the borders, where the response is circular."""
+    h, w = 20, 24
+    dx = (np.arange(w) - x0 + w / 2) % w - w / 2  # cyclic distances
+    dy = (np.arange(h) - y0 + h / 2) % h - h / 2
+    response = 10.0 - 0.3 * dy[:, None] ** 2 - 0.2 * dx[None, :] ** 2
+    peak = cf.refined_peak(jnp.asarray(response, jnp.float32))
+    want = np.array([x0, y0]) % [w, h]
+    got = np.asarray(peak.center)
+    np.testing.assert_allclose((got - want + [w / 2, h / 2]) % [w, h] - [w / 2, h / 2], 0,
+                               atol=1e-3)
+    assert float(peak.score) == pytest.approx(response.max(), rel=1e-6)
