@@ -5,7 +5,7 @@ sequence, over all sequences and per attribute group.
         [--part tuning|checking|all] [--methods color vote] [--opencv CSRT MIL KCF] \
         [--protocols OPE TRE SRE] [--vote NAME[:KEY=VALUE,...]] [--color NAME:KEY=VALUE,...] \
         [--concept NAME:KEY=VALUE,...] [--json FILE]
-    python benchmarks/robustness.py --merge FILE [FILE...] [--common] [--json FILE]
+    python benchmarks/robustness.py --merge FILE [FILE...] [--common] [--replace] [--json FILE]
 
 Default: the 28 shared sequences (``../shared/data/tracking`` and ``../shared/data/train``, found
 by :mod:`jvtrack.shared_data`), jvtrack's color and vote trackers, OpenCV's CSRT, MIL and KCF
@@ -26,8 +26,9 @@ early (Ctrl-C or SIGTERM, e.g. from ``timeout``), it prints the tables of the se
 far, marked partial. ``--merge`` tracks nothing: it prints the same tables from the ``--json``
 files of earlier runs (and, with ``--json``, writes them as one file), so a long run can be
 split into processes by method (e.g. one per core) and read as one; each method and protocol
-comes from one file, and ``--common`` keeps the sequences that every file holds (for runs
-stopped early). ``--json`` writes ``{"run": ..., "results": {"sequences": {NAME:
+comes from one file (with ``--replace``, the last file that holds it: a method measured again
+after a change), and ``--common`` keeps the sequences that every file holds (for runs stopped
+early). ``--json`` writes ``{"run": ..., "results": {"sequences": {NAME:
 {"groups": [...], "part": ..., METHOD: {PROTOCOL: metrics}}}, "means": {METHOD: {PROTOCOL:
 {SET: AUC}}}}}`` (benchmarks/run_record.py; SET as the tables' columns).
 
@@ -226,7 +227,7 @@ def results_json(done, groups, methods, protocols) -> dict:
     return {"sequences": per, "means": means(done, groups, methods, protocols)}
 
 
-def load_runs(paths, *, common: bool = False):
+def load_runs(paths, *, common: bool = False, replace: bool = False):
     """``(done, groups, methods, protocols, records)`` of earlier runs' ``--json`` files, merged;
     ``records`` holds each file's own run record (its command, date, versions and load) with
     its path as ``"file"``.
@@ -234,7 +235,8 @@ def load_runs(paths, *, common: bool = False):
     The files must cover the same sequences, or with ``common`` the sequences every file holds
     are kept (those of runs stopped early; the others are named on stderr); each (method,
     protocol) may come from one file only (a method's OPE from one run and its TRE from another
-    is fine). Raises ``ValueError`` naming the file and the problem.
+    is fine), or with ``replace`` a later file's replaces an earlier's (a method measured again
+    after a change). Raises ``ValueError`` naming the file and the problem.
     """
     runs, records = [], []
     for path in paths:
@@ -275,7 +277,9 @@ def load_runs(paths, *, common: bool = False):
                     if protocol not in robustness.PROTOCOLS:
                         raise ValueError(f"{path}: {name} {method}: unknown protocol {protocol!r}")
                     key = (method, protocol)
-                    if source.setdefault(key, index) != index:
+                    if replace:
+                        source[key] = index
+                    elif source.setdefault(key, index) != index:
                         raise ValueError(f"{path}: {method} {protocol} is also in "
                                          f"{paths[source[key]]}")
                     try:
@@ -333,12 +337,15 @@ def main(argv=None) -> int:
     parser.add_argument("--common", action="store_true",
                         help="with --merge: keep the sequences every file holds (runs stopped "
                              "early), naming the others")
+    parser.add_argument("--replace", action="store_true",
+                        help="with --merge: a method's protocol in a later file replaces an "
+                             "earlier file's (measured again after a change)")
     args = parser.parse_args(argv)
     record = run_record.start()
     if args.merge:
         try:
-            done, groups, methods, protocols, records = load_runs(args.merge,
-                                                                  common=args.common)
+            done, groups, methods, protocols, records = load_runs(
+                args.merge, common=args.common, replace=args.replace)
         except ValueError as error:
             parser.error(str(error))
         print_tables(done, groups, {}, methods, protocols, partial=False)
