@@ -51,6 +51,14 @@ image and in window pixels, follow :mod:`jvtrack.kernels.boxes`.
    ``window`` x ``window`` resolution, with the wide ``redetect_sigma`` motion penalty around
    the last position), until a detection reaches ``track_threshold``.
 
+8. **Gray frames (not in chapter 4).** Where the first frame's colors cannot be tracked (eq. 4.3
+   score at most 0.2, 4.4) and its window holds no color (every pixel in the lowest saturation
+   level, where hue is undefined: a gray frame), ``state.gray`` is set and every step follows
+   the target with the correlation filter of :mod:`jvtrack.trackers.filter_fallback` instead of
+   the color models, on the same three states (``config.filter_fallback``; decision record:
+   "Color tracker: the correlation filter on gray frames"). Chosen once in :func:`init`; the
+   step is a ``lax.cond`` on it (under ``vmap``, both branches and a select).
+
 Re-detection under ``vmap``: it is not a second branch but a different crop box for the same
 search path (``jnp.where`` on the window), so a batch pays nothing extra for it.
 
@@ -75,8 +83,18 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.kernels import boxes, color_space, components, crops, histogram, integral, morphology
+from jvtrack.kernels import (
+    boxes,
+    color_space,
+    components,
+    correlation_filter,
+    crops,
+    histogram,
+    integral,
+    morphology,
+)
 from jvtrack.kernels.materialize import materialize
+from jvtrack.trackers import filter_fallback
 from jvtrack.trackers import trackability as trackability_check
 from jvtrack.trackers.driver import LOST, PARTIAL, TRACKED, Tracker, params_from
 from jvtrack.trackers.trackability import Trackability
@@ -99,12 +117,21 @@ class ColorConfig:
     segment_block: int = 4  # block side (window px) on which silhouette connectivity is decided
     redetect_after: int = 5  # consecutive lost frames before whole-image re-detection
     return_mask: bool = False  # add the silhouette (window px) and its window to the output
+    # where the first frame's colors cannot be tracked (eq. 4.3 score <= 0.2) and its window
+    # has none (a gray frame), follow the target with the correlation filter instead
+    # (jvtrack.trackers.filter_fallback)
+    filter_fallback: bool = True
+    filter_window: float = 2.5  # the filter's window / the box, per axis (KCF's padding 1.5)
+    filter_cell: int = 4  # the filter's feature cells, window px (HOG's and KCF's 4)
 
     def __post_init__(self):
         if self.window < 8 or self.stride < 1 or self.morph_size < 1:
             raise ValueError(f"ColorConfig: window >= 8, stride >= 1, morph_size >= 1: {self}")
         if self.segment_block < 1 or self.window % self.segment_block:
             raise ValueError(f"ColorConfig.segment_block must divide window: {self}")
+        if self.window % self.filter_cell or not self.filter_window > 1.0:
+            raise ValueError(f"ColorConfig: filter_cell must divide window, filter_window > 1: "
+                             f"{self}")
         if not self.surround[0] > 1.0 or not self.surround[1] >= 1.0:
             raise ValueError("ColorConfig.surround must be (> 1, >= 1) box multiples: "
                              f"{self.surround}")
@@ -130,6 +157,9 @@ class ColorParams(NamedTuple):
     size_rate: jax.Array  # new size = old + this x (circum-rectangle's - old), then bounded
     partial_follow: jax.Array  # partially detected: fraction of the move to the candidate
     inbox_background: jax.Array  # vote weight of non-silhouette pixels inside the box as surround
+    filter_rate: jax.Array  # the fall-back filter's learning rate per tracked frame
+    filter_sigma: jax.Array  # its Gaussian label's sigma, in box sides
+    filter_lambda: jax.Array  # its regularization, a fraction of its mean energy
 
 
 def default_params(**overrides) -> ColorParams:
@@ -157,6 +187,9 @@ def default_params(**overrides) -> ColorParams:
         size_rate=1.0,
         partial_follow=1.0,
         inbox_background=1.0,
+        filter_rate=0.025,
+        filter_sigma=0.1,
+        filter_lambda=0.01,
     )
     return params_from(ColorParams, values, overrides)
 
@@ -180,6 +213,9 @@ class ColorState(NamedTuple):
     rect_to_box: jax.Array  # (2,) float32 box size / silhouette circum-rectangle size (frame 1)
     lost_count: jax.Array  # () int32 consecutive lost frames
     trackability: jax.Array  # () float32 eq. 4.3 score of the first frame
+    gray: jax.Array  # () bool the colors cannot be tracked: the correlation filter follows
+    appearance: correlation_filter.Filter  # (C, m, m // 2 + 1), m = window / filter_cell
+    filter_ref: jax.Array  # () float32 running mean peak of the filter (0 before the first step)
 
 
 class ColorOutput(NamedTuple):
@@ -417,12 +453,29 @@ def init(frame, box, image_hw, *, config: ColorConfig, params: ColorParams,
     short, long_ = _votes(win, sil, box, config, params)
     sil_box, _ = _circum_box(sil, params.trim)
     ratio = _to_window(box, win.box, config.window)[2:] / jnp.maximum(sil_box[2:], 1.0)
-    return ColorState(box, short, long_, jnp.clip(ratio, 1.0, 3.0), jnp.int32(0), score)
+    gray = config.filter_fallback & (score <= trackability_check.THRESHOLDS[1]) & _achromatic(
+        win, config)
+    filt = filter_fallback.train(frame, box, image_hw, sigma=params.filter_sigma,
+                                 **_filter_geometry(config))
+    return ColorState(box, short, long_, jnp.clip(ratio, 1.0, 3.0), jnp.int32(0), score, gray,
+                      filt, jnp.float32(0.0))
+
+
+def _achromatic(win, config):
+    """() bool: every in-image pixel of the window is in the lowest saturation level (S < 1 /
+    ``bins[1]``, where hue is undefined or noise): a gray frame."""
+    saturation = (win.index // config.bins[2]) % config.bins[1]
+    return jnp.all((saturation == 0) | ~win.inside)
+
+
+def _filter_geometry(config):
+    return dict(ratio=config.filter_window, n=config.window, cell=config.filter_cell)
 
 
 def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: ColorParams,
          weights=None):
-    """Track one frame (4.2.3-4.2.5).
+    """Track one frame (4.2.3-4.2.5), or follow it with the correlation filter where the first
+    frame's colors could not be tracked (``state.gray``; :mod:`jvtrack.trackers.filter_fallback`).
 
     Args:
       state: :class:`ColorState`; frame: (H, W, 3) uint8 RGB (may be zero-padded);
@@ -431,6 +484,61 @@ def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: Col
       ``(state, ColorOutput)``.
     """
     del weights
+    if not config.filter_fallback:
+        return _color_step(state, frame, image_hw, config, params)
+    return jax.lax.cond(state.gray,
+                        lambda: _filter_step(state, frame, image_hw, config, params),
+                        lambda: _color_step(state, frame, image_hw, config, params))
+
+
+def _filter_step(state, frame, image_hw, config, params):
+    """4.2.5's states on the correlation filter's confidence (its peak over its running mean
+    peak, read as Lambda): tracked, the box is the filter's and the filter learns; partially
+    detected, the box keeps its size and follows the peak by ``partial_follow``; lost, the box
+    stays."""
+    box = state.box
+    d = params.max_scale_change
+    found = filter_fallback.locate(state.appearance, frame, box, image_hw,
+                                   jnp.stack([1.0 - d, 1.0, 1.0 + d]),
+                                   regularization=params.filter_lambda,
+                                   **_filter_geometry(config))
+    ref = jnp.where(state.filter_ref > 0, state.filter_ref, found.peak)
+    confidence = found.peak / jnp.maximum(ref, 1e-9)
+    tracked = confidence >= params.track_threshold
+    lost = confidence < params.lost_threshold
+    hw = jnp.asarray(image_hw, jnp.float32)
+    center = jnp.clip(boxes.center(found.box), 0.0, hw[::-1] - 1)
+    old_center = boxes.center(box)
+    part_center = old_center + params.partial_follow * (center - old_center)
+    out_box = jnp.where(tracked, boxes.from_center(center, found.box[2:]),
+                        jnp.where(lost, box, boxes.from_center(part_center, box[2:])))
+    rate = jnp.where(tracked, params.filter_rate, 0.0)
+    # learned from the window it was found in, the label on the peak (as the vote tracker's)
+    new = filter_fallback.train_on(found.features, found.inside, found.center,
+                                   ratio=config.filter_window, cell=config.filter_cell,
+                                   sigma=params.filter_sigma)
+    new_state = state._replace(
+        box=out_box,
+        lost_count=jnp.where(tracked, 0, jnp.where(lost, state.lost_count + 1,
+                                                    state.lost_count)).astype(jnp.int32),
+        appearance=correlation_filter.blend(state.appearance, new, rate),
+        filter_ref=(1 - rate) * ref + rate * found.peak,
+    )
+    status = jnp.where(tracked, TRACKED, jnp.where(lost, LOST, PARTIAL)).astype(jnp.int32)
+    n = config.window
+    out = ColorOutput(
+        box=out_box,
+        score=jnp.clip(confidence, 0.0, 1.0).astype(jnp.float32),
+        lost=lost,
+        status=status,
+        mask=jnp.zeros((n, n), bool) if config.return_mask else None,
+        window=boxes.scale(box, config.filter_window) if config.return_mask else None,
+    )
+    return new_state, out
+
+
+def _color_step(state, frame, image_hw, config, params):
+    """Step 4.2.3-4.2.5 on the color models."""
     n = config.window
     box = state.box
     hw = jnp.asarray(image_hw, jnp.float32)
@@ -481,6 +589,9 @@ def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: Col
         lost_count=jnp.where(tracked, 0, jnp.where(lost | redetect, state.lost_count + 1,
                                                     state.lost_count)),
         trackability=state.trackability,
+        gray=state.gray,
+        appearance=state.appearance,
+        filter_ref=state.filter_ref,
     )
     status = jnp.where(tracked, TRACKED, jnp.where(partial, PARTIAL, LOST)).astype(jnp.int32)
     out = ColorOutput(

@@ -16,6 +16,7 @@ import pytest
 
 from jvtrack.evaluation import sequence_metrics
 from jvtrack.kernels import color_space as color_kernels
+from jvtrack.kernels import correlation_filter
 from jvtrack.trackers import color, driver
 
 CFG = color.ColorConfig(window=40, stride=1, return_mask=True)
@@ -67,8 +68,12 @@ def _lambda(long_red, prior=0.005):
 def _state(long_red, lost_count=0):
     """A hand-set state whose long-time target votes are ``long_red`` red, the rest blue."""
     long_ = _counts({R: (long_red, 0.0), B: (1.0 - long_red, 0.0), G: (0.0, 1.0)})
+    m = CFG.window // CFG.filter_cell
+    no_filter = correlation_filter.Filter(jnp.zeros((7, m, m // 2 + 1), jnp.complex64),
+                                          jnp.zeros((m, m // 2 + 1), jnp.float32))
     return color.ColorState(BOX, jnp.asarray(SHORT), jnp.asarray(long_), jnp.ones(2),
-                            jnp.int32(lost_count), jnp.float32(1.0)), long_
+                            jnp.int32(lost_count), jnp.float32(1.0), jnp.bool_(False),
+                            no_filter, jnp.float32(0.0)), long_
 
 
 def test_new_votes_are_the_square(frame):

@@ -1,5 +1,7 @@
-"""The fall-back to intensity and gradient descriptors of the vote tracker
-(:func:`jvtrack.trackers.trackability.prefers_gradients`), on hand-made frames.
+"""The fall-backs where colors cannot be tracked, on hand-made frames: the vote tracker's
+intensity and gradient descriptors (:func:`jvtrack.trackers.trackability.prefers_gradients`)
+and the color tracker's correlation filter (:mod:`jvtrack.trackers.filter_fallback`); both
+set the state's ``gray``.
 
 Gray sequence: a 24 x 24 px target of vertical waves (gray level ``125 + 55 sin(2 pi x / 8)``)
 on a background of horizontal waves of the same levels and period, 160 x 160 px, the target
@@ -17,12 +19,12 @@ import numpy as np
 import pytest
 
 from jvtrack import evaluation
-from jvtrack.trackers import driver, trackability, vote
+from jvtrack.trackers import color, driver, trackability, vote
 
 HW = (160, 160)
 SIDE, STEP, FRAMES = 24, 2, 24
 VOTE = vote.TRACKER._replace(default_config=dataclasses.replace(vote.DEFAULT, appearance=False))
-TRACKERS = {"vote": VOTE}
+TRACKERS = {"vote": VOTE, "color": color.TRACKER}
 
 
 def _waves(shape, axis):
@@ -71,6 +73,27 @@ def test_rule_by_hand():
         assert bool(trackability.prefers_gradients(c, g)) is want, (c, g)
 
 
+def test_color_filter_takes_over_where_a_gray_frame_cannot_be_tracked():
+    """The color tracker's rule: the colors' score at most 0.2 (eq. 4.4) and an achromatic
+    window. The gray waves score at most 0.2 and the filter takes over; the red square on
+    green scores above and it does not; the same waves tinted red (the colors cannot be
+    tracked, but there are colors) keep the color models; with ``filter_fallback=False``
+    never."""
+    frames, boxes = _gray_sequence()
+    tinted = frames[0].copy()
+    tinted[..., 1:] //= 3  # red waves: hue 0, saturation 2/3, the same value pattern
+    hw = jnp.asarray(HW, jnp.int32)
+    params = color.default_params()
+    off = dataclasses.replace(color.DEFAULT, filter_fallback=False)
+    for frame, low, want in ((frames[0], True, True), (_colored_frame(), False, False),
+                             (tinted, True, False)):
+        state = color.init(frame, jnp.asarray(boxes[0]), hw, config=color.DEFAULT, params=params)
+        assert (float(state.trackability) <= trackability.THRESHOLDS[1]) is low
+        assert bool(state.gray) is want
+        state = color.init(frame, jnp.asarray(boxes[0]), hw, config=off, params=params)
+        assert not bool(state.gray)
+
+
 @pytest.mark.parametrize("method", sorted(TRACKERS))
 def test_gray_frames_choose_gradients_and_colored_ones_do_not(method):
     tracker = TRACKERS[method]
@@ -84,9 +107,9 @@ def test_gray_frames_choose_gradients_and_colored_ones_do_not(method):
 
 @pytest.mark.parametrize("method", sorted(TRACKERS))
 def test_gradients_follow_a_gray_target_that_hsv_loses(method):
-    """With the descriptors it chose (gradients) the tracker follows the target over 46 px
-    (mean overlap of the last 5 frames above 1/2); forced to HSV on the same frames it loses it
-    (a 24 px box left behind: every overlap under 0.2)."""
+    """With what it chose (the vote tracker's gradients, the color tracker's filter) the tracker
+    follows the target over 46 px (mean overlap of the last 5 frames above 1/2); forced to HSV
+    on the same frames it loses it (a 24 px box left behind: every overlap under 0.2)."""
     frames, boxes = _gray_sequence()
     tracked, chosen = _track(TRACKERS[method], frames, boxes[0])
     hsv, _ = _track(TRACKERS[method], frames, boxes[0], gray=False)
