@@ -605,5 +605,15 @@ def _color_step(state, frame, image_hw, config, params):
     return new_state, out
 
 
+def batch_config(config: ColorConfig, states: ColorState) -> ColorConfig:
+    """The config a vmapped batch (:func:`jvtrack.trackers.driver.track_batch`) steps with,
+    given its batched init ``states``: without the filter's branch when no sequence's first
+    frame chose it (under ``vmap`` the ``lax.cond`` on ``gray`` computes both branches)."""
+    if config.filter_fallback and not bool(jnp.any(states.gray)):
+        return dataclasses.replace(config, filter_fallback=False)
+    return config
+
+
 TRACKER = Tracker(name="color", init=init, step=step, default_config=DEFAULT,
-                  default_params=default_params, trackability=trackability, load_weights=None)
+                  default_params=default_params, trackability=trackability, load_weights=None,
+                  batch_config=batch_config)

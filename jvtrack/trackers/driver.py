@@ -55,6 +55,10 @@ class Tracker(NamedTuple):
     # trackability(frame, box, image_hw, *, config, params, weights) -> Trackability (frame 1)
     trackability: Callable[..., Any] | None = None
     load_weights: Callable[[], Any] | None = None  # builds the weights pytree; None: no weights
+    # batch_config(config, states) -> config: the config a vmapped batch steps with, given its
+    # batched init states (e.g. one without a branch no sequence takes; a batched lax.cond
+    # computes both); None: config as given
+    batch_config: Callable[[Any, Any], Any] | None = None
 
 
 def initial_output(out, box):
@@ -155,6 +159,16 @@ def _vmapped(tracker, frames, boxes, lengths, image_hws, config, params, weights
 
 
 @functools.partial(jax.jit, static_argnames=("tracker", "config"))
+def _init_batch(tracker, first_frames, boxes, image_hws, *, config, params, weights):
+    """The batch's init states, vmapped over its (B, H, W, 3) first frames."""
+    def init(f, b, hw):
+        return tracker.init(f, jnp.asarray(b, jnp.float32), hw, config=config, params=params,
+                            weights=weights)
+
+    return jax.vmap(init)(first_frames, boxes, image_hws)
+
+
+@functools.partial(jax.jit, static_argnames=("tracker", "config"))
 def _track_batch_one_device(tracker, frames, boxes, lengths, image_hws, *, config, params,
                             weights):
     return _vmapped(tracker, frames, boxes, lengths, image_hws, config, params, weights)
@@ -197,7 +211,9 @@ def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, 
     ``XLA_FLAGS=--xla_force_host_platform_device_count=N``), the batch axis is split over a
     one-axis ``jax.sharding.Mesh`` of them, each device tracking its share; a batch that is not
     a multiple of the device count is padded with copies of its first sequence, whose outputs
-    are dropped. On one device it is the vmapped scan alone.
+    are dropped. On one device it is the vmapped scan alone. A tracker with a ``batch_config``
+    first initializes the batch (one more compiled program) and steps with the config it
+    returns for those states.
 
     Args:
       frames: (B, T, H, W, 3) uint8, zero-padded; boxes: (B, 4); lengths: (B,) int32;
@@ -205,6 +221,10 @@ def track_batch(tracker: Tracker, frames, boxes, lengths, image_hws, *, config, 
     Returns:
       outputs with leading axes (B, T-1).
     """
+    if tracker.batch_config is not None:
+        states = _init_batch(tracker, frames[:, 0], boxes, image_hws, config=config,
+                             params=params, weights=weights)
+        config = tracker.batch_config(config, states)
     devices = jax.local_devices()
     if len(devices) == 1:
         return _track_batch_one_device(tracker, frames, boxes, lengths, image_hws,

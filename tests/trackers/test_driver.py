@@ -336,3 +336,32 @@ def test_track_batch_sharded_over_two_devices():
                          env=env, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["devices", "2", "rows", "2"]
+
+
+def test_track_batch_steps_with_the_config_its_init_states_choose():
+    """``batch_config`` sees the batch's init states (the boxes, batched) and the config it
+    returns is the one the batch steps with: here a static offset added to every step's x, so
+    the boxes move by it; without the hook the config is used as given."""
+    def _offset_step(box, frame, image_hw, *, config, params, weights):
+        new, out = _step(box, frame, image_hw, config=config, params=params, weights=weights)
+        new = new + jnp.asarray([config, 0.0, 0.0, 0.0])
+        return new, out._replace(box=new)
+
+    seen = []
+
+    def choose(config, states):
+        seen.append(np.asarray(states).shape)
+        return 3.0 if bool(jnp.all(states[:, 2] == 8)) else config
+
+    seqs = [_blob_sequence(t, 30, 40, seed) for seed, t in enumerate((12, 8))]
+    boxes = np.stack([b for _, b in seqs])
+    frames, _, lengths, hws = driver.pad_batch([f for f, _ in seqs], [b[None] for b in boxes])
+    kw = dict(params=np.float32(0.0))
+    plain = TOY._replace(step=_offset_step)
+    hooked = plain._replace(batch_config=choose)
+    given = driver.track_batch(plain, frames, boxes, lengths, hws, config=0.0, **kw)
+    chosen = driver.track_batch(hooked, frames, boxes, lengths, hws, config=0.0, **kw)
+    want = driver.track_batch(plain, frames, boxes, lengths, hws, config=3.0, **kw)
+    assert seen == [(2, 4)]
+    np.testing.assert_array_equal(np.asarray(chosen.box), np.asarray(want.box))
+    assert not np.array_equal(np.asarray(given.box), np.asarray(want.box))

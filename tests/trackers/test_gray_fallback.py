@@ -14,6 +14,7 @@ follow the waves whatever the descriptors).
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -118,3 +119,22 @@ def test_gradients_follow_a_gray_target_that_hsv_loses(method):
     iou_hsv = evaluation.overlap(hsv[-5:], boxes[-5:])
     assert np.mean(iou_gray) > 0.5, iou_gray
     assert np.max(iou_hsv) < 0.2, iou_hsv
+
+
+def test_a_batch_steps_without_the_filter_unless_a_first_frame_chose_it():
+    """``color.batch_config``: a vmapped batch of colored first frames drops the filter's branch
+    (both branches would run under ``vmap``); one gray frame in the batch keeps it."""
+    frames, boxes = _gray_sequence()
+    hw = jnp.asarray(HW, jnp.int32)
+    params = color.default_params()
+
+    def states(*first):
+        one = [color.init(f, jnp.asarray(boxes[0]), hw, config=color.DEFAULT, params=params)
+               for f in first]
+        return jax.tree.map(lambda *x: jnp.stack(x), *one)
+
+    colored = _colored_frame()
+    assert not color.batch_config(color.DEFAULT, states(colored, colored)).filter_fallback
+    assert color.batch_config(color.DEFAULT, states(colored, frames[0])).filter_fallback
+    off = dataclasses.replace(color.DEFAULT, filter_fallback=False)
+    assert color.batch_config(off, states(colored, colored)) is off
