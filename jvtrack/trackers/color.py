@@ -57,7 +57,8 @@ image and in window pixels, follow :mod:`jvtrack.kernels.boxes`.
    the target with the correlation filter of :mod:`jvtrack.trackers.filter_fallback` instead of
    the color models, on the same three states (``config.filter_fallback``; decision record:
    "Color tracker: the correlation filter on gray frames"). Chosen once in :func:`init`; the
-   step is a ``lax.cond`` on it (under ``vmap``, both branches and a select).
+   step is a ``lax.cond`` on it (under ``vmap``, both branches and a select, so a vmapped
+   batch in which no first frame chose the filter steps without it: :func:`batch_config`).
 
 Re-detection under ``vmap``: it is not a second branch but a different crop box for the same
 search path (``jnp.where`` on the window), so a batch pays nothing extra for it.
@@ -213,7 +214,7 @@ class ColorState(NamedTuple):
     rect_to_box: jax.Array  # (2,) float32 box size / silhouette circum-rectangle size (frame 1)
     lost_count: jax.Array  # () int32 consecutive lost frames
     trackability: jax.Array  # () float32 eq. 4.3 score of the first frame
-    gray: jax.Array  # () bool the colors cannot be tracked: the correlation filter follows
+    gray: jax.Array  # () bool a gray first frame whose colors cannot be tracked: the filter follows
     appearance: correlation_filter.Filter  # (C, m, m // 2 + 1), m = window / filter_cell
     filter_ref: jax.Array  # () float32 running mean peak of the filter (0 before the first step)
 
@@ -475,7 +476,8 @@ def _filter_geometry(config):
 def step(state: ColorState, frame, image_hw, *, config: ColorConfig, params: ColorParams,
          weights=None):
     """Track one frame (4.2.3-4.2.5), or follow it with the correlation filter where the first
-    frame's colors could not be tracked (``state.gray``; :mod:`jvtrack.trackers.filter_fallback`).
+    frame was gray and its colors could not be tracked (``state.gray``;
+    :mod:`jvtrack.trackers.filter_fallback`).
 
     Args:
       state: :class:`ColorState`; frame: (H, W, 3) uint8 RGB (may be zero-padded);
