@@ -17,7 +17,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.kernels import hough
+from jvtrack.kernels import filters, hough
 
 
 class Filter(NamedTuple):
@@ -74,6 +74,12 @@ def to_cells(points, *, cell: int = 4):
     return (jnp.asarray(points, jnp.float32) - (cell - 1) / 2.0) / cell
 
 
+def from_cells(points, *, cell: int = 4):
+    """(..., 2) points in cell units of :func:`features` -> window px (x, y): the inverse of
+    :func:`to_cells`."""
+    return cell * jnp.asarray(points, jnp.float32) + (cell - 1) / 2.0
+
+
 def sample(response, points):
     """(M,) bilinear samples of a (h, w) map at (M, 2) (x, y) points in its units, clamped to
     the map."""
@@ -104,6 +110,17 @@ def refined_peak(response) -> hough.VotePeak:
     dx = offset(response[y, (x - 1) % w], peak.score, response[y, (x + 1) % w])
     dy = offset(response[(y - 1) % h, x], peak.score, response[(y + 1) % h, x])
     return hough.VotePeak(center=peak.center + jnp.stack([dx, dy]), score=peak.score)
+
+
+def train_at(feats, learn, center, *, sigma, cell: int = 4) -> Filter:
+    """The filter of a window's (C, h, w) features (cells of ``cell`` px), its Gaussian label of
+    ``sigma`` () cells peaked at the window-px (2,) ``center``, each cell's features weighted by
+    its share of the (h * cell, w * cell) bool ``learn`` pixels (those to learn from)."""
+    h, w = feats.shape[-2:]
+    label = filters.gaussian_window(h, w, sigma_y=sigma, sigma_x=sigma,
+                                    center=to_cells(center, cell=cell))
+    share = learn.astype(jnp.float32).reshape(h, cell, w, cell).mean(axis=(1, 3))
+    return train(feats * share, label)
 
 
 def train(feats, label) -> Filter:

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jvtrack.kernels import boxes, correlation_filter, crops, filters
+from jvtrack.kernels import boxes, correlation_filter, crops
 
 
 class Found(NamedTuple):
@@ -56,12 +56,8 @@ def train_on(feats, inside, center, *, ratio, cell, sigma):
     """The filter of a window's (C, m, m) features, learned from its in-image cells (``inside``
     (n, n) bool), its label peaked at the window-px (2,) ``center`` with a spread of ``sigma``
     () box sides (the box spans m / ``ratio`` cells per axis)."""
-    m = feats.shape[-1]
-    spread = sigma * m / ratio
-    label = filters.gaussian_window(m, m, sigma_y=spread, sigma_x=spread,
-                                    center=correlation_filter.to_cells(center, cell=cell))
-    share = inside.astype(jnp.float32).reshape(m, cell, m, cell).mean(axis=(1, 3))
-    return correlation_filter.train(feats * share, label)
+    return correlation_filter.train_at(feats, inside, center, sigma=sigma * feats.shape[-1] / ratio,
+                                       cell=cell)
 
 
 def locate(filt, frame, box, image_hw, scales, *, ratio, n, cell, regularization) -> Found:
@@ -73,7 +69,7 @@ def locate(filt, frame, box, image_hw, scales, *, ratio, n, cell, regularization
         feats, wbox, inside = _window(frame, scaled, image_hw, ratio=ratio, n=n, cell=cell)
         response = correlation_filter.response(filt, feats, regularization=regularization)
         peak = correlation_filter.refined_peak(response)
-        center = cell * peak.center + (cell - 1) / 2.0  # cells -> window px
+        center = correlation_filter.from_cells(peak.center, cell=cell)
         image = boxes.points_to_image(center[None], wbox, out_hw=(n, n))[0]
         found.append(Found(boxes.from_center(image, scaled[2:]), peak.score, feats, inside,
                            center))

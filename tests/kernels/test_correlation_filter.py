@@ -140,3 +140,31 @@ def test_refined_peak_is_the_vertex_of_a_parabola(x0, y0):
     np.testing.assert_allclose((got - want + [w / 2, h / 2]) % [w, h] - [w / 2, h / 2], 0,
                                atol=1e-3)
     assert float(peak.score) == pytest.approx(response.max(), rel=1e-6)
+
+
+def test_from_cells_inverts_to_cells():
+    points = jnp.asarray([[0.0, 0.0], [1.5, 5.5], [13.25, 7.0]])
+    for cell in (1, 4, 6):
+        np.testing.assert_allclose(np.asarray(cf.from_cells(cf.to_cells(points, cell=cell),
+                                                            cell=cell)), points, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(cf.from_cells(jnp.asarray([2.0, 0.0]), cell=4)),
+                               [9.5, 1.5])  # cell 2 spans px 8..11, cell 0 px 0..3
+
+
+def test_train_at_is_the_label_at_the_center_and_the_share_of_the_mask(scene):
+    """``train_at`` by hand: the Gaussian label peaked at the center's cell coordinates, and
+    each cell's features times the share of its pixels in the mask (here the left 10 px of the
+    window: cells 0 and 1 whole, cell 2 half)."""
+    feats = cf.features(jnp.asarray(scene[:, :H, :W]), cell=4)
+    h, w = feats.shape[-2:]
+    learn = np.zeros((h * 4, w * 4), bool)
+    learn[:, :10] = True
+    center = jnp.asarray([9.0, 17.0])
+    got = cf.train_at(feats, jnp.asarray(learn), center, sigma=1.5, cell=4)
+    share = np.zeros((h, w), np.float32)
+    share[:, :2], share[:, 2] = 1.0, 0.5
+    label = filters.gaussian_window(h, w, sigma_y=1.5, sigma_x=1.5, center=cf.to_cells(center))
+    want = cf.train(feats * share, label)
+    np.testing.assert_allclose(np.asarray(got.numerator), np.asarray(want.numerator), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(got.denominator), np.asarray(want.denominator),
+                               rtol=1e-6)

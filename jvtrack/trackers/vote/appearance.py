@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jvtrack.kernels import boxes, correlation_filter, filters, hough
+from jvtrack.kernels import boxes, correlation_filter, hough
 from jvtrack.trackers.vote import search, window
 from jvtrack.trackers.vote.config import VoteConfig, VoteParams
 
@@ -58,15 +58,13 @@ def train(feats, inside, center, size, config: VoteConfig,
     ``center``, learned from the cells within ``filter_support`` times the (2,) box ``size``
     (window px) around it, weighted by their share of in-image pixels (``inside``: (N, N)
     bool)."""
-    cell, n = config.filter_cell, config.window // config.filter_cell
-    sigma = params.filter_sigma * config.box_px / cell
-    label = filters.gaussian_window(n, n, sigma_y=sigma, sigma_x=sigma,
-                                    center=correlation_filter.to_cells(center, cell=cell))
+    cell = config.filter_cell
     support = jnp.where(params.filter_support > 0,
                         window.box_mask(center, size * params.filter_support, config),
                         True) & inside
-    share = support.astype(jnp.float32).reshape(n, cell, n, cell).mean(axis=(1, 3))
-    return correlation_filter.train(feats * share, label)
+    return correlation_filter.train_at(feats, support, center,
+                                       sigma=params.filter_sigma * config.box_px / cell,
+                                       cell=cell)
 
 
 def locate(filt: correlation_filter.Filter, feats, config: VoteConfig,
@@ -74,7 +72,7 @@ def locate(filt: correlation_filter.Filter, feats, config: VoteConfig,
     """The filter's :class:`Response` to a window's (C, n, n) features."""
     scores = correlation_filter.response(filt, feats, regularization=params.filter_lambda)
     peak = hough.peak(scores)
-    center = config.filter_cell * peak.center + (config.filter_cell - 1) / 2
+    center = correlation_filter.from_cells(peak.center, cell=config.filter_cell)
     return Response(scores=scores, peak=peak, center=center)
 
 
