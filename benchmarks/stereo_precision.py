@@ -3,6 +3,7 @@ the tip and LED errors per scene beside OpenCV's plain pipeline.
 
     python benchmarks/stereo_precision.py [--spacing 15] [--stops 14]
     python benchmarks/stereo_precision.py --scenes [--pairs 60] [--registration subpix edges]
+                                          [--triangulated]
 
 Nine straight tracks over the table (a 3 x 3 grid of centers, 100 mm apart), two tilts of the
 holder (40 and 10 degrees from vertical), 14 stops 15 mm apart on each track (the text's 20 cm
@@ -26,6 +27,9 @@ both, each scene's same frames are tracked with either registration, and the reg
 own error is printed too: the LED positions of the path's truth taken to the left camera and
 back through the registered transform (the error it alone adds to the LEDs, mm), the angle
 and the camera center's offset of the registered transform against the true one.
+``--triangulated``: jvtrack's LEDs also as triangulated, without the rigid fit of the learned
+triangle (``PipelineConfig(rigid_fit=False)``), on the same frames: the "tip tri." and
+"LED tri." columns.
 """
 import argparse
 import dataclasses
@@ -98,9 +102,10 @@ def registration_error(scene, reg, truth):
             "center_mm": float(np.linalg.norm(m[:3, 3] + r.T @ t))}
 
 
-def run_scenes(pairs, seed, registrations=("edges",)):
+def run_scenes(pairs, seed, registrations=("edges",), triangulated=False):
     """Track every scene with jvtrack and OpenCV's plain pipeline, registered each way in
-    ``registrations`` (the same frames); returns {registration: {scene: {..}}}."""
+    ``registrations`` (the same frames), and with ``triangulated`` jvtrack without the rigid
+    fit too; returns {registration: {scene: {..}}}."""
     out = {k: {} for k in registrations}
     for name, (scene, extra_tilt) in tqdm(scenes().items(), desc="scenes", file=sys.stderr):
         renderer = simulate.Renderer(scene, seed=seed)
@@ -126,6 +131,11 @@ def run_scenes(pairs, seed, registrations=("edges",)):
             out[how][name] = {"jvtrack": _errors(pose.ok, pose.tip, pose.leds, truth),
                               "opencv_plain": _errors(ok, cv_tip, cv_leds, truth),
                               "registration": registration_error(scene, reg, truth)}
+            if triangulated:
+                raw = pipeline.track_sequence(lefts, rights, geom,
+                                              config=pipeline.PipelineConfig(rigid_fit=False))
+                out[how][name]["jvtrack_triangulated"] = _errors(raw.ok, raw.tip, raw.leds,
+                                                                 truth)
     return out
 
 
@@ -135,15 +145,18 @@ def print_scenes(results, pairs):
           "camera center (mm) errors")
     print(f"{'registration':<12} {'scene':<18} {'tip jvtrack':>11} {'tip plain':>10} "
           f"{'LED jvtrack':>11} {'LED plain':>10} {'tracked':>15} {'wrong ok':>9} "
-          f"{'reg. LED':>8} {'reg. rot':>8} {'reg. ctr':>8}")
+          f"{'reg. LED':>8} {'reg. rot':>8} {'reg. ctr':>8} {'tip tri.':>8} {'LED tri.':>8}")
     for how, per_scene in results.items():
         for name, r in per_scene.items():
             j, c, g = r["jvtrack"], r["opencv_plain"], r["registration"]
+            tri = r.get("jvtrack_triangulated", {})
+            tri_tip, tri_led = (tri.get(k, float("nan")) for k in ("tip_rmse_mm", "led_rmse_mm"))
             print(f"{how:<12} {name:<18} {j['tip_rmse_mm']:11.3f} {c['tip_rmse_mm']:10.3f} "
                   f"{j['led_rmse_mm']:11.3f} {c['led_rmse_mm']:10.3f} "
                   f"{j['tracked']:7.3f}/{c['tracked']:.3f} "
                   f"{j['wrong_tip_ok']:4d}/{c['wrong_tip_ok']:<4d} "
-                  f"{g['led_rmse_mm']:8.3f} {g['rotation_deg']:8.4f} {g['center_mm']:8.3f}")
+                  f"{g['led_rmse_mm']:8.3f} {g['rotation_deg']:8.4f} {g['center_mm']:8.3f} "
+                  f"{tri_tip:8.3f} {tri_led:8.3f}")
 
 
 def main():
@@ -158,11 +171,13 @@ def main():
     ap.add_argument("--registration", nargs="+", choices=table.CORNER_REFINEMENTS,
                     default=["edges"], help="fiducial corners of the registration (--scenes; "
                     "edges, the default, or subpix: cv2's alone; both: side by side)")
+    ap.add_argument("--triangulated", action="store_true",
+                    help="also jvtrack's LEDs without the rigid fit (--scenes; same frames)")
     args = ap.parse_args()
     run = run_record.start()
     t0 = time.perf_counter()
     if args.scenes:
-        results = run_scenes(args.pairs, args.seed, args.registration)
+        results = run_scenes(args.pairs, args.seed, args.registration, args.triangulated)
         print_scenes(results, args.pairs)
         print(f"({time.perf_counter() - t0:.0f} s)")
         if args.json:

@@ -111,7 +111,9 @@ def run_demo(out, *, frames=240, seed=0, log=print, progress=None) -> dict:
     prot, ptip = simulate.pivot_path(n=min(90, frames))
     pl, pr = renderer.sequence(prot, ptip, progress=progress)
     geom0 = pipeline.make_geometry(scene.rig, T_table_left=reg.T_table_left)
-    ppose, _, _ = track_timed(pl, pr, geom0, repeats=0)
+    # the LEDs as triangulated (pivot.calibrate's docstring says why)
+    ppose = pipeline.track_sequence(pl, pr, geom0,
+                                    config=pipeline.PipelineConfig(rigid_fit=False))
     del pl, pr
     cal = pivot.calibrate(ppose.leds, ppose.ok)
     pivot.save(out / "pivot.json", cal)

@@ -41,7 +41,11 @@ same triangle, matched in both cameras) lie beyond the LEDs, and with one LED hi
 would outnumber the LEDs around a median; fewer than one point of some color is a failed frame
 (MISSING), more than one (AMBIGUOUS) too. Not in the text: collinear LEDs (DEGENERATE), and a
 triangle whose sides differ from the ones learned on earlier frames by more than ``side_tol``
-(GEOMETRY), so that a wrong match is reported as a failure, never as a tip.
+(GEOMETRY), so that a wrong match is reported as a failure, never as a tip. Not in the text
+either: the LEDs reported, and the tip and holder frame computed from them, are the triangle
+of the learned sides at the pose that best explains both images' centers (``rigid.fit``,
+``PipelineConfig.rigid_fit``; the holder is rigid, so three LEDs have 6 unknowns, not 9),
+started from the triangulated LEDs.
 
 A failed frame is data: ``StereoPose.ok`` and ``reason`` (``jvtrack.stereo.reasons``), NaN
 coordinates. Everything is float32; lengths in the calibration's unit (mm).
@@ -60,7 +64,7 @@ from jax import lax
 
 from jvtrack.calibration import epipolar, triangulation
 from jvtrack.kernels import blobs, components, filters
-from jvtrack.stereo import reasons, tip
+from jvtrack.stereo import reasons, rigid, tip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +77,7 @@ class PipelineConfig:
     acquire_windows: int = 8  # windows placed at (re-)acquisition
     blur_radius: int = 3  # Gaussian filter taps each side
     max_pairs: int = 12  # stereo candidate pairs kept after the epipolar test
+    rigid_fit: bool = True  # the learned triangle fitted to both images (rigid.fit)
 
 
 class PipelineParams(NamedTuple):
@@ -90,7 +95,8 @@ class PipelineParams(NamedTuple):
     far: jax.Array
     max_spread: jax.Array  # largest distance of an LED from the candidates' average
     side_tol: jax.Array  # largest change of a triangle side from the learned ones
-    side_rate: jax.Array  # learning rate of the side lengths (exponential average)
+    side_rate: jax.Array  # learning rate of the side lengths (exponential average, after a
+    # running mean of the first 1 / side_rate pairs)
 
 
 def default_params(**overrides) -> PipelineParams:
@@ -328,6 +334,11 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
         reasons.OK,
     ).astype(jnp.int32)
     ok = reason == reasons.OK
+    if cfg.rigid_fit:  # the first pair (nothing learned yet) fits its own sides
+        xy = jnp.stack([xy_l[pick], xy_r[pick]])
+        leds_l = rigid.fit(pts_l[pick], xy, geom.R, geom.T, fx,
+                           jnp.where(known, state.sides, sides))
+        leds = leds_l @ geom.T_out_left[:3, :3].T + geom.T_out_left[:3, 3]
     rot, center = tip.holder_frame(leds)
     tip_position = center + rot @ geom.tip_holder
     nan = jnp.float32(jnp.nan)
@@ -380,8 +391,8 @@ def _step(state, lefts, rights, i, geom, config, params):
     pose, sides = lax.cond(state.locked, lambda: track(acquire=False), lambda: _failed(state))
     pose, sides = lax.cond(pose.ok, lambda: (pose, sides), lambda: track(acquire=True))
     ok = pose.ok
-    first = state.sides_seen == 0
-    rate = jnp.where(first, 1.0, params.side_rate)
+    # the mean of the pairs seen while they are fewer than 1 / side_rate, then the average
+    rate = jnp.maximum(1.0 / (state.sides_seen + 1).astype(jnp.float32), params.side_rate)
     new_sides = jnp.where(ok, state.sides + rate * (sides - state.sides), state.sides)
     misses = jnp.where(pose.reason == reasons.GEOMETRY, state.misses + 1, 0)
     reset = misses >= 10

@@ -30,7 +30,12 @@ class PivotCalibration(NamedTuple):
 
 @jax.jit
 def calibrate(leds, ok):
-    """Pivot calibration from LEDs (T, 3, 3) [red, green, blue] with ok (T,) bool."""
+    """Pivot calibration from LEDs (T, 3, 3) [red, green, blue] with ok (T,) bool.
+
+    Give it the LEDs as triangulated (``pipeline.PipelineConfig(rigid_fit=False)``): the rigid
+    fit's triangle is learned along the recording from its first pairs, and the lever arm
+    fitted to those LEDs comes out shorter (docs/decisions/55-rigid-led-triangle.md).
+    """
     rot, c = tip.holder_frame(jnp.where(ok[:, None, None], leds, 0.0))
     w = ok.astype(leds.dtype)[:, None, None]
     a = jnp.concatenate([rot, -jnp.broadcast_to(jnp.eye(3, dtype=leds.dtype), rot.shape)], -1)

@@ -56,6 +56,14 @@ def tracked(scene, renderer, geom):
     return truth, pose, lefts, rights
 
 
+@pytest.fixture(scope="session")
+def tracked_triangulated(tracked, geom):
+    """``tracked``'s pairs without the rigid fit: the LEDs as triangulated one by one."""
+    _, _, lefts, rights = tracked
+    return pipeline.track_sequence(lefts, rights, geom,
+                                   config=pipeline.PipelineConfig(rigid_fit=False))
+
+
 class FakeCamera:
     """A ``cv2.VideoCapture`` stand-in for camera inputs: ``grab()`` / ``retrieve()`` over
     given BGR frames, failing at the given grab numbers (from 0), each grab taking

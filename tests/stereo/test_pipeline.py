@@ -29,8 +29,8 @@ def test_hidden_led_fails_and_windows_are_used(tracked):
     assert pose.acquired[10:14].all() and not pose.acquired[14:].any()
 
 
-def test_triangulation_matches_opencv(tracked, scene, true_table_left):
-    _, pose, _, _ = tracked
+def test_triangulation_matches_opencv(tracked_triangulated, scene, true_table_left):
+    pose = tracked_triangulated
     k_d = [(np.array([[i[0], 0, i[2]], [0, i[1], i[3]], [0, 0, 1.0]]), i[4:])
            for i in scene.rig.intrinsics]
     f = 5
@@ -43,6 +43,25 @@ def test_triangulation_matches_opencv(tracked, scene, true_table_left):
     x_left = (xh[:3] / xh[3]).T
     x_table = x_left @ true_table_left[:3, :3].T + true_table_left[:3, 3]
     np.testing.assert_allclose(pose.leds[f], x_table, atol=0.02)
+
+
+def test_rigid_fit_is_one_triangle_nearer_the_truth(tracked, tracked_triangulated):
+    """The fitted LEDs keep one triangle (their sides the learned ones, which move little),
+    where the triangulated ones' sides vary by their errors; they and the tip are nearer the
+    truth; the detected centers are the same."""
+    truth, fitted, _, _ = tracked
+    raw = tracked_triangulated
+    shown = ~truth.hidden.any(axis=(1, 2))
+    np.testing.assert_array_equal(fitted.ok, raw.ok)
+    np.testing.assert_array_equal(fitted.uv[shown], raw.uv[shown])
+    sides = [np.linalg.norm(p.leds[shown] - np.roll(p.leds[shown], -1, axis=1), axis=-1)
+             for p in (fitted, raw)]
+    spread = [np.std(s[5:], axis=0).max() for s in sides]  # once a few pairs are learned
+    assert spread[0] < 0.3 * spread[1], spread
+    rms = (lambda e: np.sqrt(np.mean(np.sum(e**2, -1))))  # noqa: E731
+    led = [rms(p.leds[shown] - truth.leds[shown]) for p in (fitted, raw)]
+    tip = [rms(p.tip[shown] - truth.tip[shown]) for p in (fitted, raw)]
+    assert led[0] < 0.9 * led[1] and tip[0] < 0.8 * tip[1], (led, tip)
 
 
 def test_step_matches_the_sequence_run(tracked, geom):
