@@ -68,7 +68,7 @@ def track_timed(lefts, rights, geom, *, repeats=3):
         t0 = time.perf_counter()
         pipeline.track_sequence(lefts, rights, geom)
         times.append(time.perf_counter() - t0)
-    pps = len(lefts) / float(np.median(times)) if times else float("nan")
+    pps = len(lefts) / float(np.median(times))
     return pose, first_s, pps
 
 

@@ -67,7 +67,8 @@ def _scipy_fit(start, xy, R, T, focal):
         return (start - c) @ Rotation.from_rotvec(p[:3]).as_matrix().T + c + p[3:]
 
     def residuals(p):
-        cams = np.stack([moved(p), moved(p) @ R.T + T])
+        pts = moved(p)
+        cams = np.stack([pts, pts @ R.T + T])
         return ((cams[..., :2] / cams[..., 2:] - xy) * focal[:, None, :]).ravel()
 
     return moved(least_squares(residuals, np.zeros(6), xtol=1e-14, ftol=1e-14, gtol=1e-14).x)
