@@ -11,6 +11,8 @@ branches, maps every cell's 112 features to 112 others before the normalized cro
 localizer, and training can only move it away from there where the loss says so. The response
 is :func:`jvtrack.networks.correlation.response` of the adjusted maps, unchanged; the loss
 reads it as logits ``gain * response + bias`` (two learned scalars that do not move the peak).
+The concept tracker's ``"fused"`` localizer correlates the map and its adjusted version side by
+side (:func:`fused`).
 
 Reading of 6.4 chosen, and why: SiamFC's (Bertinetto et al. 2016) logistic loss on the
 response map, with an adjust layer on the frozen features rather than a trained tower or
@@ -59,6 +61,15 @@ def adjust(params, feats):
                          f"{feats.shape}")
     hidden = jax.nn.relu(feats @ params["U"] + params["c"])
     return feats @ params["W"] + params["b"] + hidden @ params["V"]
+
+
+def fused(params, feats):
+    """The map (..., 224) float32 the fused localizer correlates: a stride-16 map (..., 112)
+    beside its adjusted version (:func:`adjust`). The normalized cross-correlation of two such
+    maps is ``(x . t + x' . t') / (|(x, x')| |(t, t')|)`` (``x'`` the adjusted cells), the
+    untrained correlation's and the trained head's products added under one norm; with the
+    untrained head (``x' = x``) it is the untrained correlation exactly."""
+    return jnp.concatenate([feats, adjust(params, feats)], axis=-1)
 
 
 def response(params, search, exemplar):

@@ -123,12 +123,14 @@ def add_method(p):
     p.add_argument("--localizer", choices=concept.LOCALIZERS,
                    help="the concept tracker's localizer (--method concept only): correlation "
                         "(the backbone's features correlated, as SiamFC), siamese (the same "
-                        "with the trained adjust head, train-localizer --kind siamese) or "
+                        "with the trained adjust head, train-localizer --kind siamese), fused "
+                        "(the backbone's and the head's features correlated together) or "
                         "regression (train-localizer's regression network); default: "
                         f"{concept.TRACKER.default_config.localizer}")
     p.add_argument("--weights", metavar="FILE",
                    help="the trained localizer's weights (--method concept --localizer "
-                        "regression or siamese), e.g. OUT/localizer.npz or OUT/siamese.npz of "
+                        "regression, siamese or fused), e.g. OUT/localizer.npz or "
+                        "OUT/siamese.npz of "
                         "train-localizer; default: the shipped ones in networks/weights/")
 
 
@@ -198,8 +200,10 @@ def tracker_options(args) -> dict:
         config = dataclasses.replace(config, localizer=args.localizer)
     if args.weights is not None and config.localizer == "correlation":
         raise ValueError(f"--weights {args.weights}: a trained localizer's weights; the "
-                         "correlation localizer has none (add --localizer regression or siamese)")
-    shipped = concept.SIAMESE_FILE if config.localizer == "siamese" else concept.LOCALIZER_FILE
+                         "correlation localizer has none (add --localizer regression, siamese or "
+                         "fused)")
+    head = config.localizer in concept.TRAINED_HEAD
+    shipped = concept.SIAMESE_FILE if head else concept.LOCALIZER_FILE
     localizer = shipped if args.weights is None else Path(args.weights)
     if not localizer.is_file():
         raise ValueError(f"--weights {localizer}: file not found")
@@ -207,7 +211,7 @@ def tracker_options(args) -> dict:
           f"backbone ({backbone_file()}) and the localizer weights ({localizer})",
           file=sys.stderr, flush=True)
     given = {} if args.weights is None else (
-        {"siamese_path": localizer} if config.localizer == "siamese"
+        {"siamese_path": localizer} if head
         else {"localizer_path": localizer})
     try:
         weights = concept.load_weights(**given)

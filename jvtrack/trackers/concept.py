@@ -17,9 +17,11 @@ Per frame, on one search window twice the previous box (6.5):
    change from a parabola through the peaks, decision record 52). ``"siamese"``: the same, on
    maps the trained adjust head (:mod:`jvtrack.networks.siamese`, ``jvtrack train-localizer
    --kind siamese``) maps from the stride-16 map of both windows (SiamFC's adjust layer, a
-   logistic loss on the response). ``"regression"``: the trained GOTURN-like network
-   (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``) regresses the box from the
-   two windows' RGB and heat maps at 48 x 48.
+   logistic loss on the response). ``"fused"``: the same, on the stride-16 map and the trained
+   head's map side by side (:func:`jvtrack.networks.siamese.fused`), so the response adds the
+   untrained and the trained features' products (decision record 56). ``"regression"``: the
+   trained GOTURN-like network (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``)
+   regresses the box from the two windows' RGB and heat maps at 48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
    both").** Reading chosen: the new center is the mean of the localizer's center and the heat
    map's center of mass (:func:`jvtrack.networks.class_activation.mass_center`), each with the same
@@ -79,7 +81,9 @@ SIAMESE_FILE = Path(weight_files.__file__).parent / "weights" / "siamese.npz"
 # "The trained Siamese localizer" (docs/decisions/38-siamese-localizer.md)
 SIAMESE_SHA256 = "5403d37358e4fe366ca6a63266ee929c88b48d1de91a58b860f93d8cfa5ad197"
 MIN_SIDE = 4.0  # px, smallest box side the tracker reports
-LOCALIZERS = ("correlation", "regression", "siamese")
+LOCALIZERS = ("correlation", "regression", "siamese", "fused")
+CORRELATING = ("correlation", "siamese", "fused")  # the localizers of the correlation path
+TRAINED_HEAD = ("siamese", "fused")  # the localizers that read the Siamese head
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +93,8 @@ class ConceptConfig:
     n: int = 100  # top classes combined into the target concept (6.3.3)
     backbone_size: int = 192  # px, side of the window fed to the backbone (multiple of 64)
     context: float = 2.0  # window side / box side (6.3.3, 6.5)
-    # 6.4's network: "correlation", the trained "siamese" head on its maps, or "regression"
+    # 6.4's network: "correlation", the trained "siamese" head on its maps, "fused" (both), or
+    # "regression"
     localizer: str = "correlation"
     # correlating localizers: the sizes tried each frame (odd), params.scale_step ** e for
     # e = -(scales // 2) .. scales // 2, and how the size change is read from their peaks:
@@ -272,9 +277,12 @@ def init(frame, box, image_hw, *, config: ConceptConfig, params: ConceptParams,
 
 
 def tower_map(mid, weights: ConceptWeights, config: ConceptConfig):
-    """The map (2h, 2w, 112) the correlation reads: the backbone's stride-16 map ``mid`` as it
-    is, or, with ``config.localizer == "siamese"``, adjusted by the trained head
-    (:func:`jvtrack.networks.siamese.adjust`)."""
+    """The map (2h, 2w, C) the correlation reads: the backbone's stride-16 map ``mid`` (C = 112)
+    as it is, or, with ``config.localizer == "siamese"``, adjusted by the trained head
+    (:func:`jvtrack.networks.siamese.adjust`), or, with ``"fused"``, both side by side (C =
+    224, :func:`jvtrack.networks.siamese.fused`)."""
+    if config.localizer == "fused":
+        return siamese.fused(weights.siamese, mid)
     return siamese.adjust(weights.siamese, mid) if config.localizer == "siamese" else mid
 
 
@@ -321,7 +329,7 @@ def step(state: ConceptState, frame, image_hw, *, config: ConceptConfig, params:
     wbox = window_box(state.box, config)
     win = observe(frame, wbox, image_hw, weights.backbone, config)
     heat = class_activation.heat_map(win.feats, state.concept)
-    correlating = config.localizer in ("correlation", "siamese")
+    correlating = config.localizer in CORRELATING
     if correlating:
         mapped = tower_map(win.mid, weights, config)
         rect = correlated(win._replace(mid=mapped), heat, state.template, params, config)

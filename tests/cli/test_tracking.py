@@ -272,12 +272,12 @@ def test_help_says_the_default_localizer(run_cli):
 
     for command in ("track", "eval", "sweep"):
         text = " ".join(run_cli(command, "--help").out.split())
-        assert "--localizer {correlation,regression,siamese}" in text
+        assert "--localizer {correlation,regression,siamese,fused}" in text
         assert f"default: {concept.DEFAULT.localizer}" in text and "--weights FILE" in text
 
 
 def test_localizer_and_weights_reach_the_concept_tracker(tmp_path, monkeypatch):
-    """--localizer regression|siamese --weights FILE: the tracker gets that config and the
+    """--localizer regression|siamese|fused --weights FILE: the tracker gets that config and the
     file's weights; by default the default localizer and the shipped files."""
     import argparse
 
@@ -297,14 +297,17 @@ def test_localizer_and_weights_reach_the_concept_tracker(tmp_path, monkeypatch):
     assert options["config"] == concept.ConceptConfig(localizer="regression")
     for got, want in zip(jax.tree.leaves(options["weights"].localizer), jax.tree.leaves(changed)):
         np.testing.assert_array_equal(np.asarray(got), want)
-    # --localizer siamese --weights FILE: the file's head
+    # --localizer siamese|fused --weights FILE: the file's head
     head = jax.tree.map(lambda a: np.asarray(a) * 0.5,
                         weight_files.load_tree(concept.SIAMESE_FILE, siamese.shapes()))
     weight_files.save_tree(tmp_path / "siamese.npz", head)
-    options = tracking.tracker_options(argparse.Namespace(
-        method="concept", localizer="siamese", weights=str(tmp_path / "siamese.npz")))
-    for got, want in zip(jax.tree.leaves(options["weights"].siamese), jax.tree.leaves(head)):
-        np.testing.assert_array_equal(np.asarray(got), want)
+    for name in ("siamese", "fused"):
+        options = tracking.tracker_options(argparse.Namespace(
+            method="concept", localizer=name, weights=str(tmp_path / "siamese.npz")))
+        assert options["config"].localizer == name
+        for got, want in zip(jax.tree.leaves(options["weights"].siamese),
+                             jax.tree.leaves(head)):
+            np.testing.assert_array_equal(np.asarray(got), want)
     # the default: the default localizer and the shipped files
     options = tracking.tracker_options(argparse.Namespace(method="concept", localizer=None,
                                                           weights=None))

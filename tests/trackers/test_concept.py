@@ -210,7 +210,8 @@ def test_regression_localizer(sequence, weights):
 def test_siamese_localizer(sequence, weights):
     """``ConceptConfig(localizer="siamese")``: the correlation path on the maps of the trained
     head (template and search window both through it); with the untrained head (the identity)
-    it gives the correlation localizer's boxes, with the shipped head others."""
+    it gives the correlation localizer's boxes, with the shipped head others. The same for
+    ``"fused"`` (both maps side by side), whose shipped boxes are neither's."""
     frames, boxes = sequence
     hw = jnp.asarray(frames.shape[1:3], jnp.int32)
     cfg = dataclasses.replace(CFG, localizer="siamese")
@@ -238,6 +239,13 @@ def test_siamese_localizer(sequence, weights):
     corr = run(dataclasses.replace(CFG, localizer="correlation"), weights)
     untrained = weights._replace(siamese=siamese.init(jax.random.key(0)))
     np.testing.assert_allclose(run(cfg, untrained), corr, atol=1e-2)
+    # "fused": the raw and the adjusted maps side by side; the untrained head's are the
+    # correlation's twice over, which correlate as the raw map alone
+    fused = dataclasses.replace(CFG, localizer="fused")
+    np.testing.assert_allclose(run(fused, untrained), corr, atol=1e-2)
+    fused_boxes = run(fused, weights)
+    assert not np.allclose(fused_boxes, corr, atol=1e-2)
+    assert not np.allclose(fused_boxes, run(cfg, weights), atol=1e-2)
     shipped = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
     assert not np.allclose(shipped.template, correlation.template(first.mid), atol=1e-2)
 
