@@ -5,8 +5,9 @@
 Prints the median time (ms) of each stage of one step, each jitted on its own with the inputs
 of a real frame (the first frame of each sequence in DIR, default ../shared/data/tracking):
 the two window crops, the backbone (EfficientNet-Lite0 at the configured window size, its last
-map and the correlation tower's map from one pass), the heat map, the correlation localizer
-(response, peak and size change with the heat map's center of mass), the trained regression
+map and the correlation tower's map from one pass), the heat map, the configured correlating
+localizer (the trained head's map where it reads one, response, peak and size change with the
+heat map's center of mass; named "correlation localizer"), the trained regression
 localizer (``ConceptConfig(localizer="regression")``: heat channel, search embedding, box
 regression) and the concept update with the quality check; beside them the whole jitted step,
 and the grouped convolution the backbone avoids (the same network with
@@ -93,7 +94,8 @@ def stages(frame, box, weights, repeats: int, config=concept.DEFAULT) -> dict:
     win = concept.Window(feats[0], mid[0], small)
     feats = feats[0]
     heat = jax.jit(class_activation.heat_map)
-    corr = jax.jit(lambda w, h, t: concept.correlated(w, h, t, params, config))
+    corr = jax.jit(lambda w, h, t: concept.correlated(
+        w._replace(mid=concept.tower_map(w.mid, weights, config)), h, t, params, config))
     loc = jax.jit(lambda w, rgb, h, t: localizer.regress(
         w, t[None], localizer.embed(w, localizer.window_input(rgb, concept.heat_input(h))[None],
                                     weights.backbone)))

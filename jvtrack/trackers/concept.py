@@ -9,29 +9,31 @@ Per frame, on one search window twice the previous box (6.5):
    stride-16 map of block ``MID_BLOCK`` (2h, 2w, 112).
 2. **Heat map (6.3).** ``H = max(M . concept, 0)``.
 3. **Localizer (6.4), ``config.localizer``.** A Siamese network of the first frame's target
-   window and the search window gives the box in the search window. ``"correlation"`` (the
-   default): both windows go through the same frozen backbone to its stride-16 map; the target
-   window's box cells are the template, its normalized cross-correlation with the search map
+   window and the search window gives the box in the search window. ``"correlation"``: both
+   windows go through the same frozen backbone to its stride-16 map; the target window's box
+   cells are the template, its normalized cross-correlation with the search map
    gives the center and the best of three sizes (:mod:`jvtrack.networks.correlation`, SiamFC's
    reading; ``config.scales`` and ``config.scale_fit`` try more sizes or read a continuous size
    change from a parabola through the peaks, decision record 52). ``"siamese"``: the same, on
    maps the trained adjust head (:mod:`jvtrack.networks.siamese`, ``jvtrack train-localizer
    --kind siamese``) maps from the stride-16 map of both windows (SiamFC's adjust layer, a
-   logistic loss on the response). ``"fused"``: the same, on the stride-16 map and the trained
-   head's map side by side (:func:`jvtrack.networks.siamese.fused`), so the response adds the
-   untrained and the trained features' products (decision record 56). ``"regression"``: the
-   trained GOTURN-like network (:mod:`jvtrack.networks.localizer`, ``jvtrack train-localizer``)
-   regresses the box from the two windows' RGB and heat maps at 48 x 48.
+   logistic loss on the response). ``"fused"`` (the default): the same, on the stride-16 map
+   and the trained head's map side by side (:func:`jvtrack.networks.siamese.fused`), so the
+   response adds the untrained and the trained features' products (decision record 56).
+   ``"regression"``: the trained GOTURN-like network (:mod:`jvtrack.networks.localizer`,
+   ``jvtrack train-localizer``) regresses the box from the two windows' RGB and heat maps at
+   48 x 48.
 4. **Heat map and network together (6.4: "the use of concept alone is not adequate ... we use
    both").** Reading chosen: the new center is the mean of the localizer's center and the heat
    map's center of mass (:func:`jvtrack.networks.class_activation.mass_center`), each with the same
    weight; the new size follows the localizer's at the (6.7) blending rate,
    ``size = b * old + (1 - b) * localizer`` with ``b = params.size_rate`` (0.5, the chapter's
-   a) (:func:`correlated`, :func:`combined`). Why the correlation localizer is the default
-   (the trained regression localizer is no better than not moving the box, and its size
-   drifts): decision records "The concept tracker's gate and box: heat map and localizer
-   together (jvtrack.trackers.concept)" and "The concept tracker's localizer: Siamese
-   correlation of the backbone's features (jvtrack.networks.correlation)".
+   a) (:func:`correlated`, :func:`combined`). Why a correlating localizer is the default (the
+   trained regression localizer is no better than not moving the box, and its size drifts):
+   decision records "The concept tracker's gate and box: heat map and localizer together
+   (jvtrack.trackers.concept)" and "The concept tracker's localizer: Siamese correlation of the
+   backbone's features (jvtrack.networks.correlation)"; why the fused one: decision record
+   56.
 5. **Quality (6.5, 6.3.3).** ``score`` is the rescaled (6.4) score of the concept's heat map for
    the new box (:func:`jvtrack.networks.class_activation.quality`). Reading chosen for the gate:
    "the predict scores are proportional to initial scores ... we can use the initial score to
@@ -95,7 +97,7 @@ class ConceptConfig:
     context: float = 2.0  # window side / box side (6.3.3, 6.5)
     # 6.4's network: "correlation", the trained "siamese" head on its maps, "fused" (both), or
     # "regression"
-    localizer: str = "correlation"
+    localizer: str = "fused"
     # correlating localizers: the sizes tried each frame (odd), params.scale_step ** e for
     # e = -(scales // 2) .. scales // 2, and how the size change is read from their peaks:
     # "best" (SiamFC's) or "parabola" (continuous, in log scale; decision record 52)

@@ -257,8 +257,8 @@ def test_localizer_options_are_checked_before_the_work(tmp_path, otb_folder, run
     ran = run_cli("sweep", otb_folder, "--param", "a=0.5", "--weights", "w.npz",
                   "--out", tmp_path / "o")
     assert_user_error(ran, "sweep", "--weights", "--method concept")
-    ran = run_cli("track", otb_folder / "Small", "--method", "concept", "--weights", "w.npz",
-                  "--out", tmp_path / "o")
+    ran = run_cli("track", otb_folder / "Small", "--method", "concept", "--localizer",
+                  "correlation", "--weights", "w.npz", "--out", tmp_path / "o")
     assert_user_error(ran, "track", "--weights w.npz", "correlation localizer",
                       "--localizer regression")
     ran = run_cli("track", otb_folder / "Small", "--method", "concept", "--localizer",
@@ -328,5 +328,6 @@ def test_concept_tracker_says_what_it_loads(tmp_path, otb_folder, run_cli, monke
     assert ran.status == 2
     loading, error = ran.err.strip().splitlines()
     assert "loading the EfficientNet-Lite0 backbone" in loading
-    assert "efficientnet-lite0" in loading and "localizer.npz" in loading
+    # the default localizer reads the shipped Siamese head
+    assert "efficientnet-lite0" in loading and "siamese.npz" in loading
     assert error.endswith("stopped after the message")

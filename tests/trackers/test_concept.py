@@ -124,7 +124,8 @@ def test_template_update_under_the_gate(sequence, weights):
     assert not bool(out.lost)
     wbox = concept.window_box(state.box, CFG)
     win = JIT_OBSERVE(frames[3], wbox, hw, weights.backbone, CFG)
-    cells = correlation.box_template(win.mid, concept.to_fractions(out.box, wbox), (6, 6))
+    mapped = concept.tower_map(win.mid, weights, CFG)  # the default's maps
+    cells = correlation.box_template(mapped, concept.to_fractions(out.box, wbox), (6, 6))
     np.testing.assert_allclose(trusted.template, 0.5 * state.template + 0.5 * cells, atol=2e-3)
     assert np.abs(np.asarray(trusted.template - state.template)).max() > 0.1
     lost, out = step(state, frames[3], params._replace(quality_threshold=jnp.float32(100.0)))
@@ -159,6 +160,7 @@ def test_correlated_box(sequence, weights):
     params = concept.default_params()
     state = JIT_INIT(frames[0], boxes[0], hw, config=CFG, params=params, weights=weights)
     win = JIT_OBSERVE(frames[3], concept.window_box(state.box, CFG), hw, weights.backbone, CFG)
+    win = win._replace(mid=concept.tower_map(win.mid, weights, CFG))  # the default's maps
     heat = class_activation.heat_map(win.feats, state.concept)
     got = np.asarray(concept.correlated(win, heat, state.template, params, CFG))
     resp = correlation.response(win.mid, state.template)
@@ -180,9 +182,10 @@ def test_correlated_box(sequence, weights):
             dataclasses.replace(CFG, **bad)
     first = JIT_OBSERVE(frames[0], concept.window_box(state.box, CFG), hw, weights.backbone,
                         CFG)
-    resp = correlation.response(first.mid, state.template)
+    mapped = concept.tower_map(first.mid, weights, CFG)
+    resp = correlation.response(mapped, state.template)
     np.testing.assert_allclose(correlation.peak(resp, window_influence=0.0), [0.5, 0.5])
-    assert float(correlation.scale_change(first.mid, state.template, resp, step=params.scale_step,
+    assert float(correlation.scale_change(mapped, state.template, resp, step=params.scale_step,
                                           penalty=params.scale_penalty)) == 1.0
 
 
