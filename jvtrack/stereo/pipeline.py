@@ -282,6 +282,11 @@ def _track_origins(uv_cam, vel_cam, cfg):
     return jnp.round(pred[:, ::-1] - 0.5 * (cfg.window - 1)).astype(jnp.int32)
 
 
+def _to_output(points_l, geom):
+    """Points (..., 3) in the left camera frame -> the output frame (``geom.T_out_left``)."""
+    return points_l @ geom.T_out_left[:3, :3].T + geom.T_out_left[:3, 3]
+
+
 def _analyze(cl, cr, geom, state, cfg, params, acquired):
     """Match, triangulate, post-process and compute the tip of one pair's candidates."""
     kl, kr = cl.xy.shape[0], cr.xy.shape[0]
@@ -311,7 +316,7 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
     pts_l = jax.vmap(lambda a, b: triangulation.linear(jnp.stack([a, b]), rots, trans, vis))(
         xy_l, xy_r
     )
-    pts = pts_l @ geom.T_out_left[:3, :3].T + geom.T_out_left[:3, 3]
+    pts = _to_output(pts_l, geom)
     height_ok = (pts[:, 2] >= params.height_min) & (pts[:, 2] <= params.height_max)
     depth_ok = (pts_l[:, 2] >= params.near) & (pts_l[:, 2] <= params.far)
     keep = live & jnp.where(geom.has_table, height_ok, depth_ok) & jnp.all(jnp.isfinite(pts), -1)
@@ -338,7 +343,7 @@ def _analyze(cl, cr, geom, state, cfg, params, acquired):
         xy = jnp.stack([xy_l[pick], xy_r[pick]])
         leds_l = rigid.fit(pts_l[pick], xy, geom.R, geom.T, fx,
                            jnp.where(known, state.sides, sides))
-        leds = leds_l @ geom.T_out_left[:3, :3].T + geom.T_out_left[:3, 3]
+        leds = _to_output(leds_l, geom)
     rot, center = tip.holder_frame(leds)
     tip_position = center + rot @ geom.tip_holder
     nan = jnp.float32(jnp.nan)
