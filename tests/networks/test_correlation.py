@@ -21,27 +21,12 @@ def _smooth_map(seed, n=12, channels=8):
     return x.astype(np.float32)
 
 
-def _np_response(search, templ):
-    """Brute force: the zero-mean template against each zero-padded, zero-mean patch centered on
-    a cell corner."""
-    h, w, _ = search.shape
-    k, kw, _ = templ.shape
-    t = templ - templ.mean(axis=(0, 1))
-    pad = np.pad(search, ((k // 2, k // 2), (kw // 2, kw // 2), (0, 0)))
-    out = np.zeros((h + 1, w + 1))
-    for i in range(h + 1):
-        for j in range(w + 1):
-            patch = pad[i:i + k, j:j + kw]
-            patch = patch - patch.mean(axis=(0, 1))
-            out[i, j] = (patch * t).sum() / (np.linalg.norm(patch) * np.linalg.norm(t) + 1e-6)
-    return out
-
-
-def test_response_matches_numpy():
+def test_response_matches_numpy(ncc_parts):
     search = _smooth_map(0)
     templ = _smooth_map(1)[3:9, 2:8]
     got = jax.jit(correlation.response)(search, templ)
-    np.testing.assert_allclose(got, _np_response(search, templ), atol=1e-5)
+    prod, energy, t_energy = ncc_parts(search, templ)
+    np.testing.assert_allclose(got, prod / (np.sqrt(energy * t_energy) + 1e-6), atol=1e-5)
     assert got.shape == (13, 13)
 
 

@@ -60,33 +60,16 @@ def test_response_peaks_at_the_shift(shifted_pair, which):
     assert resp[peak] > resp[6, 6] + 0.1
 
 
-def _ncc_brute(search, templ):
-    """Numpy reference of :func:`jvtrack.networks.correlation.response`, patch by patch: the
-    products ``x0 . t`` (n + 1, m + 1) and the patches' energies ``|x0|^2`` and ``|t|^2`` (``t``
-    the zero-mean template, ``x0`` each zero-padded patch made zero-mean per channel)."""
-    search, templ = np.asarray(search, np.float64), np.asarray(templ, np.float64)
-    k, kw = templ.shape[:2]
-    h, w, _ = search.shape
-    t = templ - templ.mean(axis=(0, 1))
-    padded = np.pad(search, ((k // 2, k // 2), (kw // 2, kw // 2), (0, 0)))
-    prod, energy = np.zeros((h + 1, w + 1)), np.zeros((h + 1, w + 1))
-    for i in range(h + 1):
-        for j in range(w + 1):
-            x0 = padded[i:i + k, j:j + kw] - padded[i:i + k, j:j + kw].mean(axis=(0, 1))
-            prod[i, j], energy[i, j] = (x0 * t).sum(), (x0 * x0).sum()
-    return prod, energy, (t * t).sum()
-
-
-def test_fused_response_adds_the_two_products(shifted_pair):
+def test_fused_response_adds_the_two_products(shifted_pair, ncc_parts):
     """The fused localizer's response: the untrained and the shipped head's products added
     under one norm (numpy, patch by patch); with the untrained head it is the correlation's."""
     exemplar, search, peak = shifted_pair
     head = concept.load_weights().siamese
     got = np.asarray(correlation.response(siamese.fused(head, search),
                                           correlation.template(siamese.fused(head, exemplar))))
-    p1, e1, t1 = _ncc_brute(search, correlation.template(exemplar))
-    p2, e2, t2 = _ncc_brute(siamese.adjust(head, search),
-                            correlation.template(siamese.adjust(head, exemplar)))
+    p1, e1, t1 = ncc_parts(search, correlation.template(exemplar))
+    p2, e2, t2 = ncc_parts(siamese.adjust(head, search),
+                           correlation.template(siamese.adjust(head, exemplar)))
     want = (p1 + p2) / np.sqrt((e1 + e2) * (t1 + t2))
     np.testing.assert_allclose(got, want, atol=1e-4)
     assert np.unravel_index(got.argmax(), got.shape) == peak
