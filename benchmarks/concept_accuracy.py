@@ -1,7 +1,7 @@
 """Accuracy of a tracker on the six evaluation sequences with one compiled function.
 
     python benchmarks/concept_accuracy.py [METHOD] [LOCALIZER.npz] [--data DIR [DIR ...]]
-        [--only A,B] [--gray add|only] [--localizer correlation|regression|siamese [...]]
+        [--only A,B] [--gray add|only] [--localizer correlation|regression|siamese|fused [...]]
         [--json FILE]
 
 Every sequence's frames are zero-padded into the largest frame shape and tracked in 32-frame chunks
