@@ -249,8 +249,8 @@ def test_siamese_localizer(sequence, weights):
     fused_boxes = run(fused, weights)
     assert not np.allclose(fused_boxes, corr, atol=1e-2)
     assert not np.allclose(fused_boxes, run(cfg, weights), atol=1e-2)
-    shipped = concept.init(frames[0], boxes[0], hw, config=cfg, params=params, weights=weights)
-    assert not np.allclose(shipped.template, correlation.template(first.mid), atol=1e-2)
+    # the shipped head's template is not the raw map's
+    assert not np.allclose(state.template, correlation.template(first.mid), atol=1e-2)
 
 
 def test_jit_equals_eager(sequence, weights):
